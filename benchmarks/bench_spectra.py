@@ -9,11 +9,13 @@ data-preparation workers). For each method it reports the
 median wall time of ``--repeats`` runs and, on the closed sphere, the maximum relative error
 of λ1..λk against the analytic l(l+1) (multiplicity 2l+1). It then times data preparation:
 ``compute_spectra`` (K=60, order 3) over a file of ~5k-vertex meshes in correspondence,
-with 1 and 2 worker processes.
+with 1 and 2 worker processes: anisotropic scalings of the open cap and, with ``--ict-dir``,
+real faces (ICT-FaceKit identities × expressions on a 5,000-vertex template).
 
 Usage::
 
     python benchmarks/bench_spectra.py [--k 30] [--repeats 3] [--prep-meshes 12]
+        [--skip-prep] [--ict-dir ../shared/data/ict-facekit/FaceXModel]
 
 Prints a Markdown table (paste into docs/benchmarks.md).
 """
@@ -134,20 +136,41 @@ def bench_methods(k: int, repeats: int) -> list[str]:
     return rows
 
 
-def bench_prep(n_meshes: int, repeats: int) -> list[str]:
-    """compute_spectra throughput on ~5k-vertex open meshes sharing connectivity."""
+def cap_family(n_meshes: int) -> tuple[np.ndarray, np.ndarray]:
+    """~5k-vertex open caps sharing connectivity: random anisotropic scalings of the cap."""
     v, f = open_cap()
     rng = np.random.default_rng(0)
     # Smooth random anisotropic scalings keep the meshes valid and their spectra distinct.
     scales = 1.0 + 0.2 * rng.uniform(-1, 1, size=(n_meshes, 1, 3))
-    vertices = (v[None] * scales).astype(np.float32)
+    return (v[None] * scales).astype(np.float32), f
+
+
+def ict_family(raw_dir: str, n_meshes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Real faces in correspondence: ICT-FaceKit identities × expressions on a 5k template."""
+    from spec2shape.datasets.ict_facekit import (
+        ICTFaceConfig,
+        load_face_model,
+        sample_face_factors,
+    )
+
+    model = load_face_model(raw_dir, n_identity_modes=30).to_template(5000)
+    per = 4
+    cfg = ICTFaceConfig(n_identities=-(-n_meshes // per), expressions_per_identity=per)
+    factors = sample_face_factors(cfg, len(model.identity_modes), model.expression_names)
+    shapes = model.shapes(factors["identity_weights"], factors["expression_weights"])
+    return shapes[:n_meshes].astype(np.float32), model.faces
+
+
+def bench_prep(vertices: np.ndarray, faces: np.ndarray, repeats: int) -> list[str]:
+    """compute_spectra throughput (K=60, order 3) with 1 and 2 workers."""
+    n_meshes = len(vertices)
     rows = ["| workers | meshes | median time [s] | meshes/s |", "|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
             times = []
             for rep in range(repeats):
                 path = Path(tmp) / f"prep_{workers}_{rep}.h5"
-                write_dataset(path, vertices=vertices, faces=f, K=60)
+                write_dataset(path, vertices=vertices, faces=faces, K=60)
                 start = time.perf_counter()
                 compute_spectra(path, order=3, k=60, workers=workers, progress=False)
                 times.append(time.perf_counter() - start)
@@ -162,6 +185,10 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats (median)")
     parser.add_argument("--prep-meshes", type=int, default=12, help="meshes in the prep test")
     parser.add_argument("--skip-prep", action="store_true", help="skip the prep throughput")
+    parser.add_argument(
+        "--ict-dir",
+        help="ICT-FaceKit FaceXModel/ folder: also time prep on real faces (5k-vertex template)",
+    )
     args = parser.parse_args()
 
     print(
@@ -172,8 +199,16 @@ def main() -> None:
     )
     bench_methods(args.k, args.repeats)
     if not args.skip_prep:
-        print("\nData preparation (compute_spectra, K=60, order 3):\n")
-        print("\n".join(bench_prep(args.prep_meshes, args.repeats)))
+        families = {"open caps": lambda: cap_family(args.prep_meshes)}
+        if args.ict_dir:
+            families["ICT faces"] = lambda: ict_family(args.ict_dir, args.prep_meshes)
+        for name, make in families.items():
+            vertices, faces = make()
+            print(
+                f"\nData preparation (compute_spectra, K=60, order 3), {name}, "
+                f"{vertices.shape[1]} vertices, {len(faces)} faces:\n"
+            )
+            print("\n".join(bench_prep(vertices, faces, args.repeats)), flush=True)
 
 
 if __name__ == "__main__":

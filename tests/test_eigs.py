@@ -75,10 +75,12 @@ def test_block_matches_arpack_on_p3(no_fallback):
     np.testing.assert_allclose(default[1:], arpack[1:], rtol=1e-12)
 
 
-def test_multiplicities_on_symmetric_mesh(symmetric_p1, no_fallback):
-    """The icosphere's eigenvalues come in exactly repeated groups (icosahedral symmetry);
-    a block wider than the largest group finds every copy without the deflated pass."""
+def test_multiplicities_on_symmetric_mesh(symmetric_p1, no_fallback, monkeypatch):
+    """The icosphere's eigenvalues come in exactly repeated groups (icosahedral symmetry,
+    at most 5 copies); a block wider than the largest group finds every copy without the
+    deflated pass."""
     K, M, ref = symmetric_p1
+    monkeypatch.setattr(eigs, "BLOCK_SIZE", 6)
     groups = np.diff(np.flatnonzero(np.r_[True, np.diff(ref[:36]) > 1e-8 * ref[1:36], True]))
     assert groups.max() > 1  # the reference has repeated eigenvalues
     for seed in range(3):

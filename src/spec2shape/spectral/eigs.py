@@ -8,8 +8,8 @@ costs a pair of triangular solves. Two Krylov solvers share the factorisation:
 
 * the block Krylov–Schur method of :func:`_block_shift_invert` (default for
   ``N ≥ BLOCK_MIN_DOFS``): blocks of ``BLOCK_SIZE`` vectors, so that each step is one
-  multi-right-hand-side solve (CHOLMOD: (N, 1) 4.1 ms, (N, 8) 10 ms on the pencil below,
-  unloaded) and the M-orthogonalisation against the basis is BLAS-3;
+  multi-right-hand-side solve (CHOLMOD on the pencil below, idle machine: (N, 1) 2.3 ms,
+  (N, 4) 3.8 ms, (N, 8) 7.8 ms) and the M-orthogonalisation against the basis is BLAS-3;
 * ARPACK (:func:`scipy.sparse.linalg.eigsh`, mode 3), single-vector implicitly restarted
   Lanczos, for smaller pencils and as the fallback.
 
@@ -27,15 +27,19 @@ n          ARPACK [s]       block [s]        LaPy [s]   block / LaPy
 =========  ===============  ===============  =========  ============================
 
 (eigenvalues of the two methods agree to 2e-13 relative; a second run at the same settings
-gave 1.87 / 1.45 / 0.15 and 3.76 / 2.51 / 0.31 s). For n = 61 the block method spends
-0.36 s factoring, 0.55 s in 32 solves of 8 right-hand sides (256 in all, against ARPACK's
-~186 single solves), 0.34 s in sparse ``M``/``K`` products and ~0.65 s in Gram–Schmidt; ARPACK
+gave 1.87 / 1.45 / 0.15 and 3.76 / 2.51 / 0.31 s; block width 8, the first default). ARPACK
 spends most of its time in its memory-bound single-vector re-orthogonalisation. The block
 width trades the number of vectors a block Krylov space needs (for a Weyl-law spectrum
-about ``√(b n) ln(1/tol)``: measured 212, 256, 288, 368 vectors for b = 4, 8, 12, 16 at
-n = 61) against the per-column cost of a solve; b = 6–12 were within noise of each other
-(2.3–2.5 s), b = 16 was slower (2.6 s); a basis cap of 3n, 4n or 6n (+ 4b) gave 2.16,
-2.19, 2.31 s (272, 256, 256 solves; 3n needs one restart). For small pencils ARPACK is as
+about ``√(b n) ln(1/tol)``) against the per-column cost of a solve, which is flat from
+b = 4 on (above). Interleaved A/B runs on the idle machine (median of 6; this pencil /
+the 44 k-DOF P3 pencil of a 4 999-vertex ICT-FaceKit face): n = 31, b = 3, 4, 5, 8:
+1.08, 1.06, 1.25, 1.24 s / 0.84, 0.88, 0.93, 1.19 s (114, 128, 140, 176 solves);
+n = 61, b = 3, 4, 5, 6, 8: 1.86, 1.83, 1.92, 1.92, 2.00 s / 1.55, 1.52, 1.64, 1.74,
+1.77 s (204 solves for b = 4, 256 for b = 8), hence ``BLOCK_SIZE = 4``. For n = 61 and
+b = 4 (cProfile, 1.86 s in all) the method spends 0.33 s factoring, 0.37 s in 51 solves,
+0.29 s in sparse ``M`` products, ~0.5 s in Gram–Schmidt and ~0.3 s in small dense work
+and the final residual check. A basis cap of 3n, 4n or 6n (+ 4b) gave 2.16, 2.19, 2.31 s
+(b = 8: 272, 256, 256 solves; 3n needs one restart). For small pencils ARPACK is as
 fast or faster (n = 31 on jittered icosphere pencils: 642 DOFs 0.015 s vs 0.030 s,
 2 562 DOFs 0.054 vs 0.071 s, 5 762 DOFs 0.14 vs 0.14 s, 10 242 DOFs 0.26 vs 0.25 s), hence
 ``BLOCK_MIN_DOFS``.
@@ -91,7 +95,7 @@ DENSE_MAX_DOFS = 600
 # is repeated, the bound on the final backward error
 # ‖K x - λ M x‖ / ((‖K‖₁ + |λ| ‖M‖₁) ‖x‖), and the pencil size from which method="auto"
 # prefers it to ARPACK.
-BLOCK_SIZE = 8
+BLOCK_SIZE = 4
 BLOCK_BASIS_PER_EIGENPAIR = 4
 BLOCK_MAX_RESTARTS = 10
 BLOCK_RTOL = 1e-8
