@@ -35,7 +35,12 @@ b = 4 on (above). Interleaved A/B runs on the idle machine (median of 6; this pe
 the 44 k-DOF P3 pencil of a 4 999-vertex ICT-FaceKit face): n = 31, b = 3, 4, 5, 8:
 1.08, 1.06, 1.25, 1.24 s / 0.84, 0.88, 0.93, 1.19 s (114, 128, 140, 176 solves);
 n = 61, b = 3, 4, 5, 6, 8: 1.86, 1.83, 1.92, 1.92, 2.00 s / 1.55, 1.52, 1.64, 1.74,
-1.77 s (204 solves for b = 4, 256 for b = 8), hence ``BLOCK_SIZE = 4``. For n = 61 and
+1.77 s (204 solves for b = 4, 256 for b = 8), hence ``BLOCK_SIZE = 4``. The price is paid
+on exactly symmetric meshes only: an icosahedral mesh has groups of 4–5 equal eigenvalues,
+which trigger the deflated pass of ``verify="auto"`` (trimesh icosphere, subdivision 4, P3,
+23 042 DOFs: n = 31 1.35 s vs 0.67 s with b = 8, n = 61 1.64 vs 0.97 s); scanned and
+jittered meshes have no such groups (octahedral and rotational symmetries give at most 3
+and 2 copies, below the block width). For n = 61 and
 b = 4 (cProfile, 1.86 s in all) the method spends 0.33 s factoring, 0.37 s in 51 solves,
 0.29 s in sparse ``M`` products, ~0.5 s in Gram–Schmidt and ~0.3 s in small dense work
 and the final residual check. A basis cap of 3n, 4n or 6n (+ 4b) gave 2.16, 2.19, 2.31 s
