@@ -8,8 +8,9 @@ costs a pair of triangular solves. Two Krylov solvers share the factorisation:
 
 * the block Krylov–Schur method of :func:`_block_shift_invert` (default for
   ``N ≥ BLOCK_MIN_DOFS``): blocks of ``BLOCK_SIZE`` vectors, so that each step is one
-  multi-right-hand-side solve (CHOLMOD on the pencil below, idle machine: (N, 1) 2.3 ms,
-  (N, 4) 3.8 ms, (N, 8) 7.8 ms) and the M-orthogonalisation against the basis is BLAS-3;
+  multi-right-hand-side solve (CHOLMOD on the 46 387-DOF P3 pencil of the 5 227-vertex open
+  cap of ``benchmarks/bench_spectra.py``, idle machine: (N, 1) 2.3 ms, (N, 4) 3.8 ms,
+  (N, 8) 7.8 ms) and the M-orthogonalisation against the basis is BLAS-3;
 * ARPACK (:func:`scipy.sparse.linalg.eigsh`, mode 3), single-vector implicitly restarted
   Lanczos, for smaller pencils and as the fallback.
 
@@ -31,8 +32,8 @@ gave 1.87 / 1.45 / 0.15 and 3.76 / 2.51 / 0.31 s; block width 8, the first defau
 spends most of its time in its memory-bound single-vector re-orthogonalisation. The block
 width trades the number of vectors a block Krylov space needs (for a Weyl-law spectrum
 about ``√(b n) ln(1/tol)``) against the per-column cost of a solve, which is flat from
-b = 4 on (above). Interleaved A/B runs on the idle machine (median of 6; this pencil /
-the 44 k-DOF P3 pencil of a 4 999-vertex ICT-FaceKit face): n = 31, b = 3, 4, 5, 8:
+b = 4 on (above). Interleaved A/B runs on the idle machine (median of 6; that open cap /
+the 44 344-DOF P3 pencil of a 4 999-vertex ICT-FaceKit face): n = 31, b = 3, 4, 5, 8:
 1.08, 1.06, 1.25, 1.24 s / 0.84, 0.88, 0.93, 1.19 s (114, 128, 140, 176 solves);
 n = 61, b = 3, 4, 5, 6, 8: 1.86, 1.83, 1.92, 1.92, 2.00 s / 1.55, 1.52, 1.64, 1.74,
 1.77 s (204 solves for b = 4, 256 for b = 8), hence ``BLOCK_SIZE = 4``. The price is paid
@@ -40,12 +41,12 @@ on exactly symmetric meshes only: an icosahedral mesh has groups of 4–5 equal 
 which trigger the deflated pass of ``verify="auto"`` (trimesh icosphere, subdivision 4, P3,
 23 042 DOFs: n = 31 1.35 s vs 0.67 s with b = 8, n = 61 1.64 vs 0.97 s); scanned and
 jittered meshes have no such groups (octahedral and rotational symmetries give at most 3
-and 2 copies, below the block width). For n = 61 and
-b = 4 (cProfile, 1.86 s in all) the method spends 0.33 s factoring, 0.37 s in 51 solves,
-0.29 s in sparse ``M`` products, ~0.5 s in Gram–Schmidt and ~0.3 s in small dense work
-and the final residual check. A basis cap of 3n, 4n or 6n (+ 4b) gave 2.16, 2.19, 2.31 s
-(b = 8: 272, 256, 256 solves; 3n needs one restart). For small pencils ARPACK is as
-fast or faster (n = 31 on jittered icosphere pencils: 642 DOFs 0.015 s vs 0.030 s,
+and 2 copies, below the block width). For n = 61 and b = 4 (cProfile, 1.86 s in all) the
+method spends 0.33 s factoring, 0.37 s in 51 solves, 0.29 s in sparse ``M`` products,
+~0.5 s in Gram–Schmidt and ~0.3 s in small dense work and the final residual check. A
+basis cap of 3n, 4n or 6n (+ 4b) gave 2.16, 2.19, 2.31 s (b = 8: 272, 256, 256 solves; 3n
+needs one restart). For small pencils ARPACK is as
+fast or faster (block width 8; n = 31 on jittered icosphere pencils: 642 DOFs 0.015 s vs 0.030 s,
 2 562 DOFs 0.054 vs 0.071 s, 5 762 DOFs 0.14 vs 0.14 s, 10 242 DOFs 0.26 vs 0.25 s), hence
 ``BLOCK_MIN_DOFS``.
 
