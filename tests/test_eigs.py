@@ -127,3 +127,86 @@ def test_bad_method(jittered_p2):
     K, M, _ = jittered_p2
     with pytest.raises(ValueError, match="method must be 'auto', 'block' or 'arpack'"):
         smallest_eigenpairs(K, M, 3, method="lobpcg")
+
+
+@pytest.fixture(scope="module")
+def jittered_p3_large():
+    """A pencil above BLOCK_MIN_DOFS (5762 DOFs), with ARPACK's λ1..λ40 as the reference."""
+    K, M = sphere_pencil(3, order=3, jitter=0.05, seed=2)
+    assert K.shape[0] >= eigs.BLOCK_MIN_DOFS
+    ref, _ = smallest_eigenpairs(K, M, 41, method="arpack")
+    return K, M, ref
+
+
+def check_deflated(K, M, evals, evecs, ref):
+    """λ1..λn against ``ref`` = λ0..λn, M-orthonormal and M-orthogonal to the constants."""
+    n = len(evals)
+    np.testing.assert_allclose(evals, ref[1 : n + 1], rtol=1e-10)
+    np.testing.assert_allclose(evecs.T @ (M @ evecs), np.eye(n), atol=1e-9)
+    assert np.abs(np.ones(K.shape[0]) @ (M @ evecs)).max() <= 1e-10
+    resid = K @ evecs - (M @ evecs) * evals
+    assert np.abs(resid).max() <= 1e-7 * abs(K).max()
+
+
+def test_nullspace_deflation_all_methods(jittered_p2, jittered_p3_large, no_fallback):
+    K, M, ref = jittered_p2  # dense reference λ0..λ39
+    ones = np.ones(K.shape[0])
+    for method in ("arpack", "block"):
+        evals, evecs = smallest_eigenpairs(K, M, 30, method=method, nullspace=ones)
+        check_deflated(K, M, evals, evecs, ref)
+    K, M, ref = jittered_p3_large
+    evals, evecs = smallest_eigenpairs(K, M, 40, nullspace=np.ones((K.shape[0], 1)))
+    check_deflated(K, M, evals, evecs, ref)
+
+
+def test_skipped_rounds_are_measured(jittered_p3_large, no_fallback, monkeypatch):
+    """With the null space deflated every other step skips the second Gram–Schmidt round, and
+    the next step measures the skipped block's loss of orthogonality."""
+    K, M, ref = jittered_p3_large
+    calls = []
+    original = eigs._m_orthonormalize
+
+    def spy(*args, **kwargs):
+        out = original(*args, **kwargs)
+        calls.append((args[6] if len(args) > 6 else kwargs.get("second", True), out[4]))
+        return out
+
+    monkeypatch.setattr(eigs, "_m_orthonormalize", spy)
+    evals, evecs = smallest_eigenpairs(K, M, 40, nullspace=np.ones(K.shape[0]))
+    check_deflated(K, M, evals, evecs, ref)
+    skipped = sum(1 for second, _ in calls if not second)
+    omegas = [omega for _, omega in calls if omega is not None]
+    assert skipped >= 5 and len(omegas) >= skipped - 1
+    assert max(omegas) <= eigs.SEMI_ORTHOGONALITY
+
+
+def test_lost_orthogonality_switches_to_full_rounds(jittered_p3_large, monkeypatch, caplog):
+    K, M, ref = jittered_p3_large
+    monkeypatch.setattr(eigs, "SEMI_ORTHOGONALITY", 0.0)  # any measured loss is too much
+    with caplog.at_level(logging.DEBUG, logger=eigs.__name__):
+        evals, evecs = smallest_eigenpairs(K, M, 40, nullspace=np.ones(K.shape[0]))
+    assert "reorthogonalising fully" in caplog.text
+    assert "falling back to ARPACK" not in caplog.text
+    check_deflated(K, M, evals, evecs, ref)
+
+
+def test_final_orthogonality_check(jittered_p3_large, monkeypatch, caplog):
+    K, M, ref = jittered_p3_large
+    monkeypatch.setattr(eigs, "ORTHOGONALITY_CHECK", 0.0)
+    with caplog.at_level(logging.WARNING, logger=eigs.__name__):
+        evals, evecs = smallest_eigenpairs(K, M, 20, nullspace=np.ones(K.shape[0]))
+    assert "M-orthogonality" in caplog.text and "falling back to ARPACK" in caplog.text
+    check_deflated(K, M, evals, evecs, ref)
+
+
+def test_bad_nullspace(jittered_p2):
+    K, M, _ = jittered_p2
+    N = K.shape[0]
+    with pytest.raises(ValueError, match="nullspace must have shape"):
+        smallest_eigenpairs(K, M, 3, nullspace=np.ones(N + 1))
+    with pytest.raises(ValueError, match="not annihilated by K"):
+        smallest_eigenpairs(K, M, 3, nullspace=np.random.default_rng(0).normal(size=N))
+    with pytest.raises(ValueError, match="linearly dependent"):
+        smallest_eigenpairs(K, M, 3, nullspace=np.ones((N, 2)))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        smallest_eigenpairs(K, M, 3, nullspace=np.full(N, np.nan))

@@ -38,7 +38,7 @@ def mesh_spectrum(
     Solves ``K φ = λ M φ`` for Lagrange elements of degree ``order`` on the flat triangles
     (:func:`spec2shape.spectral.fem.fem_matrices`) with natural (Neumann) conditions on
     boundary edges, by shift-invert Lanczos (:func:`spec2shape.spectral.eigs.
-    smallest_eigenpairs`), and drops the constant mode ``λ0 = 0``.
+    smallest_eigenpairs`) on the complement of the constant mode ``λ0 = 0``.
 
     Parameters
     ----------
@@ -118,14 +118,15 @@ def mesh_spectrum(
             f"{n_dofs} degrees of freedom, so at most k={n_dofs - 1} non-zero eigenvalues; "
             "lower k, raise order or use a finer mesh."
         )
-    evals, evecs = smallest_eigenpairs(K, M, k + 1)
-    evals = np.maximum(evals[1:], 0.0)
+    # Natural boundary conditions on a connected mesh: K's null space is the constants.
+    evals, evecs = smallest_eigenpairs(K, M, k, nullspace=np.ones(n_dofs))
+    evals = np.maximum(evals, 0.0)
     if normalize == "area":
         # 1ᵀ M 1 = ∫ 1 dA is the exact total area of the flat triangles.
         evals = evals * float(M.sum())
     if not return_vectors:
         return evals
-    vecs = evecs[: v.shape[0], 1:]
+    vecs = evecs[: v.shape[0]]
     if kept is not None and kept.size < n_in:
         full = np.full((n_in, k), np.nan)
         full[kept] = vecs

@@ -36,14 +36,21 @@ b = 4 on (above). Interleaved A/B runs on the idle machine (median of 6; that op
 the 44 344-DOF P3 pencil of a 4 999-vertex ICT-FaceKit face): n = 31, b = 3, 4, 5, 8:
 1.08, 1.06, 1.25, 1.24 s / 0.84, 0.88, 0.93, 1.19 s (114, 128, 140, 176 solves);
 n = 61, b = 3, 4, 5, 6, 8: 1.86, 1.83, 1.92, 1.92, 2.00 s / 1.55, 1.52, 1.64, 1.74,
-1.77 s (204 solves for b = 4, 256 for b = 8), hence ``BLOCK_SIZE = 4``. The price is paid
+1.77 s (204 solves for b = 4, 256 for b = 8), hence ``BLOCK_SIZE = 4`` (re-checked with the
+constant deflated and every other second Gram–Schmidt round skipped, see
+:func:`_block_shift_invert`: face, n = 60, b = 3, 4, 5, 6, 8: 1.33, 1.33, 1.44, 1.49,
+1.52 s under load). The price is paid
 on exactly symmetric meshes only: an icosahedral mesh has groups of 4–5 equal eigenvalues,
 which trigger the deflated pass of ``verify="auto"`` (trimesh icosphere, subdivision 4, P3,
 23 042 DOFs: n = 31 1.35 s vs 0.67 s with b = 8, n = 61 1.64 vs 0.97 s); scanned and
 jittered meshes have no such groups (octahedral and rotational symmetries give at most 3
 and 2 copies, below the block width). For n = 61 and b = 4 (cProfile, 1.86 s in all) the
-method spends 0.33 s factoring, 0.37 s in 51 solves, 0.29 s in sparse ``M`` products,
-~0.5 s in Gram–Schmidt and ~0.3 s in small dense work and the final residual check. A
+method spent 0.33 s factoring, 0.37 s in 51 solves, 0.29 s in sparse ``M`` products,
+~0.5 s in Gram–Schmidt and ~0.3 s in small dense work and the final residual check.
+Deflating the constant and skipping every other second round (``mesh_spectrum`` passes the
+null space) cut the face pencil's n = 60 time from 1.34 to 1.11 s (interleaved, median of
+6 faces; n = 30: 0.81 to 0.74 s), cProfile per face: factor 0.27 s, 48 solves 0.21 s,
+Gram–Schmidt 0.29 s + 0.18 s in ``M`` products, small dense work ~0.15 s. A
 basis cap of 3n, 4n or 6n (+ 4b) gave 2.16, 2.19, 2.31 s (b = 8: 272, 256, 256 solves; 3n
 needs one restart). For small pencils ARPACK is as
 fast or faster (block width 8; n = 31 on jittered icosphere pencils: 642 DOFs 0.015 s vs 0.030 s,
@@ -108,6 +115,13 @@ BLOCK_RTOL = 1e-8
 DROP_RTOL = 1e-10
 COND_RTOL = 1e-8
 RESIDUAL_CHECK_RTOL = 1e-8
+# Loss of M-orthogonality tolerated while the second Gram–Schmidt round runs every other step
+# (null space deflated only, see _block_shift_invert), and the bound on the final
+# eigenvectors' max |XᵀMX - I|.
+SEMI_ORTHOGONALITY = 1e-10
+ORTHOGONALITY_CHECK = 1e-9
+# Largest relative ‖K z‖ / (‖K‖₁ ‖z‖) accepted for a given null-space vector z.
+NULLSPACE_RTOL = 1e-10
 BLOCK_MIN_DOFS = 5000
 
 
@@ -185,6 +199,7 @@ def smallest_eigenpairs(
     seed: int = 0,
     verify: bool | str = "auto",
     method: str = "auto",
+    nullspace: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ``n`` smallest eigenpairs of ``K φ = λ M φ`` by shift-invert Krylov iteration.
 
@@ -225,6 +240,13 @@ def smallest_eigenpairs(
         back to ARPACK if it does not converge; ``"arpack"``: ``scipy.sparse.linalg.eigsh``.
         ``"auto"`` uses the block method for ``N ≥ BLOCK_MIN_DOFS`` (see module notes).
         Pencils with ``N ≤ DENSE_MAX_DOFS`` or ``n = N`` are always solved densely.
+    nullspace : ndarray, float64, shape (N, p), optional
+        A basis of the null space of ``K`` (for a Laplacian with natural boundary conditions
+        on a connected domain: the constant vector, ``p = 1``). Its eigenvalue 0 is then
+        excluded: the result is the ``n`` smallest eigenpairs on the M-orthogonal
+        complement, i.e. the ``n`` smallest non-zero eigenvalues. The block method works on
+        that complement (faster, see :func:`_block_shift_invert`); the others solve for
+        ``n + p`` and drop the ``p`` zeros. ``‖K z‖`` must be round-off.
 
     Returns
     -------
@@ -236,7 +258,8 @@ def smallest_eigenpairs(
     Raises
     ------
     ValueError
-        Shapes mismatch, ``n`` out of range, ``shift`` not negative or an unknown option.
+        Shapes mismatch, ``n`` out of range, ``shift`` not negative, an unknown option or a
+        ``nullspace`` that ``K`` does not annihilate.
     scipy.sparse.linalg.ArpackNoConvergence
         When all ARPACK retries fail.
     """
@@ -251,11 +274,13 @@ def smallest_eigenpairs(
         raise ValueError(f"method must be 'auto', 'block' or 'arpack', got {method!r}.")
     if not shift < 0:
         raise ValueError(f"shift must be negative (so K - σM is positive definite), got {shift}.")
-    if N <= DENSE_MAX_DOFS or n == N:
+    null = None if nullspace is None else _m_orthonormal_nullspace(K, M, nullspace, n)
+    p = 0 if null is None else null[0].shape[1]
+    if N <= DENSE_MAX_DOFS or n + p == N:
         evals, evecs = scipy.linalg.eigh(
-            sp.csr_matrix(K).toarray(), sp.csr_matrix(M).toarray(), subset_by_index=(0, n - 1)
+            sp.csr_matrix(K).toarray(), sp.csr_matrix(M).toarray(), subset_by_index=(0, n + p - 1)
         )
-        return evals, evecs
+        return evals[p:], evecs[:, p:]
 
     sigma = shift / float(M.sum())
     rng = np.random.default_rng(seed)
@@ -267,17 +292,24 @@ def smallest_eigenpairs(
         else:
             try:
                 evals, evecs = _block_shift_invert(
-                    K, M, n, sigma, solve, rng, tol or BLOCK_RTOL, BLOCK_SIZE, max_basis
+                    K, M, n, sigma, solve, rng, tol or BLOCK_RTOL, BLOCK_SIZE, max_basis, null
                 )
             except BlockNoConvergence as err:
                 logger.warning("%s; falling back to ARPACK.", err)
             else:
                 if verify is True or (verify == "auto" and _longest_repeat(evals) >= BLOCK_SIZE):
+                    # The null space joins the found eigenvectors (eigenvalue 0, the
+                    # smallest) so that the deflated pass stays M-orthogonal to it too.
+                    if p:
+                        evals = np.concatenate([np.zeros(p), evals])
+                        evecs = np.hstack([null[0], evecs])
                     evals, evecs = _complete_multiplicities(
                         K, M, sigma, solve, evals, evecs, rng, tol
                     )
+                    evals, evecs = evals[p:], evecs[:, p:]
                 return evals, evecs
 
+    n += p
     ncv = min(N, max(5 * n // 3 + 1, 20)) if ncv is None else ncv
     maxiter = 20 * N
     for attempt in range(max_retries + 1):
@@ -300,7 +332,33 @@ def smallest_eigenpairs(
             ncv = min(N, 2 * ncv)
             maxiter *= 2
             solve = factorize_spd(K - sigma * M, backend=backend)
-    return evals, evecs
+    return evals[p:], evecs[:, p:]
+
+
+def _m_orthonormal_nullspace(K, M, Z, n):
+    """Validate a null-space basis of ``K`` and return it M-orthonormalised, with ``M Z``."""
+    N = K.shape[0]
+    Z = np.asarray(Z, dtype=np.float64)
+    Z = Z[:, None] if Z.ndim == 1 else Z
+    if Z.ndim != 2 or Z.shape[0] != N or not 1 <= Z.shape[1] <= N - n:
+        raise ValueError(
+            f"nullspace must have shape (N={N}, p) with 1 ≤ p ≤ N - n = {N - n}, got {Z.shape}."
+        )
+    if not np.isfinite(Z).all():
+        raise ValueError("nullspace contains NaN or inf.")
+    norm_k = float(abs(K).sum(axis=0).max())
+    leak = np.linalg.norm(K @ Z, axis=0) / (norm_k * np.linalg.norm(Z, axis=0))
+    if not (leak <= NULLSPACE_RTOL).all():
+        raise ValueError(
+            f"nullspace is not annihilated by K: ‖K z‖ / (‖K‖₁ ‖z‖) = {leak.max():.2e} > "
+            f"{NULLSPACE_RTOL:g} (column {int(np.argmax(leak))}); pass the exact null space or "
+            "none."
+        )
+    s, U = np.linalg.eigh(Z.T @ (M @ Z))
+    if s.min() <= 1e-12 * s.max():
+        raise ValueError("nullspace columns are linearly dependent; pass a basis.")
+    Z = Z @ (U / np.sqrt(s))
+    return Z, M @ Z
 
 
 def _longest_repeat(evals: np.ndarray) -> int:
@@ -317,7 +375,7 @@ class BlockNoConvergence(RuntimeError):
     """The block method reached ``BLOCK_MAX_RESTARTS`` or failed its final residual check."""
 
 
-def _m_orthonormalize(W, M, Vt, local=0, mv_local=None):
+def _m_orthonormalize(W, M, Vt, local=0, mv_local=None, null=None, second=True, probe=None):
     """M-orthonormalise the block ``W`` against the M-orthonormal basis ``V`` and itself.
 
     Two rounds of block classical Gram–Schmidt ``W -= V (Vᵀ M W)`` (BLAS-3), then a
@@ -325,7 +383,8 @@ def _m_orthonormalize(W, M, Vt, local=0, mv_local=None):
     ``W U S^{-1/2}``. The first round may be restricted to the columns ``local:`` of ``V``
     (with ``mv_local = M V[:, local:]`` given) when ``W`` is M-orthogonal to the others up
     to round-off, as a Lanczos block is to all but the last two blocks; the second round,
-    over all of ``V``, removes that round-off. Directions with ``s ≤ DROP_RTOL² max‖w‖²_M``
+    over all of ``V``, removes that round-off, and may then be skipped (``second=False``,
+    see :func:`_block_shift_invert`). Directions with ``s ≤ DROP_RTOL² max‖w‖²_M``
     (numerically in the span of ``V`` or of the other columns) are dropped, so the block may
     come back narrower. If the block was ill-conditioned (``S^{-1/2}`` amplifies the
     round-off left along ``V``), the whole procedure is applied once more.
@@ -342,6 +401,15 @@ def _m_orthonormalize(W, M, Vt, local=0, mv_local=None):
         First column of ``V`` of the first round (0: both rounds over all of ``V``).
     mv_local : ndarray, float64, shape (N, m - local), optional
         ``M V[:, local:]``; required when ``local > 0``.
+    null : tuple (Z, MZ) of ndarrays, shape (N, p), optional
+        An M-orthonormal basis ``Z`` of a subspace to stay M-orthogonal to (the null space of
+        ``K``, see :func:`_block_shift_invert`) and ``M Z``; projected out of ``W`` first.
+    second : bool
+        Run the second round (only meaningful with ``local > 0``).
+    probe : tuple (MP, stop), optional
+        ``M P`` for M-orthonormal columns ``P`` (shape (N, r)) and a row count: the second
+        round's product with ``V`` then also yields ``Vᵀ M P`` at no extra pass over ``V``,
+        and ``max |V[:, :stop]ᵀ M P|`` is returned as ``omega``.
 
     Returns
     -------
@@ -349,30 +417,41 @@ def _m_orthonormalize(W, M, Vt, local=0, mv_local=None):
         New M-orthonormal columns (M-orthogonal to ``V``) and ``M Q``.
     C : ndarray, float64, shape (m, b)
     R : ndarray, float64, shape (k, b)
-        ``W = V C + Q R`` up to the dropped directions.
+        ``W = V C + Q R`` up to the dropped directions (and the part along ``Z``).
+    omega : float or None
+        The probe's loss of M-orthogonality (None without a probe or second round).
     """
-    C = np.zeros((Vt.shape[0], W.shape[1]))
+    b = W.shape[1]
+    C = np.zeros((Vt.shape[0], b))
+    if null is not None:
+        Z, MZ = null
+        W = W - Z @ (MZ.T @ W)
     MW = M @ W
     scale2 = float(np.max(np.einsum("ij,ij->j", W, MW)))  # max ‖w‖²_M
-    for first in (local, 0):
-        c = (MW.T @ Vt[first:].T).T
+    omega = None
+    for first in (local, 0) if second or local == 0 else (local,):
+        if first == 0 and probe is not None:
+            both = (np.hstack([MW, probe[0]]).T @ Vt.T).T
+            c, omega = both[:, :b], float(np.max(np.abs(both[: probe[1], b:]), initial=0.0))
+        else:
+            c = (MW.T @ Vt[first:].T).T
         W = W - (c.T @ Vt[first:]).T
         C[first:] += c
         MW = MW - mv_local @ c if first > 0 else M @ W
     s, U = np.linalg.eigh(W.T @ MW)
     keep = s > DROP_RTOL**2 * scale2
     if not keep.any():
-        return W[:, :0], MW[:, :0], C, np.zeros((0, W.shape[1]))
+        return W[:, :0], MW[:, :0], C, np.zeros((0, b)), omega
     R = np.sqrt(s[keep])[:, None] * U[:, keep].T
     U = U[:, keep] / np.sqrt(s[keep])
     Q, MQ = W @ U, MW @ U
     if s[keep].min() < COND_RTOL * s.max():
-        Q, MQ, C2, R2 = _m_orthonormalize(Q, M, Vt)
+        Q, MQ, C2, R2, _ = _m_orthonormalize(Q, M, Vt, null=null)
         C, R = C + C2 @ R, R2 @ R
-    return Q, MQ, C, R
+    return Q, MQ, C, R, omega
 
 
-def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis):
+def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null=None):
     """Block shift-invert Krylov–Schur for the ``n`` largest eigenvalues of ``A = B⁻¹ M``.
 
     ``B = K - σ M`` and ``A`` is self-adjoint in the M-inner product with eigenvalues
@@ -390,6 +469,27 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis):
     keeps the relation (``A X = X diag(μ) + V_last T[last, :done] Y``). Columns lost to
     rank deficiency (invariant subspaces) are replaced by random directions.
 
+    ``null = (Z, M Z)`` (optional) is an M-orthonormal basis of the null space of ``K``:
+    its eigenvalue ``μ₀ = 1/|σ|`` is by far the largest of ``A``, so it dominates the
+    round-off that Gram–Schmidt must remove. ``A`` maps the M-orthogonal complement of ``Z``
+    into itself, and the method runs there (every new block is projected off ``Z``), for the
+    ``n`` smallest non-zero eigenvalues (and needs ~6 % fewer solves: 192 instead of 204 for
+    n = 60 on the 44 344-DOF P3 pencil of an ICT-FaceKit face).
+
+    With the null space deflated, the second Gram–Schmidt round runs on every other step
+    only. In exact arithmetic a Lanczos block is M-orthogonal to all but the last two blocks;
+    in floating point it loses orthogonality to the older ones at a rate set by the spread
+    of ``A``, and Ritz values stay accurate to round-off as long as the loss stays small
+    (semi-orthogonality, Simon 1984). The loss of a block that skipped the round,
+    ``max |V_oldᵀ M q|``, is measured exactly at the next step as a by-product of that
+    step's product with ``V`` (the ``probe`` of :func:`_m_orthonormalize`); above
+    ``SEMI_ORTHOGONALITY`` every later step reorthogonalises fully. Measured on the face
+    pencil: with the constant deflated the loss after a skipped round is 1e-15 – 4e-12 for
+    n = 30 – 100, without it 1e-9 – 2e-7 (the huge ``μ₀`` amplifies the round-off), hence
+    only with ``null``. A final check ``XᵀMX = I`` (``ORTHOGONALITY_CHECK``) guards the
+    result either way: a spurious copy of a converged eigenpair would pass the residual
+    check but not this one.
+
     Returns ascending ``λ`` (shape (n,)) and M-orthonormal eigenvectors (shape (N, n));
     raises ``BlockNoConvergence``.
     """
@@ -402,10 +502,14 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis):
     # Ritz vectors of a restart and random fill-ins are coupled to the last block, so after
     # these the first Gram–Schmidt round covers the whole basis.
     full_first = True
+    # The second Gram–Schmidt round is skipped on every other step while the blocks stay
+    # semi-orthogonal; `unchecked` is the number of leading rows of V the last block was not
+    # orthogonalised against (None if it was against all).
+    alternate, unchecked = null is not None, None
     pending = rng.uniform(-1.0, 1.0, (N, block))  # columns to add without a T relation
     while True:
         if pending is not None:
-            q, mq, _, _ = _m_orthonormalize(pending, M, Vt[:m])
+            q, mq, _, _, _ = _m_orthonormalize(pending, M, Vt[:m], null=null)
             Vt[m : m + q.shape[1]] = q.T
             mv_local = np.hstack([mv_local[:, done - local :], mq])
             m += q.shape[1]
@@ -434,13 +538,21 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis):
             T[keep : keep + width, :keep] = coupling
             mv_local = mv_local[:, done - local :]
             done, m, local, full_first = keep, keep + width, keep, True
+            unchecked = None if unchecked is None else keep
             logger.debug("Block Krylov–Schur restart %d, keeping %d Ritz vectors.", restarts, keep)
-        last_mv = mv_local[:, done - local :]
+        last_mv = np.ascontiguousarray(mv_local[:, done - local :])
         W = solve(last_mv)
         solves += m - done
         first = 0 if full_first else local
-        q, mq, C, R = _m_orthonormalize(W, M, Vt[:m], first, mv_local if first else None)
-        full_first = False
+        second = first == 0 or unchecked is not None or not alternate
+        probe = None if unchecked is None else (last_mv, unchecked)
+        q, mq, C, R, omega = _m_orthonormalize(
+            W, M, Vt[:m], first, mv_local if first else None, null, second, probe
+        )
+        if omega is not None and omega > SEMI_ORTHOGONALITY:
+            alternate = False
+            logger.debug("Block Krylov–Schur: orthogonality %.1e; reorthogonalising fully.", omega)
+        full_first, unchecked = False, None if second else first
         k = q.shape[1]
         T[:m, done:m], T[m : m + k, done:m] = C, R
         Vt[m : m + k] = q.T
@@ -455,17 +567,26 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis):
     # ‖K x - λ M x‖ / ((‖K‖ + |λ| ‖M‖) ‖x‖) in the 1-norms of the matrices.
     KX, MX = K @ X, M @ X
     norm_k, norm_m = (float(abs(a).sum(axis=0).max()) for a in (K, M))
-    scale = (norm_k + np.abs(evals) * norm_m) * np.linalg.norm(X, axis=0)
-    worst = float(np.max(np.linalg.norm(KX - MX * evals, axis=0) / scale))
+    KX -= MX * evals
+    scale = (norm_k + np.abs(evals) * norm_m) * np.sqrt(np.einsum("ij,ij->j", X, X))
+    worst = float(np.max(np.sqrt(np.einsum("ij,ij->j", KX, KX)) / scale))
+    # A lost orthogonality would show as a spurious copy of a converged eigenpair (small
+    # residual, but nearly parallel to the true eigenvector): check XᵀMX = I as well.
+    ortho = float(np.max(np.abs(X.T @ MX - np.eye(n))))
     logger.debug(
-        "Block Krylov–Schur: %d solves, basis %d, %d restarts, backward error %.1e.",
+        "Block Krylov–Schur: %d solves, basis %d, %d restarts, backward error %.1e, "
+        "orthogonality %.1e.",
         solves,
         m,
         restarts,
         worst,
+        ortho,
     )
-    if worst > RESIDUAL_CHECK_RTOL:
-        raise BlockNoConvergence(f"block Krylov–Schur residual check failed ({worst:.2e})")
+    if worst > RESIDUAL_CHECK_RTOL or ortho > ORTHOGONALITY_CHECK:
+        raise BlockNoConvergence(
+            f"block Krylov–Schur final check failed (backward error {worst:.2e}, "
+            f"M-orthogonality {ortho:.2e})"
+        )
     return evals, X
 
 

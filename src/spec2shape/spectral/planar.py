@@ -322,8 +322,8 @@ def planar_spectrum(
             f"{where}: the mesh has {K.shape[0]} unknowns, too few for k={k}; pass a "
             f"smaller max_area"
         )
-    evals, _ = smallest_eigenpairs(K, M, k + 1)
-    evals = np.asarray(evals[1 : k + 1], dtype=np.float64)
+    # Natural boundary conditions / a closed curve: K's null space is the constants.
+    evals, _ = smallest_eigenpairs(K, M, k, nullspace=np.ones(K.shape[0]))
     if normalize == "area":
         evals = evals * abs(polygon_area(np.asarray(boundary_xy, dtype=np.float64)))
     if return_mesh:
@@ -416,8 +416,8 @@ def contour_spectrum(boundary_xy, k: int = 30, order: int = 3, normalize: str = 
     Mv = (Mref[None] * h[:, None, None]).ravel()
     K = sp.csr_matrix((Kv, (rows, cols)), shape=(n_dofs, n_dofs))
     M = sp.csr_matrix((Mv, (rows, cols)), shape=(n_dofs, n_dofs))
-    evals, _ = smallest_eigenpairs(K, M, k + 1)
-    evals = np.asarray(evals[1 : k + 1], dtype=np.float64)
+    # Natural boundary conditions / a closed curve: K's null space is the constants.
+    evals, _ = smallest_eigenpairs(K, M, k, nullspace=np.ones(K.shape[0]))
     if normalize == "length":
         evals = evals * float(h.sum()) ** 2
     return evals
