@@ -8,14 +8,15 @@ extra deflation pass. Everything runs on one thread (``OMP_NUM_THREADS=1``, as i
 data-preparation workers). For each method it reports the
 median wall time of ``--repeats`` runs and, on the closed sphere, the maximum relative error
 of λ1..λk against the analytic l(l+1) (multiplicity 2l+1). It then times data preparation:
-``compute_spectra`` (K=60, order 3) over a file of ~5k-vertex meshes in correspondence,
-with 1 and 2 worker processes: anisotropic scalings of the open cap and, with ``--ict-dir``,
-real faces (ICT-FaceKit identities × expressions on a 5,000-vertex template).
+``compute_spectra`` (K = ``--prep-k``, default 60; order 3) over a file of ~5k-vertex meshes
+in correspondence, with 1 and 2 worker processes: anisotropic scalings of the open cap and,
+with ``--ict-dir``, real faces (ICT-FaceKit identities × expressions on a 5,000-vertex
+template).
 
 Usage::
 
     python benchmarks/bench_spectra.py [--k 30] [--repeats 3] [--prep-meshes 12]
-        [--skip-prep] [--ict-dir ../shared/data/ict-facekit/FaceXModel]
+        [--prep-k 60] [--skip-prep] [--ict-dir ../shared/data/ict-facekit/FaceXModel]
 
 Prints a Markdown table (paste into docs/benchmarks.md).
 """
@@ -161,8 +162,8 @@ def ict_family(raw_dir: str, n_meshes: int) -> tuple[np.ndarray, np.ndarray]:
     return shapes[:n_meshes].astype(np.float32), model.faces
 
 
-def bench_prep(vertices: np.ndarray, faces: np.ndarray, repeats: int) -> list[str]:
-    """compute_spectra throughput (K=60, order 3) with 1 and 2 workers."""
+def bench_prep(vertices: np.ndarray, faces: np.ndarray, repeats: int, k: int) -> list[str]:
+    """compute_spectra throughput (K=k, order 3) with 1 and 2 workers."""
     n_meshes = len(vertices)
     rows = ["| workers | meshes | median time [s] | meshes/s |", "|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
@@ -170,9 +171,9 @@ def bench_prep(vertices: np.ndarray, faces: np.ndarray, repeats: int) -> list[st
             times = []
             for rep in range(repeats):
                 path = Path(tmp) / f"prep_{workers}_{rep}.h5"
-                write_dataset(path, vertices=vertices, faces=faces, K=60)
+                write_dataset(path, vertices=vertices, faces=faces, K=k)
                 start = time.perf_counter()
-                compute_spectra(path, order=3, k=60, workers=workers, progress=False)
+                compute_spectra(path, order=3, k=k, workers=workers, progress=False)
                 times.append(time.perf_counter() - start)
             median = statistics.median(times)
             rows.append(f"| {workers} | {n_meshes} | {median:.2f} | {n_meshes / median:.2f} |")
@@ -184,6 +185,7 @@ def main() -> None:
     parser.add_argument("--k", type=int, default=30, help="eigenvalues λ1..λk (default 30)")
     parser.add_argument("--repeats", type=int, default=3, help="timing repeats (median)")
     parser.add_argument("--prep-meshes", type=int, default=12, help="meshes in the prep test")
+    parser.add_argument("--prep-k", type=int, default=60, help="K of the prep test (default 60)")
     parser.add_argument("--skip-prep", action="store_true", help="skip the prep throughput")
     parser.add_argument(
         "--ict-dir",
@@ -205,10 +207,10 @@ def main() -> None:
         for name, make in families.items():
             vertices, faces = make()
             print(
-                f"\nData preparation (compute_spectra, K=60, order 3), {name}, "
+                f"\nData preparation (compute_spectra, K={args.prep_k}, order 3), {name}, "
                 f"{vertices.shape[1]} vertices, {len(faces)} faces:\n"
             )
-            print("\n".join(bench_prep(vertices, faces, args.repeats)), flush=True)
+            print("\n".join(bench_prep(vertices, faces, args.repeats, args.prep_k)), flush=True)
 
 
 if __name__ == "__main__":

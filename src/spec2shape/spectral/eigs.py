@@ -372,7 +372,7 @@ def _longest_repeat(evals: np.ndarray) -> int:
 
 
 class BlockNoConvergence(RuntimeError):
-    """The block method reached ``BLOCK_MAX_RESTARTS`` or failed its final residual check."""
+    """The block method reached ``BLOCK_MAX_RESTARTS`` or failed its final checks."""
 
 
 def _m_orthonormalize(W, M, Vt, local=0, mv_local=None, null=None, second=True, probe=None):
