@@ -341,8 +341,8 @@ def point_cloud_spectrum(
                 f"point_cloud_spectrum: the local-triangulation graph has {n_comp} connected "
                 f"components; pass one component or a larger n_neighbors"
             )
-    evals, _ = smallest_eigenpairs(K, M, k + 1)
-    evals = np.asarray(evals[1 : k + 1], dtype=np.float64)
+    # Both Laplacians are graph-like (rows of K sum to zero): the constants are K's null space.
+    evals, _ = smallest_eigenpairs(K, M, k, nullspace=np.ones(K.shape[0]))
     if normalize == "area":
         evals = evals * float(M.diagonal().sum())
     return evals
