@@ -46,13 +46,13 @@ which trigger the deflated pass of ``verify="auto"`` (trimesh icosphere, subdivi
 jittered meshes have no such groups (octahedral and rotational symmetries give at most 3
 and 2 copies, below the block width). For n = 61 and b = 4 (cProfile, 1.86 s in all) the
 method spent 0.33 s factoring, 0.37 s in 51 solves, 0.29 s in sparse ``M`` products,
-~0.5 s in Gram–Schmidt and ~0.3 s in small dense work and the final residual check.
-Deflating the constant and skipping every other second round (``mesh_spectrum`` passes the
-null space) cut the face pencil's n = 60 time from 1.34 to 1.11 s (interleaved, median of
-6 faces; n = 30: 0.81 to 0.74 s), cProfile per face: factor 0.27 s, 48 solves 0.21 s,
-Gram–Schmidt 0.29 s + 0.18 s in ``M`` products, small dense work ~0.15 s. A
+~0.5 s in Gram–Schmidt and ~0.3 s in small dense work and the final residual check. A
 basis cap of 3n, 4n or 6n (+ 4b) gave 2.16, 2.19, 2.31 s (b = 8: 272, 256, 256 solves; 3n
-needs one restart). For small pencils ARPACK is as
+needs one restart). Deflating the constant and skipping every other second round
+(``mesh_spectrum`` passes the null space) cut the face pencil's n = 60 time from 1.34 to
+1.11 s (interleaved, median of 6 faces; a second run under load 1.61 to 1.38 s; n = 30:
+0.81 to 0.74 s), cProfile per face: factor 0.27 s, 48 solves 0.21 s, Gram–Schmidt 0.29 s
++ 0.18 s in ``M`` products, small dense work ~0.15 s. For small pencils ARPACK is as
 fast or faster (block width 8; n = 31 on jittered icosphere pencils: 642 DOFs 0.015 s vs 0.030 s,
 2 562 DOFs 0.054 vs 0.071 s, 5 762 DOFs 0.14 vs 0.14 s, 10 242 DOFs 0.26 vs 0.25 s), hence
 ``BLOCK_MIN_DOFS``.
@@ -473,8 +473,8 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null
     its eigenvalue ``μ₀ = 1/|σ|`` is by far the largest of ``A``, so it dominates the
     round-off that Gram–Schmidt must remove. ``A`` maps the M-orthogonal complement of ``Z``
     into itself, and the method runs there (every new block is projected off ``Z``), for the
-    ``n`` smallest non-zero eigenvalues (and needs ~6 % fewer solves: 192 instead of 204 for
-    n = 60 on the 44 344-DOF P3 pencil of an ICT-FaceKit face).
+    ``n`` smallest non-zero eigenvalues (and needs ~6 % fewer solves: 188–192 instead of 204
+    for n = 60 on the 44 344-DOF P3 pencils of ICT-FaceKit faces).
 
     With the null space deflated, the second Gram–Schmidt round runs on every other step
     only. In exact arithmetic a Lanczos block is M-orthogonal to all but the last two blocks;
@@ -483,10 +483,11 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null
     (semi-orthogonality, Simon 1984). The loss of a block that skipped the round,
     ``max |V_oldᵀ M q|``, is measured exactly at the next step as a by-product of that
     step's product with ``V`` (the ``probe`` of :func:`_m_orthonormalize`); above
-    ``SEMI_ORTHOGONALITY`` every later step reorthogonalises fully. Measured on the face
-    pencil: with the constant deflated the loss after a skipped round is 1e-15 – 4e-12 for
-    n = 30 – 100, without it 1e-9 – 2e-7 (the huge ``μ₀`` amplifies the round-off), hence
-    only with ``null``. A final check ``XᵀMX = I`` (``ORTHOGONALITY_CHECK``) guards the
+    ``SEMI_ORTHOGONALITY`` every later step reorthogonalises fully. Measured: with the
+    constant deflated the loss after a skipped round is 1e-15 – 4e-12 on the face pencil
+    for n = 30 – 100; without the deflation it is 1e-9 – 2e-7 already on the 642-DOF sphere
+    pencils of the test suite (the huge ``μ₀`` amplifies the round-off), hence only with
+    ``null``. A final check ``XᵀMX = I`` (``ORTHOGONALITY_CHECK``) guards the
     result either way: a spurious copy of a converged eigenpair would pass the residual
     check but not this one.
 
@@ -502,9 +503,9 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null
     # Ritz vectors of a restart and random fill-ins are coupled to the last block, so after
     # these the first Gram–Schmidt round covers the whole basis.
     full_first = True
-    # The second Gram–Schmidt round is skipped on every other step while the blocks stay
-    # semi-orthogonal; `unchecked` is the number of leading rows of V the last block was not
-    # orthogonalised against (None if it was against all).
+    # With a null space, the second Gram–Schmidt round is skipped on every other step while
+    # the blocks stay semi-orthogonal; `unchecked` is the number of leading rows of V the
+    # last block was not orthogonalised against (None if it was against all).
     alternate, unchecked = null is not None, None
     pending = rng.uniform(-1.0, 1.0, (N, block))  # columns to add without a T relation
     while True:
