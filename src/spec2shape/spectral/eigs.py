@@ -429,8 +429,9 @@ def _m_orthonormalize(W, M, Vt, local=0, mv_local=None, null=None, second=True, 
     MW = M @ W
     scale2 = float(np.max(np.einsum("ij,ij->j", W, MW)))  # max ‖w‖²_M
     omega = None
-    for first in (local, 0) if second or local == 0 else (local,):
-        if first == 0 and probe is not None:
+    rounds = (local, 0) if second or local == 0 else (local,)
+    for i, first in enumerate(rounds):
+        if probe is not None and first == 0 and i == len(rounds) - 1:
             both = (np.hstack([MW, probe[0]]).T @ Vt.T).T
             c, omega = both[:, :b], float(np.max(np.abs(both[: probe[1], b:]), initial=0.0))
         else:
