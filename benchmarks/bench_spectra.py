@@ -148,7 +148,7 @@ def cap_family(n_meshes: int) -> tuple[np.ndarray, np.ndarray]:
 
 def ict_family(raw_dir: str, n_meshes: int) -> tuple[np.ndarray, np.ndarray]:
     """Real faces in correspondence: ICT-FaceKit identities × expressions on a 5k template."""
-    from spec2shape.datasets.ict_facekit import (
+    from spec2shape.sources.ict_facekit import (
         ICTFaceConfig,
         load_face_model,
         sample_face_factors,

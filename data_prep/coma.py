@@ -30,8 +30,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.datasets.cli import add_prep_arguments, prep_kwargs, run_prep
-from spec2shape.datasets.coma import import_coma_mat, prepare_coma
+from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.coma import import_coma_mat, prepare_coma
 
 
 def main(argv: list[str] | None = None) -> int:

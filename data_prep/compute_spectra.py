@@ -15,7 +15,7 @@ import logging
 import sys
 
 from spec2shape.data.spectra import compute_spectra
-from spec2shape.datasets.cli import run_prep
+from spec2shape.sources.cli import run_prep
 
 
 def main(argv: list[str] | None = None) -> int:

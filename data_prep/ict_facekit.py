@@ -25,8 +25,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.datasets.cli import prep_kwargs, run_prep
-from spec2shape.datasets.ict_facekit import REGIONS, ICTFaceConfig, prepare_ict_face
+from spec2shape.sources.cli import prep_kwargs, run_prep
+from spec2shape.sources.ict_facekit import REGIONS, ICTFaceConfig, prepare_ict_face
 
 
 def _template(value: str) -> int | None:

@@ -23,8 +23,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.datasets.cli import add_prep_arguments, prep_kwargs, run_prep
-from spec2shape.datasets.mesh_folder import prepare_mesh_folder
+from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.mesh_folder import prepare_mesh_folder
 
 
 def _label(text: str) -> tuple[str, str]:

@@ -26,8 +26,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.datasets.cli import add_prep_arguments, prep_kwargs, run_prep
-from spec2shape.datasets.shapenet_wt import (
+from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.shapenet_wt import (
     DEFAULT_CLASSES,
     DEFAULT_OUTLIER_THRESHOLD,
     prepare_shapenet_wt,

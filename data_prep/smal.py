@@ -21,8 +21,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.datasets.cli import add_prep_arguments, prep_kwargs, run_prep
-from spec2shape.datasets.smal import SMAL_N_SHAPES, prepare_smal
+from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.smal import SMAL_N_SHAPES, prepare_smal
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -23,8 +23,8 @@ import argparse
 import sys
 from functools import partial
 
-from spec2shape.datasets.cli import prep_kwargs, run_prep
-from spec2shape.datasets.synthetic import (
+from spec2shape.sources.cli import prep_kwargs, run_prep
+from spec2shape.sources.synthetic import (
     Synthetic2DConfig,
     SyntheticConfig,
     prepare_synthetic,

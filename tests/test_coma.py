@@ -11,8 +11,8 @@ import trimesh
 
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import open_dataset
-from spec2shape.datasets import coma
 from spec2shape.geometry.io import save_mesh
+from spec2shape.sources import coma
 
 ROOT = Path(__file__).resolve().parents[1]
 

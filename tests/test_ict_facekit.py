@@ -12,14 +12,14 @@ import pytest
 import trimesh
 
 from spec2shape.data.store import open_dataset
-from spec2shape.datasets.ict_facekit import (
+from spec2shape.geometry.checks import check_manifold, connected_components
+from spec2shape.sources.ict_facekit import (
     ICTFaceConfig,
     find_obj,
     load_face_model,
     prepare_ict_face,
     sample_face_factors,
 )
-from spec2shape.geometry.checks import check_manifold, connected_components
 
 RAW = Path(
     os.environ.get(

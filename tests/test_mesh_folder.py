@@ -10,8 +10,8 @@ import pytest
 import trimesh
 
 from spec2shape.data.store import open_dataset
-from spec2shape.datasets import mesh_folder as mf
 from spec2shape.geometry.io import save_mesh
+from spec2shape.sources import mesh_folder as mf
 
 ROOT = Path(__file__).resolve().parents[1]
 SPHERE = trimesh.creation.icosphere(subdivisions=0)

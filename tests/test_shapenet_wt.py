@@ -9,8 +9,8 @@ import trimesh
 
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import open_dataset, write_dataset
-from spec2shape.datasets import shapenet_wt as sn
 from spec2shape.geometry.io import save_mesh
+from spec2shape.sources import shapenet_wt as sn
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -99,7 +99,7 @@ def test_process_mesh_decimates_and_samples(tmp_path):
 def test_prepare_prunes_with_logged_reasons(tmp_path, caplog):
     raw = tmp_path / "raw"
     _write_tree(raw)
-    with caplog.at_level(logging.WARNING, logger="spec2shape.datasets.shapenet_wt"):
+    with caplog.at_level(logging.WARNING, logger="spec2shape.sources.shapenet_wt"):
         out = sn.prepare_shapenet_wt(
             raw,
             tmp_path / "sn.h5",

@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import open_dataset
-from spec2shape.datasets import smal
+from spec2shape.sources import smal
 
 ROOT = Path(__file__).resolve().parents[1]
 RZ90 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])

@@ -11,7 +11,8 @@ import trimesh
 from scipy.special import jnp_zeros
 
 from spec2shape.data.store import open_dataset
-from spec2shape.datasets.synthetic import (
+from spec2shape.geometry.checks import check_manifold, connected_components
+from spec2shape.sources.synthetic import (
     SyntheticConfig,
     generate_synthetic,
     polygon_area,
@@ -23,7 +24,6 @@ from spec2shape.datasets.synthetic import (
     tube_faces,
     tube_vertices,
 )
-from spec2shape.geometry.checks import check_manifold, connected_components
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -11,7 +11,7 @@ n_points: null
 resample_points: false
 seed: 0
 prepare:
-  _target_: spec2shape.datasets.synthetic.prepare_synthetic
+  _target_: spec2shape.sources.synthetic.prepare_synthetic
   _partial_: true
   n_shapes: 2000
   poses_per_style: 5

@@ -11,7 +11,7 @@ n_points: null
 resample_points: false
 seed: 0
 prepare:
-  _target_: spec2shape.datasets.synthetic.prepare_synthetic2d
+  _target_: spec2shape.sources.synthetic.prepare_synthetic2d
   _partial_: true
   n_shapes: 2000
   n_boundary: 128

@@ -1,0 +1,101 @@
+"""Pieces shared by the ``data_prep/`` command-line scripts.
+
+:func:`add_prep_arguments` adds the spectrum and rebuild options most scripts take,
+:func:`prep_kwargs` turns them into the keyword arguments of the ``prepare_*`` functions, and
+:func:`run_prep` runs a preparation with logging set up, turning the expected failures (a
+missing file, bad input, failed spectra) into a logged error and exit status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from collections.abc import Callable
+
+from ..data.spectra import SpectraFailedError
+
+
+def add_prep_arguments(
+    parser: argparse.ArgumentParser,
+    *,
+    k: bool = True,
+    spectra: bool = True,
+    workers_help: str = "spectrum processes",
+) -> None:
+    """Add ``--k --order --workers --seed --overwrite --no-spectra --no-progress``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    k : bool
+        Add ``--k`` (eigenvalues stored, default 60); False where the script defines its own.
+    spectra : bool
+        Add ``--no-spectra`` (write shapes only).
+    workers_help : str
+        Help text of ``--workers`` (what the processes are used for).
+    """
+    if k:
+        parser.add_argument("--k", type=int, default=60, help="eigenvalues stored (default: 60)")
+    parser.add_argument(
+        "--order", type=int, default=3, choices=(1, 2, 3), help="FEM degree (default: 3)"
+    )
+    parser.add_argument("--workers", type=int, default=1, help=workers_help)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--overwrite", action="store_true", help="rebuild an existing --out")
+    if spectra:
+        parser.add_argument("--no-spectra", action="store_true", help="write shapes only")
+    parser.add_argument("--no-progress", action="store_true")
+
+
+def prep_kwargs(args: argparse.Namespace) -> dict:
+    """Keyword arguments of a ``prepare_*`` function from the :func:`add_prep_arguments` options.
+
+    Returns
+    -------
+    dict
+        ``K``, ``order``, ``workers``, ``seed``, ``overwrite`` and ``progress``, plus
+        ``spectra`` where the parser has ``--no-spectra``.
+    """
+    kwargs = dict(
+        K=args.k,
+        order=args.order,
+        workers=args.workers,
+        seed=args.seed,
+        overwrite=args.overwrite,
+        progress=not args.no_progress,
+    )
+    if hasattr(args, "no_spectra"):
+        kwargs["spectra"] = not args.no_spectra
+    return kwargs
+
+
+def run_prep(name: str, prepare: Callable[[], object], *, timed: bool = False) -> int:
+    """Set up logging and run ``prepare``; the exit status of a ``data_prep`` script.
+
+    Parameters
+    ----------
+    name : str
+        Logger name of the script's messages.
+    prepare : callable () -> object
+        Runs the preparation.
+    timed : bool
+        Log ``wrote <result> in <seconds> s`` afterwards (``prepare`` returns the file).
+
+    Returns
+    -------
+    int
+        0 on success; 1 if ``prepare`` raised ``FileNotFoundError``, ``ValueError`` or
+        :class:`~spec2shape.data.spectra.SpectraFailedError` (the message is logged).
+    """
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    log = logging.getLogger(name)
+    t0 = time.perf_counter()
+    try:
+        result = prepare()
+    except (FileNotFoundError, ValueError, SpectraFailedError) as exc:
+        log.error("%s", exc)
+        return 1
+    if timed:
+        log.info("wrote %s in %.1f s", result, time.perf_counter() - t0)
+    return 0

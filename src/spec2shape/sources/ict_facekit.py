@@ -1,0 +1,625 @@
+"""ICT-FaceKit (ICT Face Model Light) → a COMA-like dataset of synthetic faces.
+
+Raw data: the ``FaceXModel/`` folder of https://github.com/USC-ICT/ICT-FaceKit (MIT
+license): ``generic_neutral_mesh.obj``, 100 identity shapes ``identity000..099.obj`` and the
+expression blendshapes (ARKit names, listed in ``vertex_indices.json``), all on one topology
+of 26,719 vertices. Files may be plain ``*.obj`` (a clone of the repository) or
+``*.obj.gz``.
+
+Model. With ``x̄`` the neutral mesh, identity modes ``I_k = identity_k − x̄`` and expression
+modes ``E_j = expression_j − x̄`` (upstream's convention: the identity files are the PCA
+modes at +1 standard deviation, so weights ``~ N(0, 1)`` sample the identity distribution),
+every shape is
+
+    x = x̄ + s_id Σ_k α_k I_k + Σ_j β_j E_j,     α_k ~ N(0, 1),  β_j ∈ [0, 1] sparse,
+
+restricted to a face region (README "Face Area Details": narrow face vertices [0:6705] /
+polygons [0:6559], or full face [0:9408] / [0:9229]). The region's polygons are exactly the
+triangulated polygons whose vertices all lie in the region's vertex range (checked on the
+upstream files: no region polygon uses an outside vertex and no outside polygon uses only
+region vertices), so the region is cut by vertex range.
+
+COMA-like protocol. ``n_identities`` random identities; a fixed set of ``n_expression_types``
+expression prototypes (type 0 is neutral; the others activate 1..``max_active`` random
+blendshapes with weights in [0.5, 1]); each identity shows ``expressions_per_identity``
+distinct prototypes at a random intensity in [0.3, 1]. Identities are split 80/10/10, so
+test identities are never seen in training ("unseen subject").
+
+Resolution. ``template_vertices`` decimates the neutral region once (quadric decimation);
+every mode is carried over by the fixed barycentric coordinates of the decimated vertices
+on the full-resolution neutral, so all shapes stay in correspondence (as COMA's 3,931-vertex
+"noeye" faces). Test shapes additionally get independently decimated copies at
+``resolutions`` vertices (``variants/res1000`` etc., own connectivity and spectrum) and
+non-uniformly resampled surface points (``points_nonuniform``).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .common import build_or_resume
+
+__all__ = [
+    "REGIONS",
+    "FaceModel",
+    "ICTFaceConfig",
+    "find_obj",
+    "load_face_model",
+    "sample_face_factors",
+    "prepare_ict_face",
+]
+
+log = logging.getLogger(__name__)
+
+# Region name -> (number of vertices, number of polygons) from the upstream README.
+REGIONS = {"narrow": (6706, 6560), "full": (9409, 9230)}
+NEUTRAL = "generic_neutral_mesh"
+N_IDENTITY_FILES = 100
+# Expression modes whose largest vertex displacement inside the region is below this (in the
+# model's length unit, cm) move nothing there (e.g. eyeball rotations) and are dropped.
+_ZERO_MODE_TOL = 1e-6
+UPSTREAM = "https://github.com/USC-ICT/ICT-FaceKit"
+
+
+def layout_help(raw_dir) -> str:
+    """Human-readable description of the expected raw layout (used in errors and --help)."""
+    return (
+        f"expected an ICT-FaceKit 'FaceXModel' folder at {raw_dir} containing "
+        f"{NEUTRAL}.obj, identity000.obj .. identity099.obj, the expression blendshapes "
+        "(e.g. jawOpen.obj) and vertex_indices.json; each .obj may also be gzipped "
+        f"(name.obj.gz). Get it from {UPSTREAM} (MIT license): clone the repository and pass "
+        "its FaceXModel/ folder."
+    )
+
+
+def find_obj(raw_dir, name: str) -> Path:
+    """Path of ``<raw_dir>/<name>.obj`` or, failing that, ``<name>.obj.gz``.
+
+    Raises
+    ------
+    FileNotFoundError
+        Neither exists; the message names the folder, the file and the expected layout.
+    """
+    raw_dir = Path(raw_dir)
+    for candidate in (raw_dir / f"{name}.obj", raw_dir / f"{name}.obj.gz"):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError(
+        f"ICT-FaceKit file {name}.obj (or {name}.obj.gz) not found in {raw_dir}; "
+        + layout_help(raw_dir)
+    )
+
+
+def _expression_names(raw_dir: Path) -> list[str]:
+    """Expression blendshape names: from ``vertex_indices.json`` or, without it, the folder."""
+    index = raw_dir / "vertex_indices.json"
+    if index.is_file():
+        names = json.loads(index.read_text()).get("expressions")
+        if not isinstance(names, list) or not names:
+            raise ValueError(
+                f"{index}: field 'expressions' must be a non-empty list of blendshape names; "
+                "restore the upstream file."
+            )
+        return [str(n) for n in names]
+    stems = sorted({p.name.split(".obj")[0] for p in raw_dir.glob("*.obj*") if ".obj" in p.name})
+    return [s for s in stems if s != NEUTRAL and not s.startswith("identity")]
+
+
+def _load_vertices(path: Path) -> np.ndarray:
+    """File-order vertices of one OBJ (module level for the process pool)."""
+    from spec2shape.geometry.io import load_obj_raw
+
+    return load_obj_raw(path)[0]
+
+
+@dataclass
+class FaceModel:
+    """Linear face model restricted to a region.
+
+    Attributes
+    ----------
+    neutral : ndarray, float64, shape (n, 3)
+        Neutral face (cm).
+    faces : ndarray, int64, shape (m, 3)
+        Triangles shared by every shape.
+    identity_modes : ndarray, float64, shape (n_id, n, 3)
+    expression_modes : ndarray, float64, shape (n_ex, n, 3)
+    expression_names : list of str, length n_ex
+    region : str
+    """
+
+    neutral: np.ndarray
+    faces: np.ndarray
+    identity_modes: np.ndarray
+    expression_modes: np.ndarray
+    expression_names: list[str]
+    region: str
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.neutral.shape[0])
+
+    def shapes(self, identity_weights, expression_weights) -> np.ndarray:
+        """``x̄ + Σ α_k I_k + Σ β_j E_j`` for a batch of weights.
+
+        Parameters
+        ----------
+        identity_weights : array_like, float, shape (N, n_id)
+        expression_weights : array_like, float, shape (N, n_ex)
+
+        Returns
+        -------
+        ndarray, float64, shape (N, n, 3)
+        """
+        a = np.atleast_2d(np.asarray(identity_weights, dtype=np.float64))
+        b = np.atleast_2d(np.asarray(expression_weights, dtype=np.float64))
+        if a.shape[1] != len(self.identity_modes) or b.shape[1] != len(self.expression_modes):
+            raise ValueError(
+                f"weights must have shapes (N, {len(self.identity_modes)}) and "
+                f"(N, {len(self.expression_modes)}), got {a.shape} and {b.shape}."
+            )
+        return (
+            self.neutral
+            + np.einsum("bk,knd->bnd", a, self.identity_modes)
+            + np.einsum("bj,jnd->bnd", b, self.expression_modes)
+        )
+
+    def to_template(self, template_vertices: int) -> FaceModel:
+        """The same model on a decimated template, carried by barycentric coordinates.
+
+        The neutral face is decimated once to about ``template_vertices`` vertices; each
+        decimated vertex is expressed by barycentric coordinates of its closest point on the
+        full-resolution neutral, and since shapes are linear in the modes, applying the same
+        coordinates to the neutral and to every mode carries every shape over exactly.
+        """
+        from spec2shape.geometry.checks import check_manifold, connected_components
+        from spec2shape.geometry.remesh import apply_barycentric, barycentric_coordinates, decimate
+
+        src = f"ICT-FaceKit {self.region} region decimated to {template_vertices} vertices"
+        v_lo, f_lo = decimate(self.neutral, self.faces, int(template_vertices), source=src)
+        face_idx, bary = barycentric_coordinates(self.neutral, self.faces, v_lo)
+        n_comp, _ = connected_components(f_lo, len(v_lo))
+        if n_comp != 1:
+            raise ValueError(
+                f"{src}: the decimated template has {n_comp} connected components; choose a "
+                "larger template_vertices."
+            )
+        check_manifold(f_lo, source=src)
+
+        def carry(x):
+            return apply_barycentric(x, self.faces, face_idx, bary)
+
+        return FaceModel(
+            neutral=carry(self.neutral),
+            faces=np.asarray(f_lo, dtype=np.int64),
+            identity_modes=carry(self.identity_modes),
+            expression_modes=carry(self.expression_modes),
+            expression_names=list(self.expression_names),
+            region=self.region,
+        )
+
+
+def load_face_model(
+    raw_dir,
+    region: str = "narrow",
+    n_identity_modes: int = N_IDENTITY_FILES,
+    expressions: list[str] | None = None,
+    workers: int = 1,
+    progress: bool = False,
+) -> FaceModel:
+    """Read the neutral, identity and expression OBJs and build the region's linear model.
+
+    Parameters
+    ----------
+    raw_dir : path-like
+        The ``FaceXModel/`` folder.
+    region : {"narrow", "full"}
+    n_identity_modes : int
+        Use ``identity000 .. identity{n-1}`` (1..100).
+    expressions : list of str, optional
+        Blendshape names (default: all listed in ``vertex_indices.json``). Modes that do not
+        move any region vertex are dropped with a log message.
+    workers : int
+        Processes used to parse the OBJ files.
+    progress : bool
+
+    Returns
+    -------
+    FaceModel
+
+    Raises
+    ------
+    FileNotFoundError
+        Missing folder or file (message gives the expected layout and where to get it).
+    ValueError
+        Unknown region, a file with another vertex count than the neutral mesh, or a region
+        mesh that is not one manifold component.
+    """
+    from tqdm.auto import tqdm
+
+    from spec2shape.geometry.checks import check_manifold, connected_components, validate_mesh
+    from spec2shape.geometry.io import load_obj_raw
+
+    raw_dir = Path(raw_dir)
+    if region not in REGIONS:
+        raise ValueError(f"ICT-FaceKit: region must be one of {sorted(REGIONS)}, got {region!r}.")
+    if not raw_dir.is_dir():
+        raise FileNotFoundError(
+            f"ICT-FaceKit folder {raw_dir} does not exist; {layout_help(raw_dir)}"
+        )
+    if not 1 <= int(n_identity_modes) <= N_IDENTITY_FILES:
+        raise ValueError(
+            f"ICT-FaceKit: n_identity_modes must be in [1, {N_IDENTITY_FILES}], got "
+            f"{n_identity_modes}."
+        )
+    n_region, n_polygons = REGIONS[region]
+    neutral_path = find_obj(raw_dir, NEUTRAL)
+    neutral_all, faces_all = load_obj_raw(neutral_path)
+    if neutral_all.shape[0] < n_region:
+        raise ValueError(
+            f"{neutral_path}: {neutral_all.shape[0]} vertices, fewer than the {n_region} of the "
+            f"{region} face region; this is not the ICT Face Model topology. "
+            + layout_help(raw_dir)
+        )
+    faces = faces_all[(faces_all < n_region).all(axis=1)]
+    src = f"{neutral_path} ({region} face region)"
+    if not n_polygons <= faces.shape[0] <= 2 * n_polygons:
+        raise ValueError(
+            f"{src}: {faces.shape[0]} triangles cut by vertex range, expected the "
+            f"triangulation of {n_polygons} polygons; the file's topology differs from ICT-FaceKit."
+        )
+    neutral, faces = validate_mesh(neutral_all[:n_region], faces, source=src, dim=(3,))
+    if np.unique(faces).size != n_region:
+        raise ValueError(f"{src}: some region vertices are referenced by no triangle.")
+    check_manifold(faces, source=src)
+    n_comp, _ = connected_components(faces, n_region)
+    if n_comp != 1:
+        raise ValueError(f"{src}: the region has {n_comp} connected components, expected 1.")
+
+    names = [f"identity{k:03d}" for k in range(int(n_identity_modes))]
+    all_expressions = _expression_names(raw_dir)
+    chosen = list(all_expressions if expressions is None else expressions)
+    unknown = sorted(set(chosen) - set(all_expressions))
+    if unknown:
+        raise ValueError(
+            f"ICT-FaceKit: unknown expressions {unknown}; {raw_dir} provides {all_expressions}."
+        )
+    paths = [find_obj(raw_dir, n) for n in names + chosen]
+    if workers > 1:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            loaded = list(
+                tqdm(
+                    pool.map(_load_vertices, paths),
+                    total=len(paths),
+                    disable=not progress,
+                    desc="ICT-FaceKit OBJ files",
+                )
+            )
+    else:
+        loaded = [
+            _load_vertices(p)
+            for p in tqdm(paths, disable=not progress, desc="ICT-FaceKit OBJ files")
+        ]
+    modes = []
+    for path, verts in zip(paths, loaded, strict=True):
+        if verts.shape != neutral_all.shape:
+            raise ValueError(
+                f"{path}: {verts.shape[0]} vertices, expected {neutral_all.shape[0]} as in "
+                f"{neutral_path}; all ICT-FaceKit shapes must share the neutral topology."
+            )
+        modes.append(verts[:n_region] - neutral)
+    modes = np.stack(modes) if modes else np.zeros((0, n_region, 3))
+    identity_modes, expression_modes = modes[: len(names)], modes[len(names) :]
+    moving = np.abs(expression_modes).max(axis=(1, 2)) > _ZERO_MODE_TOL
+    if not moving.all():
+        log.info(
+            "ICT-FaceKit: expressions %s move no %s-region vertex; dropped",
+            [n for n, m in zip(chosen, moving, strict=True) if not m],
+            region,
+        )
+    return FaceModel(
+        neutral=neutral,
+        faces=faces,
+        identity_modes=identity_modes,
+        expression_modes=expression_modes[moving],
+        expression_names=[n for n, m in zip(chosen, moving, strict=True) if m],
+        region=region,
+    )
+
+
+@dataclass
+class ICTFaceConfig:
+    """Sizes and sampling parameters of the ICT face dataset (stored as provenance).
+
+    Attributes
+    ----------
+    region : {"narrow", "full"}
+    template_vertices : int or None
+        Decimated template size (None keeps the full-resolution region: 6,706 / 9,409).
+    n_identity_modes : int
+        Identity files used (1..100).
+    expressions : list of str or None
+        Blendshapes used (None: all in ``vertex_indices.json``).
+    n_identities : int
+        Synthetic identities (subjects).
+    n_expression_types : int
+        Expression prototypes shared by all identities (type 0 is neutral).
+    expressions_per_identity : int
+        Distinct prototypes per identity (≤ n_expression_types).
+    max_active : int
+        A prototype activates 1..max_active blendshapes.
+    identity_scale : float
+        ``s_id``: identity weights are ``N(0, s_id²)``.
+    intensity_range : (float, float)
+        Per-shape expression intensity multiplying the prototype weights.
+    resolutions : list of int
+        Vertex counts of the test-shape resolution variants.
+    point_fraction : float
+        Fraction of template vertices in the fixed ``point_index`` subset.
+    nonuniform_strength : float
+        Log max/min density ratio of the non-uniform test point clouds.
+    fractions : (float, float, float)
+        Identity split fractions (train, val, test).
+    """
+
+    region: str = "narrow"
+    template_vertices: int | None = 2000
+    n_identity_modes: int = N_IDENTITY_FILES
+    expressions: list[str] | None = None
+    n_identities: int = 100
+    n_expression_types: int = 12
+    expressions_per_identity: int = 5
+    max_active: int = 3
+    identity_scale: float = 1.0
+    intensity_range: tuple[float, float] = (0.3, 1.0)
+    resolutions: list[int] = field(default_factory=lambda: [1000, 500, 200])
+    point_fraction: float = 0.2
+    nonuniform_strength: float = 3.0
+    fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.region not in REGIONS:
+            raise ValueError(
+                f"ict_face: region must be one of {sorted(REGIONS)}, got {self.region!r}."
+            )
+        if not 1 <= self.expressions_per_identity <= self.n_expression_types:
+            raise ValueError(
+                f"ict_face: expressions_per_identity={self.expressions_per_identity} must lie in "
+                f"[1, n_expression_types={self.n_expression_types}]."
+            )
+        if self.n_identities < 1 or self.max_active < 1:
+            raise ValueError(
+                f"ict_face: n_identities={self.n_identities} and max_active={self.max_active} "
+                "must be >= 1."
+            )
+
+
+def sample_face_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_names: list[str]):
+    """Draw identities, expression prototypes and the per-shape assignment (deterministic).
+
+    Returns
+    -------
+    dict with
+        ``identity_weights`` (N, n_id_modes) float64, ``expression_weights`` (N, n_ex)
+        float64, ``intensity`` (N,) float64, ``identity`` (N,) int64, ``expression`` (N,)
+        int64 prototype id, ``expression_name`` (N,) str (``"neutral"`` or active blendshapes
+        joined by ``+``), with N = n_identities * expressions_per_identity, identity-major.
+    """
+    n_ex = len(expression_names)
+    id_rng, proto_rng, shape_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(3)
+    )
+    ids = id_rng.normal(0.0, cfg.identity_scale, (cfg.n_identities, n_id_modes))
+    prototypes = np.zeros((cfg.n_expression_types, n_ex))
+    proto_names = ["neutral"]
+    for t in range(1, cfg.n_expression_types):
+        n_active = int(proto_rng.integers(1, min(cfg.max_active, n_ex) + 1))
+        active = np.sort(proto_rng.choice(n_ex, size=n_active, replace=False))
+        prototypes[t, active] = proto_rng.uniform(0.5, 1.0, n_active)
+        proto_names.append("+".join(expression_names[j] for j in active))
+    per = cfg.expressions_per_identity
+    types = np.stack(
+        [
+            shape_rng.choice(cfg.n_expression_types, size=per, replace=False)
+            for _ in range(cfg.n_identities)
+        ]
+    ).ravel()
+    intensity = shape_rng.uniform(*cfg.intensity_range, types.size)
+    intensity[types == 0] = 0.0
+    identity = np.repeat(np.arange(cfg.n_identities), per)
+    return {
+        "identity_weights": ids[identity],
+        "expression_weights": prototypes[types] * intensity[:, None],
+        "intensity": intensity,
+        "identity": identity.astype(np.int64),
+        "expression": types.astype(np.int64),
+        "expression_name": np.asarray([proto_names[t] for t in types]),
+    }
+
+
+def _decimate_one(args):
+    """Decimate one test shape (module level for the process pool)."""
+    from spec2shape.geometry.remesh import decimate
+
+    vertices, faces, target, source = args
+    return decimate(vertices, faces, target, source=source)
+
+
+def prepare_ict_face(
+    raw_dir,
+    path,
+    region: str = "narrow",
+    template_vertices: int | None = 2000,
+    n_identities: int = 100,
+    expressions_per_identity: int = 5,
+    n_expression_types: int = 12,
+    max_active: int = 3,
+    identity_scale: float = 1.0,
+    n_identity_modes: int = N_IDENTITY_FILES,
+    expressions: list[str] | None = None,
+    resolutions=(1000, 500, 200),
+    point_fraction: float = 0.2,
+    nonuniform_strength: float = 3.0,
+    K: int = 60,
+    order: int = 3,
+    seed: int = 0,
+    workers: int = 2,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Build the ICT face dataset file and compute all spectra (resumable).
+
+    Parameters
+    ----------
+    raw_dir : path-like
+        ICT-FaceKit ``FaceXModel/`` folder (``*.obj`` or ``*.obj.gz``).
+    path : path-like
+        Output ``.h5`` file.
+    region, template_vertices, n_identities, expressions_per_identity, n_expression_types,
+    max_active, identity_scale, n_identity_modes, expressions, resolutions, point_fraction,
+    nonuniform_strength, seed
+        See :class:`ICTFaceConfig`.
+    K, order : int
+        Eigenvalues per shape and FEM order (3 = cubic).
+    workers : int
+        Processes for OBJ parsing, decimation and spectra.
+    overwrite, progress : bool
+
+    Returns
+    -------
+    Path
+
+    Notes
+    -----
+    The file holds ``vertices`` (N, n, 3) float32 in cm with shared ``faces``; ``split`` by
+    identity; ``labels/identity``, ``labels/expression`` (prototype id) and
+    ``labels/expression_name``; ``factors/identity_weights`` (N, n_id),
+    ``factors/expression_weights`` (N, n_ex), ``factors/intensity``; ``points`` =
+    ``vertices[:, point_index]`` with the fixed ``point_index``; ``variants/res<R>`` for each
+    resolution (test shapes, independently decimated, ``source_index`` = their rows); and
+    ``points_nonuniform`` (Nt, p, 3) float32 with ``points_nonuniform_source_index`` (Nt,)
+    int64: test shapes resampled with a smoothly varying density (seed ``seed + row``).
+    A rerun with the same arguments only computes missing spectra.
+    """
+    from spec2shape.data.store import write_dataset
+    from spec2shape.geometry.sampling import sample_surface_nonuniform, vertex_subset
+    from spec2shape.sources.common import matches_existing, random_split
+
+    path = Path(path)
+    cfg = ICTFaceConfig(
+        region=region,
+        template_vertices=template_vertices,
+        n_identity_modes=n_identity_modes,
+        expressions=None if expressions is None else list(expressions),
+        n_identities=n_identities,
+        n_expression_types=n_expression_types,
+        expressions_per_identity=expressions_per_identity,
+        max_active=max_active,
+        identity_scale=identity_scale,
+        resolutions=[int(r) for r in resolutions],
+        point_fraction=point_fraction,
+        nonuniform_strength=nonuniform_strength,
+        seed=seed,
+    )
+    params = {**asdict(cfg), "K": int(K)}
+    generator = "spec2shape.sources.ict_facekit.prepare_ict_face"
+
+    def build() -> None:
+        model = load_face_model(
+            raw_dir, region, n_identity_modes, cfg.expressions, workers=workers, progress=progress
+        )
+        if template_vertices is not None:
+            model = model.to_template(int(template_vertices))
+        fac = sample_face_factors(cfg, n_identity_modes, model.expression_names)
+        vertices = model.shapes(fac["identity_weights"], fac["expression_weights"])
+        split = random_split(len(vertices), cfg.fractions, seed=seed, groups=fac["identity"])
+        test_rows = np.flatnonzero(split == "test")
+        point_index = vertex_subset(model.n_vertices, fraction=point_fraction, seed=seed)
+        variants = {}
+        for res in cfg.resolutions:
+            jobs = [(vertices[i], model.faces, res, f"ict_face shape {i}") for i in test_rows]
+            if workers > 1:
+                ctx = multiprocessing.get_context("fork")
+                with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                    meshes = list(pool.map(_decimate_one, jobs, chunksize=8))
+            else:
+                meshes = [_decimate_one(j) for j in jobs]
+            variants[f"res{res}"] = {
+                "vertices": [m[0] for m in meshes],
+                "faces": [m[1] for m in meshes],
+                "source_index": test_rows,
+            }
+        nonuniform = np.stack(
+            [
+                sample_surface_nonuniform(
+                    vertices[i],
+                    model.faces,
+                    point_index.size,
+                    seed=seed + int(i),
+                    strength=nonuniform_strength,
+                )[0]
+                for i in test_rows
+            ]
+        )
+        write_dataset(
+            path,
+            vertices=vertices,
+            faces=model.faces,
+            K=K,
+            split=split,
+            labels={
+                "identity": fac["identity"],
+                "expression": fac["expression"],
+                "expression_name": fac["expression_name"],
+            },
+            factors={
+                "identity_weights": fac["identity_weights"],
+                "expression_weights": fac["expression_weights"],
+                "intensity": fac["intensity"],
+            },
+            points=vertices[:, point_index],
+            point_index=point_index,
+            variants=variants,
+            attrs={
+                "source": f"ICT-FaceKit FaceXModel ({UPSTREAM}, MIT license), {region} face",
+                "generator": generator,
+                "parameters": params,
+                "seed": int(seed),
+                "units": "cm",
+                "expression_modes": json.dumps(model.expression_names),
+            },
+            overwrite=True,
+        )
+        _write_nonuniform(path, nonuniform, test_rows, nonuniform_strength)
+
+    def complete(p: Path) -> bool:
+        return matches_existing(p, generator, params) and _has_nonuniform(p)
+
+    return build_or_resume(path, build, overwrite, order, workers, progress, reuse=complete)
+
+
+def _has_nonuniform(path: Path) -> bool:
+    """True if the last step of the file's construction (``points_nonuniform``) completed."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        return "points_nonuniform_source_index" in f
+
+
+def _write_nonuniform(path: Path, points: np.ndarray, rows: np.ndarray, strength: float) -> None:
+    """Add ``points_nonuniform`` (Nt, p, 3) and its source rows to a written dataset file."""
+    import h5py
+
+    with h5py.File(path, "r+") as f:
+        ds = f.create_dataset("points_nonuniform", data=points.astype(np.float32))
+        ds.attrs["sampler"] = "spec2shape.geometry.sampling.sample_surface_nonuniform"
+        ds.attrs["strength"] = float(strength)
+        f.create_dataset("points_nonuniform_source_index", data=np.asarray(rows, np.int64))

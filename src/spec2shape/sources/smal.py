@@ -1,0 +1,617 @@
+"""SMAL animals (Zuffi et al., CVPR 2017): shapes from the articulated quadruped model.
+
+The model file ``smal_CVPR2017.pkl`` is a Python-2 pickle of SMPL layout whose arrays are
+chumpy objects. It is read here without chumpy: :class:`ChumpyFreeUnpickler` resolves every
+``chumpy.*`` class to a stand-in that keeps the pickled state, and the stand-ins are then
+replaced by the numpy array they hold (chumpy's plain ``Ch`` stores its value in the state
+entry ``x``). Keys used (shapes for the released model):
+
+* ``v_template`` (3889, 3), ``f`` (7774, 3): template mesh (closed, genus 0);
+* ``shapedirs`` (3889, 3, 41): linear shape space, ``v = v_template + shapedirs · β``;
+* ``posedirs`` (3889, 3, 288), optional: pose-corrective blend shapes driven by the 32
+  non-root joints' ``R_j − I`` (9 entries each);
+* ``J_regressor`` (33, 3889), scipy sparse or dense: joint locations ``J = J_regressor · v``;
+* ``weights`` (3889, 33): skinning weights; ``kintree_table`` (2, 33): row 0 parent id,
+  row 1 joint id (the root's parent is an out-of-range id such as 2³²−1).
+
+``smal_CVPR2017_data.pkl`` holds the shape-space Gaussians of the five families the model
+was learnt from (``cluster_means`` (5, 41), ``cluster_cov`` (5, 41, 41)), in the order of
+:data:`SMAL_FAMILIES`.
+
+Generation (:func:`generate_smal`)
+----------------------------------
+``n_shapes`` animals (paper: 4,430) split equally over the families (886 each); per animal
+``β ~ N(μ_f, Σ_f)`` of its family (test animals optionally from ``N(μ_f, s·Σ_f)``, a
+higher-variance set for the matching test) and a random pose: the root rotation is zero
+(spectra are rotation invariant), every other joint rotates about a uniformly random axis
+by an angle uniform in ``[0, max_angle]`` (default 0.3 rad ≈ 17°, which keeps limbs, tail,
+neck and ears clear of self-intersection). Posing is linear blend skinning
+(:func:`lbs`) with Rodrigues' formula and the kinematic chain, in numpy.
+"""
+
+from __future__ import annotations
+
+import logging
+import pickle
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+from tqdm.auto import tqdm
+
+from ..geometry.sampling import vertex_subset
+from .common import build_or_resume, random_split
+
+__all__ = [
+    "SMAL_FAMILIES",
+    "SMAL_N_SHAPES",
+    "ChumpyFreeUnpickler",
+    "load_pickle",
+    "SMALModel",
+    "load_smal_model",
+    "load_smal_families",
+    "rodrigues",
+    "lbs",
+    "sample_betas",
+    "sample_poses",
+    "generate_smal",
+    "prepare_smal",
+]
+
+log = logging.getLogger(__name__)
+
+SMAL_FAMILIES = ("felidae", "canidae", "equidae", "bovidae", "hippopotamidae")
+SMAL_N_SHAPES = 4430
+SMAL_SOURCE = (
+    "smal_CVPR2017.pkl and smal_CVPR2017_data.pkl from the SMAL model download "
+    "(https://smal.is.tue.mpg.de, registration required; licence: research only)"
+)
+# Below this rotation angle (radians) Rodrigues' coefficients use their Taylor series.
+_SMALL_ANGLE = 1e-6
+
+
+# --------------------------------------------------------------------------------------------
+# chumpy-free unpickling
+# --------------------------------------------------------------------------------------------
+
+
+class _PickledState:
+    """Stand-in for an unavailable class: keeps the state pickle hands to ``__setstate__``."""
+
+    _origin = "?"
+
+    def __new__(cls, *args, **kwargs):
+        obj = super().__new__(cls)
+        obj.state = None
+        return obj
+
+    def __setstate__(self, state):
+        self.state = state
+
+
+class _ChumpyStandIn(_PickledState):
+    _origin = "chumpy"
+
+
+class _SparseStandIn(_PickledState):
+    _origin = "scipy.sparse"
+
+
+class ChumpyFreeUnpickler(pickle.Unpickler):
+    """Unpickler that needs neither chumpy nor the pickling scipy version.
+
+    ``chumpy.*`` classes and scipy's CSC/CSR matrix classes (whose module paths changed
+    across scipy versions) become stand-ins recording their pickled state; :func:`load_pickle`
+    turns them into numpy arrays / scipy matrices.
+    """
+
+    _SPARSE = {"csc_matrix": "csc", "csr_matrix": "csr", "csc_array": "csc", "csr_array": "csr"}
+
+    def find_class(self, module: str, name: str):
+        if module == "chumpy" or module.startswith("chumpy."):
+            return type(name, (_ChumpyStandIn,), {"_origin": f"{module}.{name}"})
+        if module.startswith("scipy.sparse") and name in self._SPARSE:
+            return type(name, (_SparseStandIn,), {"_origin": self._SPARSE[name]})
+        return super().find_class(module, name)
+
+
+def _resolve(obj, where: str):
+    """Replace stand-ins inside ``obj`` (dicts, lists, tuples) by arrays / sparse matrices."""
+    if isinstance(obj, dict):
+        return {k: _resolve(v, f"{where}[{k!r}]") for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return type(obj)(_resolve(v, f"{where}[{i}]") for i, v in enumerate(obj))
+    if isinstance(obj, _ChumpyStandIn):
+        state = obj.state if isinstance(obj.state, dict) else {}
+        if "x" not in state:
+            raise ValueError(
+                f"{where}: a pickled {obj._origin} object without a stored value 'x' (state "
+                f"keys {sorted(state)}); only plain chumpy.Ch arrays can be read without "
+                "chumpy. Re-export the model with numpy arrays."
+            )
+        return np.asarray(_resolve(state["x"], where))
+    if isinstance(obj, _SparseStandIn):
+        state = obj.state if isinstance(obj.state, dict) else {}
+        try:
+            parts = (state["data"], state["indices"], state["indptr"])
+            shape = tuple(state.get("_shape", state.get("shape")))
+        except (KeyError, TypeError) as err:
+            raise ValueError(
+                f"{where}: unreadable pickled sparse matrix (state keys {sorted(state)})"
+            ) from err
+        cls = sp.csc_matrix if obj._origin == "csc" else sp.csr_matrix
+        return cls(parts, shape=shape)
+    return obj
+
+
+def load_pickle(path: str | Path):
+    """Unpickle a (possibly Python-2, chumpy-holding) file without importing chumpy.
+
+    Returns
+    -------
+    object
+        The unpickled object with chumpy arrays as ``numpy.ndarray`` and sparse matrices as
+        scipy CSC/CSR matrices.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist; expected {SMAL_SOURCE}")
+    with open(path, "rb") as fh:
+        try:
+            # latin1 decodes Python 2 str payloads, including numpy array buffers.
+            obj = ChumpyFreeUnpickler(fh, encoding="latin1").load()
+        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError) as err:
+            raise ValueError(f"{path}: not a readable pickle ({err})") from err
+    return _resolve(obj, str(path))
+
+
+# --------------------------------------------------------------------------------------------
+# model
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SMALModel:
+    """An SMPL-layout linear blend skinning model.
+
+    Attributes
+    ----------
+    v_template : ndarray, float64, shape (n, 3)
+    faces : ndarray, int64, shape (m, 3)
+    shapedirs : ndarray, float64, shape (n, 3, n_betas)
+    posedirs : ndarray, float64, shape (n, 3, 9 * (J - 1)) or None
+    J_regressor : ndarray, float64, shape (J, n)
+    weights : ndarray, float64, shape (n, J)
+    parents : ndarray, int64, shape (J,)
+        Parent joint of each joint, -1 for the root.
+    """
+
+    v_template: np.ndarray
+    faces: np.ndarray
+    shapedirs: np.ndarray
+    posedirs: np.ndarray | None
+    J_regressor: np.ndarray
+    weights: np.ndarray
+    parents: np.ndarray
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.parents.shape[0])
+
+    @property
+    def n_betas(self) -> int:
+        return int(self.shapedirs.shape[2])
+
+
+def _parents_from_kintree(kintree: np.ndarray, where: str) -> np.ndarray:
+    """Parent column of every joint from a (2, J) kinematic tree table; validates the tree."""
+    kintree = np.asarray(kintree).astype(np.int64)
+    if kintree.ndim != 2 or kintree.shape[0] != 2:
+        raise ValueError(f"{where}: kintree_table must have shape (2, J), found {kintree.shape}")
+    col_of = {int(j): c for c, j in enumerate(kintree[1])}
+    parents = np.array([col_of.get(int(p), -1) for p in kintree[0]], dtype=np.int64)
+    roots = np.flatnonzero(parents < 0)
+    if roots.size != 1:
+        raise ValueError(
+            f"{where}: kintree_table must have exactly one root, found "
+            f"{roots.size} joints without a valid parent"
+        )
+    for j in range(parents.size):  # every chain must reach the root within J steps
+        k, steps = j, 0
+        while parents[k] >= 0 and steps <= parents.size:
+            k, steps = parents[k], steps + 1
+        if steps > parents.size:
+            raise ValueError(f"{where}: kintree_table has a cycle through joint {j}")
+    return parents
+
+
+def load_smal_model(path: str | Path) -> SMALModel:
+    """Read ``smal_CVPR2017.pkl`` (or any SMPL-layout model pickle) without chumpy.
+
+    Raises
+    ------
+    ValueError
+        Missing keys or inconsistent array shapes (the message names key and shapes).
+    """
+    data = load_pickle(path)
+    where = str(path)
+    if not isinstance(data, dict):
+        raise ValueError(f"{where}: expected a dict of model arrays, found {type(data).__name__}")
+    required = ("v_template", "f", "shapedirs", "J_regressor", "weights", "kintree_table")
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise ValueError(
+            f"{where}: keys {missing} missing (found {sorted(data)}); expected "
+            f"the SMAL model file {SMAL_SOURCE}"
+        )
+    v = np.asarray(data["v_template"], dtype=np.float64)
+    n = v.shape[0]
+    faces = np.asarray(data["f"]).astype(np.int64)
+    shapedirs = np.asarray(data["shapedirs"], dtype=np.float64)
+    reg = data["J_regressor"]
+    reg = np.asarray(reg.toarray() if sp.issparse(reg) else reg, dtype=np.float64)
+    weights = np.asarray(data["weights"], dtype=np.float64)
+    parents = _parents_from_kintree(data["kintree_table"], f"{where}: kintree_table")
+    J = parents.size
+    checks = [
+        ("v_template", v.shape, v.ndim == 2 and v.shape[1] == 3, "(n, 3)"),
+        (
+            "f",
+            faces.shape,
+            faces.ndim == 2 and faces.shape[1] == 3 and faces.min() >= 0 and faces.max() < n,
+            f"(m, 3) with indices in [0, {n})",
+        ),
+        (
+            "shapedirs",
+            shapedirs.shape,
+            shapedirs.ndim == 3 and shapedirs.shape[:2] == (n, 3),
+            f"({n}, 3, n_betas)",
+        ),
+        ("J_regressor", reg.shape, reg.shape == (J, n), f"({J}, {n})"),
+        ("weights", weights.shape, weights.shape == (n, J), f"({n}, {J})"),
+    ]
+    posedirs = None
+    if data.get("posedirs") is not None:
+        posedirs = np.asarray(data["posedirs"], dtype=np.float64)
+        checks.append(
+            (
+                "posedirs",
+                posedirs.shape,
+                posedirs.shape == (n, 3, 9 * (J - 1)),
+                f"({n}, 3, {9 * (J - 1)})",
+            )
+        )
+    for key, shape, ok, expected in checks:
+        if not ok:
+            raise ValueError(f"{where}: {key} has shape {shape}, expected {expected}")
+    return SMALModel(v, faces, shapedirs, posedirs, reg, weights, parents)
+
+
+def load_smal_families(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """Family shape Gaussians of ``smal_CVPR2017_data.pkl``.
+
+    Returns
+    -------
+    means : ndarray, float64, shape (F, n_betas)
+    covs : ndarray, float64, shape (F, n_betas, n_betas)
+    """
+    data = load_pickle(path)
+    if not isinstance(data, dict) or not {"cluster_means", "cluster_cov"} <= set(data):
+        found = sorted(data) if isinstance(data, dict) else type(data).__name__
+        raise ValueError(
+            f"{path}: expected keys 'cluster_means' and 'cluster_cov' (found "
+            f"{found}); expected {SMAL_SOURCE}"
+        )
+    means = np.stack([np.asarray(m, dtype=np.float64).ravel() for m in data["cluster_means"]])
+    covs = np.stack([np.asarray(c, dtype=np.float64) for c in data["cluster_cov"]])
+    F, nb = means.shape
+    if covs.shape != (F, nb, nb):
+        raise ValueError(
+            f"{path}: cluster_cov has shape {covs.shape}, expected {(F, nb, nb)} "
+            f"to match cluster_means {means.shape}"
+        )
+    return means, covs
+
+
+# --------------------------------------------------------------------------------------------
+# skinning
+# --------------------------------------------------------------------------------------------
+
+
+def rodrigues(rotvec) -> np.ndarray:
+    """Rotation matrices of axis-angle vectors (Rodrigues' formula).
+
+    ``R = I + (sin θ / θ) [r]× + ((1 − cos θ) / θ²) [r]×²`` with ``θ = |r|`` and ``[r]×``
+    the cross-product matrix; the two coefficients switch to their Taylor series near 0.
+
+    Parameters
+    ----------
+    rotvec : array_like, shape (..., 3)
+        Axis × angle (radians).
+
+    Returns
+    -------
+    ndarray, float64, shape (..., 3, 3)
+    """
+    r = np.asarray(rotvec, dtype=np.float64)
+    theta = np.linalg.norm(r, axis=-1)[..., None, None]
+    small = theta < _SMALL_ANGLE
+    t = np.where(small, 1.0, theta)
+    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(t) / t)
+    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(t)) / t**2)
+    x, y, z = r[..., 0], r[..., 1], r[..., 2]
+    zero = np.zeros_like(x)
+    K = np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=-1).reshape(r.shape[:-1] + (3, 3))
+    return np.eye(3) + a * K + b * (K @ K)
+
+
+def lbs(model: SMALModel, betas, pose) -> np.ndarray:
+    """Posed vertices of the model (SMPL-style linear blend skinning).
+
+    1. shape: ``v_s = v_template + shapedirs[..., :len(β)] · β``;
+    2. joints: ``J = J_regressor · v_s``;
+    3. pose correctives: ``v_p = v_s + posedirs · vec(R_j − I, j ≥ 1)``;
+    4. chain: ``G_root = [R_root | J_root]``, ``G_j = G_parent · [R_j | J_j − J_parent]``;
+    5. skinning: ``v = Σ_j w_j G_j [I | −J_j] [v_p; 1]`` (each joint moves the rest-pose
+       vertices relative to its rest position).
+
+    Parameters
+    ----------
+    model : SMALModel
+    betas : array_like, shape (b,), b <= model.n_betas
+    pose : array_like, shape (J, 3)
+        Axis-angle rotation of every joint relative to its parent (radians).
+
+    Returns
+    -------
+    ndarray, float64, shape (n, 3)
+    """
+    betas = np.asarray(betas, dtype=np.float64).ravel()
+    pose = np.asarray(pose, dtype=np.float64)
+    J = model.n_joints
+    if betas.size > model.n_betas:
+        raise ValueError(
+            f"lbs: {betas.size} betas for a model with {model.n_betas} shape directions"
+        )
+    if pose.shape != (J, 3):
+        raise ValueError(f"lbs: pose must have shape ({J}, 3), found {pose.shape}")
+    v_shaped = model.v_template + model.shapedirs[:, :, : betas.size] @ betas
+    joints = model.J_regressor @ v_shaped
+    R = rodrigues(pose)
+    v_posed = v_shaped
+    if model.posedirs is not None:
+        v_posed = v_shaped + model.posedirs @ (R[1:] - np.eye(3)).reshape(-1)
+    G = np.zeros((J, 4, 4))
+    for j in _topological_order(model.parents):
+        local = np.eye(4)
+        local[:3, :3] = R[j]
+        p = model.parents[j]
+        local[:3, 3] = joints[j] - (joints[p] if p >= 0 else 0.0)
+        G[j] = G[p] @ local if p >= 0 else local
+    # Remove the rest pose: A_j = G_j · [I | −J_j].
+    A = G.copy()
+    A[:, :3, 3] -= np.einsum("jab,jb->ja", G[:, :3, :3], joints)
+    T = (model.weights @ A.reshape(J, 16)).reshape(-1, 4, 4)
+    return np.einsum("nab,nb->na", T[:, :3, :3], v_posed) + T[:, :3, 3]
+
+
+def _topological_order(parents: np.ndarray) -> list[int]:
+    """Joints ordered so every parent precedes its children."""
+    children: dict[int, list[int]] = {}
+    for j, p in enumerate(parents):
+        children.setdefault(int(p), []).append(j)
+    order, stack = [], list(children.get(-1, []))
+    while stack:
+        j = stack.pop()
+        order.append(j)
+        stack.extend(children.get(j, []))
+    return order
+
+
+# --------------------------------------------------------------------------------------------
+# sampling
+# --------------------------------------------------------------------------------------------
+
+
+def sample_betas(mean, cov, n: int, rng: np.random.Generator, scale: float = 1.0) -> np.ndarray:
+    """``n`` draws of ``N(mean, scale · cov)`` (eigen-decomposition; tiny negative
+    eigenvalues of a numerically indefinite covariance are clipped to 0).
+
+    Returns
+    -------
+    ndarray, float64, shape (n, len(mean))
+    """
+    mean = np.asarray(mean, dtype=np.float64)
+    cov = np.asarray(cov, dtype=np.float64)
+    w, U = np.linalg.eigh(0.5 * (cov + cov.T))
+    if w.min() < -1e-8 * max(w.max(), 1e-300):
+        raise ValueError(
+            f"family covariance is not positive semi-definite (eigenvalue {w.min():.3g})"
+        )
+    root = U * np.sqrt(np.clip(w, 0.0, None) * scale)
+    return mean + rng.standard_normal((n, mean.size)) @ root.T
+
+
+def sample_poses(
+    n_joints: int, n: int, rng: np.random.Generator, max_angle: float = 0.3
+) -> np.ndarray:
+    """Random poses: root fixed, other joints about a uniform random axis by an angle
+    uniform in ``[0, max_angle]`` radians.
+
+    Returns
+    -------
+    ndarray, float64, shape (n, n_joints, 3)
+        Axis-angle vectors.
+    """
+    axis = rng.standard_normal((n, n_joints, 3))
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    angle = rng.uniform(0.0, max_angle, (n, n_joints, 1))
+    pose = axis * angle
+    pose[:, 0] = 0.0
+    return pose
+
+
+def generate_smal(
+    model: SMALModel,
+    means: np.ndarray,
+    covs: np.ndarray,
+    *,
+    n_shapes: int = SMAL_N_SHAPES,
+    fractions: Sequence[float] = (0.8, 0.1, 0.1),
+    test_cov_scale: float = 1.0,
+    max_angle: float = 0.3,
+    seed: int = 0,
+    progress: bool = True,
+) -> dict[str, np.ndarray]:
+    """Sample SMAL animals (see the module docstring).
+
+    Parameters
+    ----------
+    model : SMALModel
+    means, covs : ndarray, shapes (F, b), (F, b, b)
+        Family Gaussians (:func:`load_smal_families`), ``b <= model.n_betas``.
+    n_shapes : int
+        Total animals, split as equally as possible over the F families (the first
+        ``n_shapes % F`` families get one more).
+    fractions : (train, val, test)
+        Split fractions, applied within each family.
+    test_cov_scale : float
+        Test animals' betas are drawn from ``N(μ_f, test_cov_scale · Σ_f)``.
+    max_angle : float
+        Pose bound, radians.
+    seed : int
+    progress : bool
+
+    Returns
+    -------
+    dict
+        ``vertices`` (N, n, 3) float32, ``betas`` (N, b), ``pose`` (N, J, 3), ``family``
+        (N,) int64, ``split`` (N,) str.
+    """
+    F, b = means.shape
+    if b > model.n_betas:
+        raise ValueError(
+            f"family Gaussians have {b} betas, the model only {model.n_betas} shape directions"
+        )
+    ss_split, ss_beta, ss_pose = np.random.SeedSequence(seed).spawn(3)
+    counts = np.full(F, n_shapes // F) + (np.arange(F) < n_shapes % F)
+    family = np.repeat(np.arange(F), counts)
+    split = np.empty(n_shapes, dtype=object)
+    split_seeds = ss_split.generate_state(F)
+    for f in range(F):
+        rows = np.flatnonzero(family == f)
+        split[rows] = random_split(rows.size, fractions, int(split_seeds[f]))
+    rng_beta = np.random.default_rng(ss_beta)
+    betas = np.empty((n_shapes, b))
+    for f in range(F):
+        for is_test in (False, True):
+            rows = np.flatnonzero((family == f) & ((split == "test") == is_test))
+            scale = test_cov_scale if is_test else 1.0
+            betas[rows] = sample_betas(means[f], covs[f], rows.size, rng_beta, scale)
+    pose = sample_poses(model.n_joints, n_shapes, np.random.default_rng(ss_pose), max_angle)
+    vertices = np.empty((n_shapes, model.v_template.shape[0], 3), dtype=np.float32)
+    for i in tqdm(range(n_shapes), desc="posing SMAL", disable=not progress):
+        vertices[i] = lbs(model, betas[i], pose[i])
+    return {
+        "vertices": vertices,
+        "betas": betas,
+        "pose": pose,
+        "family": family,
+        "split": split.astype(str),
+    }
+
+
+def prepare_smal(
+    model_path: str | Path,
+    data_path: str | Path,
+    out: str | Path,
+    *,
+    n_shapes: int = SMAL_N_SHAPES,
+    fractions: Sequence[float] = (0.8, 0.1, 0.1),
+    test_cov_scale: float = 1.0,
+    max_angle: float = 0.3,
+    point_fraction: float = 0.2,
+    K: int = 60,
+    order: int = 3,
+    workers: int = 1,
+    seed: int = 0,
+    overwrite: bool = False,
+    spectra: bool = True,
+    progress: bool = True,
+) -> Path:
+    """Generate the SMAL dataset file, then its spectra (resumes if ``out`` exists).
+
+    Parameters
+    ----------
+    model_path, data_path : path-like
+        ``smal_CVPR2017.pkl`` and ``smal_CVPR2017_data.pkl``.
+    out : path-like
+    n_shapes, fractions, test_cov_scale, max_angle, seed :
+        See :func:`generate_smal`.
+    point_fraction : float
+        Fraction of vertices in the fixed point-cloud subset (``points``, ``point_index``).
+    K, order, workers, overwrite, spectra, progress :
+        As for the other preparation functions.
+
+    Returns
+    -------
+    Path
+    """
+    from ..data.store import write_dataset
+
+    out = Path(out)
+
+    def build() -> None:
+        model = load_smal_model(model_path)
+        means, covs = load_smal_families(data_path)
+        if means.shape[0] != len(SMAL_FAMILIES):
+            log.warning(
+                "%s: %d families (SMAL has %d); naming them family<i>",
+                data_path,
+                means.shape[0],
+                len(SMAL_FAMILIES),
+            )
+            names = [f"family{i}" for i in range(means.shape[0])]
+        else:
+            names = list(SMAL_FAMILIES)
+        gen = generate_smal(
+            model,
+            means,
+            covs,
+            n_shapes=n_shapes,
+            fractions=fractions,
+            test_cov_scale=test_cov_scale,
+            max_angle=max_angle,
+            seed=seed,
+            progress=progress,
+        )
+        point_index = vertex_subset(model.v_template.shape[0], point_fraction, seed)
+        write_dataset(
+            out,
+            vertices=gen["vertices"],
+            faces=model.faces,
+            K=K,
+            split=gen["split"],
+            labels={"family": np.asarray(names)[gen["family"]]},
+            factors={"betas": gen["betas"], "pose": gen["pose"]},
+            points=gen["vertices"][:, point_index],
+            point_index=point_index,
+            attrs={
+                "source": f"{Path(model_path).resolve()}; {Path(data_path).resolve()}",
+                "generator": "spec2shape.sources.smal.prepare_smal",
+                "parameters": {
+                    "n_shapes": n_shapes,
+                    "fractions": list(fractions),
+                    "test_cov_scale": test_cov_scale,
+                    "max_angle": max_angle,
+                    "point_fraction": point_fraction,
+                    "families": names,
+                },
+                "seed": seed,
+            },
+            overwrite=overwrite,
+        )
+
+    return build_or_resume(out, build, overwrite, order, workers, progress, spectra)

@@ -1,0 +1,512 @@
+"""Synthetic 3D family ("synthetic"): articulated tubes with known style and pose factors.
+
+-----------------------
+Every shape is one tube of revolution-like cross-section swept along a centreline,
+
+    X(u, φ) = c(u) + ρ(u) R(u) (e_a cos φ · x̂ + e_b sin φ · ŷ),        u ∈ [0, L], φ ∈ [0, 2π),
+
+where ``c`` is the centreline parametrised by arc length, ``R(u)`` its rotation-minimising
+frame (``R(u) ẑ = c'(u)``), ``ρ`` the radius profile and ``(e_a, e_b)`` the semi-axes of the
+elliptic cross-section. Two groups of factors drive it:
+
+* **style** (intrinsic; changes the metric and so the spectrum): length ``L``, base radius
+  ``r0``, cross-section ellipticity ``e`` (``e_a = e``, ``e_b = 1/e``, so the section area is
+  kept) and the radius profile ``ρ(u) = r0 (1 + Σ_m p_m cos(mπu/L))``;
+* **pose** (articulation; near-isometric): the centreline is straight except at two joints
+  at 1/3 and 2/3 of the length, where it bends smoothly by an angle ``θ_j`` about an axis
+  at azimuth ``α_j`` in the body frame. Bending a tube of radius ``ρ`` with curvature ``κ``
+  stretches its surface by a factor ``1 - κρ cos φ`` around the section: the first-order
+  change averages out over ``φ`` (the area is unchanged), so eigenvalues move only at
+  second order in ``κρ`` — much less than under a style change of the same magnitude.
+
+The closed variant ends in rounded caps (``ρ`` multiplied by ``√(1-(1-u/h)²)`` near each
+end) meeting in one pole vertex per end: a genus-0, watertight, consistently (outward)
+oriented surface. The open variant drops caps and poles: a tube with two boundary loops.
+
+Connectivity is shared by all shapes of a variant: vertex ``1 + i·n_around + j`` (closed) or
+``i·n_around + j`` (open) is ring ``i``, angle ``2πj/n_around``; rings are spaced uniformly in
+arc length along the style's meridian, so all poses of one style place ring ``i`` at the same
+distance along the surface.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..common import build_or_resume, matches_existing, random_split
+
+__all__ = [
+    "TubeStyle",
+    "TubePose",
+    "SyntheticConfig",
+    "tube_faces",
+    "tube_vertices",
+    "sample_tube_factors",
+    "generate_synthetic",
+    "prepare_synthetic",
+]
+
+log = logging.getLogger(__name__)
+
+# Joint centres as fractions of the tube length, and the joint window width (fraction of L):
+# the windows [f - w/2, f + w/2] must not overlap each other nor the end caps.
+JOINT_FRACTIONS = (1.0 / 3.0, 2.0 / 3.0)
+JOINT_WIDTH = 0.3
+# Number of samples of the dense grids used to integrate the centreline and the meridian
+# arc length before interpolating at the ring positions.
+_DENSE = 4001
+
+
+@dataclass(frozen=True)
+class TubeStyle:
+    """Intrinsic (metric-changing) parameters of one tube.
+
+    Attributes
+    ----------
+    length : float
+        Centreline length ``L`` (arbitrary length units).
+    radius : float
+        Base radius ``r0``.
+    ellipticity : float
+        Semi-axis ratio factor ``e``: the section is an ellipse with semi-axes
+        ``r e`` and ``r / e``.
+    profile : tuple of float
+        Cosine coefficients ``p_1..p_M`` of the relative radius profile.
+    """
+
+    length: float
+    radius: float
+    ellipticity: float
+    profile: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class TubePose:
+    """Articulation of one tube: bend angle (radians) and bend azimuth (radians) per joint."""
+
+    bend: tuple[float, ...]
+    azimuth: tuple[float, ...]
+
+
+@dataclass
+class SyntheticConfig:
+    """Parameters of the 3D synthetic family (stored as provenance in the file).
+
+    Attributes
+    ----------
+    n_styles, poses_per_style : int
+        The dataset holds ``n_styles * poses_per_style`` shapes: every style in several poses.
+    n_rings, n_around : int
+        Tube resolution: ``n_rings * n_around`` ring vertices (+2 poles when closed).
+    variant : {"closed", "open"}
+    length_range, radius_range, ellipticity_range : (float, float)
+        Ranges of the style factors (uniform; the ellipticity log-uniform, so ``e`` and
+        ``1/e`` are equally likely).
+    profile_amplitude : float
+        ``p_m ~ U(-a/m, a/m)``; with three terms ``ρ ≥ (1 - 1.83 a) r0`` (0.72 r0 at 0.15).
+    n_profile : int
+        Number of profile coefficients ``M``.
+    max_bend : float
+        Bend angles ``θ_j ~ U(-max_bend, max_bend)`` radians; with the joint window of 30 %
+        of ``L ≥ 3.5`` the bend curvature is ``κ ≤ 1.0`` and ``κρ ≤ 0.64`` on the thickest
+        tubes, so the inner side of a bend never folds.
+    seed : int
+        Seed of factors, split and point subset.
+    fractions : (float, float, float)
+        Train/val/test fractions.
+    split_by : {"shape", "style"}
+        Split shapes at random, or whole styles (test styles unseen in training).
+    point_fraction : float
+        Fraction of vertices in the fixed ``point_index`` subset.
+    """
+
+    n_styles: int = 400
+    poses_per_style: int = 5
+    n_rings: int = 24
+    n_around: int = 16
+    variant: str = "closed"
+    length_range: tuple[float, float] = (3.5, 5.5)
+    radius_range: tuple[float, float] = (0.25, 0.4)
+    ellipticity_range: tuple[float, float] = (0.8, 1.25)
+    profile_amplitude: float = 0.15
+    n_profile: int = 3
+    max_bend: float = float(np.deg2rad(60.0))
+    seed: int = 0
+    fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)
+    split_by: str = "shape"
+    point_fraction: float = 0.2
+
+    def __post_init__(self):
+        if self.variant not in ("closed", "open"):
+            raise ValueError(
+                f"synthetic: variant must be 'closed' or 'open', got {self.variant!r}."
+            )
+        if self.split_by not in ("shape", "style"):
+            raise ValueError(
+                f"synthetic: split_by must be 'shape' or 'style', got {self.split_by!r}."
+            )
+        if self.n_rings < 3 or self.n_around < 3:
+            raise ValueError(
+                f"synthetic: n_rings={self.n_rings} and n_around={self.n_around} must both be "
+                ">= 3 for a valid tube mesh."
+            )
+        if self.n_styles < 1 or self.poses_per_style < 1:
+            raise ValueError(
+                f"synthetic: n_styles={self.n_styles} and poses_per_style="
+                f"{self.poses_per_style} must both be >= 1."
+            )
+
+    @property
+    def n_shapes(self) -> int:
+        return self.n_styles * self.poses_per_style
+
+    @property
+    def n_vertices(self) -> int:
+        return self.n_rings * self.n_around + (2 if self.variant == "closed" else 0)
+
+
+def tube_faces(n_rings: int, n_around: int, closed: bool) -> np.ndarray:
+    """Triangles of the tube grid, oriented so that normals point outward.
+
+    Parameters
+    ----------
+    n_rings, n_around : int
+    closed : bool
+        Add a pole vertex at each end (index 0 and the last index) closing the tube.
+
+    Returns
+    -------
+    faces : ndarray, int64, shape (2 n_around (n_rings - 1) + 2 n_around · closed, 3)
+
+    Notes
+    -----
+    With ``∂φ`` the direction of increasing ring angle and ``∂u`` that of increasing ring
+    index, the triangle (i, j), (i, j+1), (i+1, j) has normal ``∂φ × ∂u``, which points away
+    from the centreline for the right-handed section ``(cos φ, sin φ)`` around ``+ẑ``.
+    """
+    off = 1 if closed else 0
+    i, j = np.meshgrid(np.arange(n_rings - 1), np.arange(n_around), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    jn = (j + 1) % n_around
+    a = off + i * n_around + j
+    b = off + i * n_around + jn
+    c = off + (i + 1) * n_around + j
+    d = off + (i + 1) * n_around + jn
+    faces = [np.stack([a, b, c], 1), np.stack([b, d, c], 1)]
+    if closed:
+        j = np.arange(n_around)
+        jn = (j + 1) % n_around
+        first = off + j
+        last = off + (n_rings - 1) * n_around + j
+        end_pole = off + n_rings * n_around
+        faces.append(np.stack([np.zeros_like(j), off + jn, first], 1))
+        faces.append(
+            np.stack([last, off + (n_rings - 1) * n_around + jn, np.full_like(j, end_pole)], 1)
+        )
+    return np.concatenate(faces).astype(np.int64)
+
+
+def _axis_angle_matrices(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Rotation matrices about one unit ``axis`` (3,) by ``angles`` (s,) → (s, 3, 3)."""
+    x, y, z = axis
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    s = np.sin(angles)[:, None, None]
+    c = np.cos(angles)[:, None, None]
+    # Rodrigues: R = I + sin t K + (1 - cos t) K².
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+def _frames(s: np.ndarray, length: float, pose: TubePose) -> np.ndarray:
+    """Rotation-minimising frames ``R(s)`` (len(s), 3, 3) of the articulated centreline.
+
+    Joint ``j`` turns the frame by ``θ_j G_j(s)`` about the body-frame axis
+    ``(cos α_j, sin α_j, 0)``, with ``G_j`` a linear ramp over the joint window: a circular
+    arc of curvature ``κ = θ_j / (w L)``, the smallest peak curvature for a given turn (so the
+    smallest metric distortion ``κρ``); the tangent stays continuous. The windows do
+    not overlap, so inside a window the curve is planar and the rotation about the fixed
+    (binormal) axis is exactly the rotation-minimising frame; composing body-frame rotations
+    on the right turns later joints with the already bent body.
+    """
+    frames = np.broadcast_to(np.eye(3), (s.size, 3, 3)).copy()
+    half = 0.5 * JOINT_WIDTH * length
+    for f, bend, az in zip(JOINT_FRACTIONS, pose.bend, pose.azimuth, strict=True):
+        centre = f * length
+        g = np.clip((s - (centre - half)) / (2.0 * half), 0.0, 1.0)
+        axis = np.array([np.cos(az), np.sin(az), 0.0])
+        frames = frames @ _axis_angle_matrices(axis, bend * g)
+    return frames
+
+
+def _radius_profile(u: np.ndarray, style: TubeStyle, closed: bool) -> np.ndarray:
+    """Mean section radius ``ρ(u)`` (same units as ``u``), with round caps when closed."""
+    length = style.length
+    rho = np.ones_like(u)
+    for m, p in enumerate(style.profile, start=1):
+        rho += p * np.cos(m * np.pi * u / length)
+    rho *= style.radius
+    if closed:
+        # Cap height h = r0: near each end ρ follows a quarter ellipse, which reaches the
+        # axis with a vertical tangent (a smooth pole) and joins the tube with slope 0.
+        h = style.radius
+        d = np.minimum(u, length - u)
+        near = d < h
+        rho[near] *= np.sqrt(1.0 - (1.0 - d[near] / h) ** 2)
+    return rho
+
+
+def _ring_positions(style: TubeStyle, n_rings: int, closed: bool) -> np.ndarray:
+    """Axial positions of the rings, equally spaced in meridian arc length.
+
+    Returns ``u`` of shape (n_rings + 2,) including the poles (closed) or (n_rings,) (open).
+    """
+    u = np.linspace(0.0, style.length, _DENSE)
+    rho = _radius_profile(u, style, closed)
+    seg = np.hypot(np.diff(u), np.diff(rho))
+    arc = np.concatenate([[0.0], np.cumsum(seg)])
+    n_pts = n_rings + 2 if closed else n_rings
+    targets = np.linspace(0.0, arc[-1], n_pts)
+    return np.interp(targets, arc, u)
+
+
+def tube_vertices(style: TubeStyle, pose: TubePose, n_rings: int, n_around: int, closed: bool):
+    """Vertex positions of one tube, in the connectivity of :func:`tube_faces`.
+
+    Parameters
+    ----------
+    style : TubeStyle
+    pose : TubePose
+    n_rings, n_around : int
+    closed : bool
+
+    Returns
+    -------
+    vertices : ndarray, float64, shape (n_rings * n_around + 2 * closed, 3)
+        Centred at the centroid of the vertices; the unbent tube runs along +z.
+    """
+    u = _ring_positions(style, n_rings, closed)
+    # Integrate the centreline c(u) = ∫ R(t) ẑ dt on a dense grid (trapezoid rule), then
+    # interpolate it at the ring positions.
+    dense = np.linspace(0.0, style.length, _DENSE)
+    tangent = _frames(dense, style.length, pose)[:, :, 2]
+    steps = 0.5 * (tangent[1:] + tangent[:-1]) * np.diff(dense)[:, None]
+    line = np.concatenate([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+    centre = np.stack([np.interp(u, dense, line[:, a]) for a in range(3)], axis=1)
+    frames = _frames(u, style.length, pose)
+    rho = _radius_profile(u, style, closed)
+    phi = 2.0 * np.pi * np.arange(n_around) / n_around
+    section = np.stack(
+        [style.ellipticity * np.cos(phi), np.sin(phi) / style.ellipticity, np.zeros_like(phi)],
+        axis=1,
+    )  # (n_around, 3), in the body frame
+    rings = centre[:, None, :] + rho[:, None, None] * np.einsum("rij,aj->rai", frames, section)
+    if closed:
+        # Rings 1..n_rings of u are the ring vertices; u[0] and u[-1] are the poles.
+        pts = np.concatenate([centre[:1], rings[1:-1].reshape(-1, 3), centre[-1:]])
+    else:
+        pts = rings.reshape(-1, 3)
+    return pts - pts.mean(axis=0)
+
+
+def sample_tube_factors(cfg: SyntheticConfig) -> tuple[list[TubeStyle], list[TubePose]]:
+    """Draw ``n_styles`` styles and, per style, ``poses_per_style`` poses (deterministic).
+
+    The first pose of every style is the straight tube (all bends 0), a reference "rest
+    pose"; the others are random. Styles and poses come from independent streams of
+    ``numpy.random.default_rng(cfg.seed)`` spawned children, so changing ``poses_per_style``
+    does not change the styles.
+
+    Returns
+    -------
+    styles : list of TubeStyle, length n_styles
+    poses : list of TubePose, length n_styles * poses_per_style (style-major order)
+    """
+    style_rng, pose_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2)
+    )
+    styles = []
+    m = np.arange(1, cfg.n_profile + 1)
+    for _ in range(cfg.n_styles):
+        length = style_rng.uniform(*cfg.length_range)
+        radius = style_rng.uniform(*cfg.radius_range)
+        ell = float(np.exp(style_rng.uniform(*np.log(cfg.ellipticity_range))))
+        prof = style_rng.uniform(-1.0, 1.0, cfg.n_profile) * cfg.profile_amplitude / m
+        styles.append(TubeStyle(float(length), float(radius), ell, tuple(float(p) for p in prof)))
+    poses = []
+    n_joints = len(JOINT_FRACTIONS)
+    for _ in range(cfg.n_styles):
+        for p in range(cfg.poses_per_style):
+            bend = pose_rng.uniform(-cfg.max_bend, cfg.max_bend, n_joints)
+            az = pose_rng.uniform(0.0, 2.0 * np.pi, n_joints)
+            if p == 0:
+                bend = np.zeros(n_joints)
+            poses.append(TubePose(tuple(float(b) for b in bend), tuple(float(a) for a in az)))
+    return styles, poses
+
+
+def _factor_table(styles: list[TubeStyle], poses: list[TubePose], n_shapes: int, per: int):
+    """Per-shape factor arrays (name -> (n_shapes,) float64) and labels (style, pose ids)."""
+    style_id = np.arange(n_shapes) // per
+    factors = {
+        "style_length": np.array([styles[s].length for s in style_id]),
+        "style_radius": np.array([styles[s].radius for s in style_id]),
+        "style_ellipticity": np.array([styles[s].ellipticity for s in style_id]),
+    }
+    for m in range(len(styles[0].profile)):
+        factors[f"style_profile_{m + 1}"] = np.array([styles[s].profile[m] for s in style_id])
+    for j in range(len(JOINT_FRACTIONS)):
+        factors[f"pose_bend_{j + 1}"] = np.array([poses[i].bend[j] for i in range(n_shapes)])
+        factors[f"pose_azimuth_{j + 1}"] = np.array([poses[i].azimuth[j] for i in range(n_shapes)])
+    labels = {"style": style_id.astype(np.int64), "pose": np.arange(n_shapes) % per}
+    return factors, labels
+
+
+def generate_synthetic(cfg: SyntheticConfig, n_shapes: int | None = None, progress: bool = False):
+    """Generate the 3D synthetic family in memory (deterministic from ``cfg.seed``).
+
+    Parameters
+    ----------
+    cfg : SyntheticConfig
+    n_shapes : int, optional
+        Keep only the first ``n_shapes`` of the ``n_styles * poses_per_style`` shapes
+        (style-major order); default all.
+    progress : bool
+        Show a tqdm bar.
+
+    Returns
+    -------
+    dict with
+        ``vertices`` (N, n, 3) float64; ``faces`` (m, 3) int64; ``split`` (N,) str;
+        ``factors`` name -> (N,) float64; ``labels`` {"style", "pose"} -> (N,) int64;
+        ``point_index`` (p,) int64 (fixed vertex subset, ``cfg.point_fraction`` of n).
+    """
+    from tqdm.auto import tqdm
+
+    from spec2shape.geometry.sampling import vertex_subset
+
+    n_total = cfg.n_shapes if n_shapes is None else int(n_shapes)
+    if not 1 <= n_total <= cfg.n_shapes:
+        raise ValueError(
+            f"synthetic: n_shapes={n_shapes} must lie in [1, n_styles * poses_per_style = "
+            f"{cfg.n_shapes}]."
+        )
+    closed = cfg.variant == "closed"
+    styles, poses = sample_tube_factors(cfg)
+    faces = tube_faces(cfg.n_rings, cfg.n_around, closed)
+    per = cfg.poses_per_style
+    vertices = np.empty((n_total, cfg.n_vertices, 3))
+    for i in tqdm(range(n_total), desc="synthetic shapes", disable=not progress):
+        vertices[i] = tube_vertices(styles[i // per], poses[i], cfg.n_rings, cfg.n_around, closed)
+    factors, labels = _factor_table(styles, poses, n_total, per)
+    groups = labels["style"] if cfg.split_by == "style" else None
+    split = random_split(n_total, cfg.fractions, seed=cfg.seed, groups=groups)
+    point_index = np.asarray(
+        vertex_subset(cfg.n_vertices, fraction=cfg.point_fraction, seed=cfg.seed), dtype=np.int64
+    )
+    return {
+        "vertices": vertices,
+        "faces": faces,
+        "split": split,
+        "factors": factors,
+        "labels": labels,
+        "point_index": point_index,
+    }
+
+
+def prepare_synthetic(
+    path: str | Path,
+    n_shapes: int = 2000,
+    poses_per_style: int = 5,
+    n_rings: int = 24,
+    n_around: int = 16,
+    variant: str = "closed",
+    K: int = 60,
+    order: int = 3,
+    seed: int = 0,
+    workers: int = 2,
+    split_by: str = "shape",
+    overwrite: bool = False,
+    progress: bool = True,
+) -> Path:
+    """Generate the 3D synthetic dataset file and compute its spectra (resumable).
+
+    Parameters
+    ----------
+    path : path-like
+        Output ``.h5`` file.
+    n_shapes : int
+        Number of shapes; ``ceil(n_shapes / poses_per_style)`` styles are drawn.
+    poses_per_style : int
+        Poses per style (pose 0 is the straight rest pose).
+    n_rings, n_around : int
+        Tube resolution (``n_rings * n_around`` vertices, +2 poles when closed).
+    variant : {"closed", "open"}
+        Capped watertight tubes or open tubes with two boundary loops.
+    K : int
+        Eigenvalues λ1..λK stored per shape.
+    order : int
+        FEM order of the spectra (3 = cubic).
+    seed : int
+        Seed of factors, split and point subset.
+    workers : int
+        Processes for :func:`spec2shape.data.spectra.compute_spectra`.
+    split_by : {"shape", "style"}
+        Random 80/10/10 split of shapes, or of whole styles (test styles unseen in training).
+    overwrite : bool
+        Regenerate even if ``path`` exists.
+    progress : bool
+
+    Returns
+    -------
+    Path
+        The dataset file, with all spectra computed.
+
+    Notes
+    -----
+    Re-running with the same arguments reuses the existing file and only computes the spectra
+    still missing (``evals_done``); shapes are a deterministic function of the arguments.
+    """
+    from spec2shape.data.store import write_dataset
+
+    path = Path(path)
+    n_styles = -(-int(n_shapes) // int(poses_per_style))
+    cfg = SyntheticConfig(
+        n_styles=n_styles,
+        poses_per_style=poses_per_style,
+        n_rings=n_rings,
+        n_around=n_around,
+        variant=variant,
+        seed=seed,
+        split_by=split_by,
+    )
+    params = {**asdict(cfg), "n_shapes": int(n_shapes), "K": int(K)}
+    generator = "spec2shape.sources.synthetic.prepare_synthetic"
+
+    def build() -> None:
+        data = generate_synthetic(cfg, n_shapes=n_shapes, progress=progress)
+        write_dataset(
+            path,
+            vertices=data["vertices"],
+            faces=data["faces"],
+            K=K,
+            split=data["split"],
+            labels=data["labels"],
+            factors=data["factors"],
+            points=data["vertices"][:, data["point_index"]],
+            point_index=data["point_index"],
+            attrs={
+                "source": f"synthetic articulated tubes ({variant})",
+                "generator": generator,
+                "parameters": params,
+                "seed": int(seed),
+            },
+            overwrite=True,
+        )
+
+    def same(p: Path) -> bool:
+        return matches_existing(p, generator, params)
+
+    return build_or_resume(path, build, overwrite, order, workers, progress, reuse=same)
