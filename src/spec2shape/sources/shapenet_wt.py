@@ -436,7 +436,8 @@ def prune_spectral_outliers(
     ndarray, int64
         Rows marked as excluded.
     """
-    from ..data.store import _split_codes, open_dataset
+    from ..data.store import open_dataset
+    from ..data.writer import _split_codes
 
     path = Path(path)
     with open_dataset(path) as ds:
