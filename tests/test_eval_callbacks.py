@@ -336,5 +336,5 @@ def test_eval_reproduces_training_test_metric(tiny_spheres, tmp_path):
 
 def test_eval_rejects_missing_checkpoint(tmp_path):
     ecfg = _compose("eval", [f"ckpt_path={tmp_path}/nope.ckpt", f"paths.output_dir={tmp_path}"])
-    with pytest.raises(ValueError, match="not a checkpoint file"):
+    with pytest.raises(FileNotFoundError, match="nope.ckpt' does not exist; pass ckpt_path="):
         evaluate(ecfg)

@@ -22,25 +22,13 @@ import hydra.utils
 import pytorch_lightning as pl
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from spec2shape.checkpoints import find_run_config, load_trained
+
 log = logging.getLogger(__name__)
 
 __all__ = ["evaluate", "find_run_config"]
 
 DATA_FROM = ("auto", "run", "config")
-
-
-def find_run_config(ckpt_path: str | Path) -> Path | None:
-    """The training run's ``.hydra/config.yaml`` for a checkpoint, or None.
-
-    Looked up in the checkpoint's directory and up to two levels above it (Lightning writes
-    ``<run>/checkpoints/*.ckpt``).
-    """
-    ckpt_path = Path(ckpt_path).resolve()
-    for d in list(ckpt_path.parents)[:3]:
-        candidate = d / ".hydra" / "config.yaml"
-        if candidate.is_file():
-            return candidate
-    return None
 
 
 def _command_line_overrides() -> list[str]:
@@ -104,28 +92,26 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
 
     Raises
     ------
+    FileNotFoundError
+        Missing checkpoint.
     ValueError
-        Missing or unreadable checkpoint, or data whose k differs from the model's.
+        Unreadable checkpoint, or data whose k differs from the model's.
     """
     from spec2shape.training import instantiate_collection
 
-    ckpt = Path(str(cfg.get("ckpt_path") or ""))
-    if not str(cfg.get("ckpt_path") or "") or not ckpt.is_file():
-        raise ValueError(
-            f"ckpt_path={cfg.get('ckpt_path')!r}: not a checkpoint file; pass "
-            "ckpt_path=<run dir>/checkpoints/<name>.ckpt"
-        )
+    if not str(cfg.get("ckpt_path") or ""):
+        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     if cfg.get("seed") is not None:
         pl.seed_everything(int(cfg.seed), workers=True)
 
-    run_cfg_path = find_run_config(ckpt)
-    run_cfg = OmegaConf.load(run_cfg_path) if run_cfg_path else None
-    if run_cfg_path:
-        log.info("training config restored from %s", run_cfg_path)
-    target = (run_cfg or cfg).get("model", {}).get("_target_") or cfg.model._target_
-    model_cls = hydra.utils.get_class(target)
-    model = model_cls.load_from_checkpoint(ckpt, map_location="cpu")
-    k = int(model.hparams.k)
+    # The run's own model class when its config is found, else the eval config's.
+    fallback = None if find_run_config(cfg.ckpt_path) else cfg.model.get("_target_")
+    trained = load_trained(cfg.ckpt_path, model_class=fallback)
+    ckpt, run_cfg, model = trained.ckpt_path, trained.run_config, trained.model
+    if run_cfg is not None:
+        log.info("training config restored from %s", find_run_config(ckpt))
+    target = f"{type(model).__module__}.{type(model).__qualname__}"
+    k = trained.k
 
     _restore_data(cfg, run_cfg, _command_line_overrides())
     with open_dict(cfg):

@@ -1,0 +1,178 @@
+"""Trained runs from their checkpoints: the model (eval mode) and, on demand, its data.
+
+Everything that works over a trained model — ``src/eval.py``, the applications, the
+explorer, the isospectralization hybrid — starts from :func:`load_trained`. A run directory
+written by ``src/train.py`` looks like ``<run>/checkpoints/<name>.ckpt`` next to
+``<run>/.hydra/config.yaml``; the model is rebuilt from the checkpoint alone (its
+hyper-parameters hold the full network configs) and the training data config is read from
+the run's saved Hydra config, so :meth:`TrainedRun.datamodule` opens exactly the dataset the
+model was trained on (``${paths.data_dir}`` resolves against ``SPEC2SHAPE_DATA_DIR`` and the
+repository as in training).
+
+Bad input fails early with the path and the fix: a missing file, a file that is not a
+Lightning checkpoint (wrong format, truncated download or copy), or a checkpoint whose
+hyper-parameters do not build the model class.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import hydra.utils
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+log = logging.getLogger(__name__)
+
+__all__ = ["TrainedRun", "find_run_config", "load_trained", "read_checkpoint"]
+
+DEFAULT_MODEL = "spec2shape.models.spectral_ae.SpectralAutoencoder"
+_FIX = "pass ckpt_path=<run dir>/checkpoints/<name>.ckpt written by src/train.py"
+
+
+def find_run_config(ckpt_path: str | os.PathLike) -> Path | None:
+    """The training run's ``.hydra/config.yaml`` for a checkpoint, or None.
+
+    Looked up in the checkpoint's directory and up to two levels above it (Lightning writes
+    ``<run>/checkpoints/*.ckpt``).
+    """
+    ckpt_path = Path(ckpt_path).resolve()
+    for d in list(ckpt_path.parents)[:3]:
+        candidate = d / ".hydra" / "config.yaml"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def read_checkpoint(ckpt_path: str | os.PathLike) -> dict[str, Any]:
+    """Load a Lightning checkpoint onto the CPU, with errors that name the file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``ckpt_path`` does not exist or is a directory.
+    ValueError
+        If it is not a readable checkpoint (not a torch file, truncated, or without the
+        ``state_dict`` / ``hyper_parameters`` that Lightning writes).
+    """
+    path = Path(ckpt_path)
+    if not path.is_file():
+        kind = "is a directory" if path.is_dir() else "does not exist"
+        raise FileNotFoundError(f"ckpt_path={str(path)!r} {kind}; {_FIX}.")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError) as err:
+        size = path.stat().st_size
+        raise ValueError(
+            f"{path} ({size} bytes) is not a readable PyTorch checkpoint ({type(err).__name__}: "
+            f"{str(err).splitlines()[0] if str(err) else 'no detail'}); the file is truncated "
+            f"or of another format: copy it again or {_FIX}."
+        ) from err
+    except Exception as err:  # unpickling arbitrary bytes raises anything
+        raise ValueError(
+            f"{path} is not a PyTorch checkpoint ({type(err).__name__}: {err}); {_FIX}."
+        ) from err
+    missing = [key for key in ("state_dict", "hyper_parameters") if key not in ckpt]
+    if not isinstance(ckpt, dict) or missing:
+        raise ValueError(
+            f"{path} is a torch file but not a Lightning checkpoint of spec2shape (missing "
+            f"{missing or 'everything: not a dict'}); {_FIX}."
+        )
+    return ckpt
+
+
+@dataclass
+class TrainedRun:
+    """A trained model with its checkpoint path and its run's saved config.
+
+    Attributes
+    ----------
+    model : SpectralAutoencoder
+        In eval mode on the CPU (batch norm uses running statistics, so single shapes work).
+    ckpt_path : Path
+    run_config : DictConfig or None
+        The training run's ``.hydra/config.yaml`` (unresolved), None when the checkpoint was
+        moved away from its run directory.
+    """
+
+    model: Any
+    ckpt_path: Path
+    run_config: DictConfig | None = field(default=None, repr=False)
+
+    @property
+    def k(self) -> int:
+        """Number of eigenvalues λ1..λk the model maps."""
+        return int(self.model.hparams.k)
+
+    @property
+    def mode(self) -> str:
+        """``"points"`` for point-cloud models (Chamfer reconstruction), else ``"mesh"``."""
+        return "points" if self.model.hparams.recon == "chamfer" else "mesh"
+
+    def data_config(self, **overrides: Any) -> DictConfig:
+        """The training data config with ``overrides`` (e.g. ``path=…``), interpolations resolved.
+
+        Raises
+        ------
+        ValueError
+            If the run's config was not found next to the checkpoint and no ``path`` is given.
+        """
+        if self.run_config is None or "data" not in self.run_config:
+            if "path" not in overrides:
+                raise ValueError(
+                    f"no .hydra/config.yaml found next to {self.ckpt_path}: the training "
+                    "dataset is unknown; pass its path explicitly (data path=<file>.h5)."
+                )
+            base = OmegaConf.create(
+                {"data": {"_target_": "spec2shape.data.datamodules.SpectralDataModule"}}
+            )
+        else:
+            base = OmegaConf.masked_copy(self.run_config, ["data", "paths"])
+        cfg = OmegaConf.merge(base, {"model": {"k": self.k}})
+        for key, value in overrides.items():
+            OmegaConf.update(cfg, f"data.{key}", value, merge=False)
+        cfg.data.k = self.k
+        cfg.data.pop("prepare", None)  # a trained run's dataset exists: never rebuild it here
+        return OmegaConf.create(OmegaConf.to_container(cfg.data, resolve=True))
+
+    def datamodule(self, stage: str | None = "test", **overrides: Any):
+        """The training run's :class:`SpectralDataModule`, set up for ``stage``."""
+        dm = hydra.utils.instantiate(self.data_config(**overrides))
+        dm.prepare_data()
+        dm.setup(stage)
+        return dm
+
+
+def load_trained(ckpt_path: str | os.PathLike, model_class: str | None = None) -> TrainedRun:
+    """Load a trained run: model from the checkpoint, config from its run directory.
+
+    Parameters
+    ----------
+    ckpt_path : path-like
+        ``<run>/checkpoints/<name>.ckpt``.
+    model_class : str, optional
+        Import path of the LightningModule; default: the run config's ``model._target_``,
+        else :data:`DEFAULT_MODEL`.
+    """
+    path = Path(ckpt_path)
+    ckpt = read_checkpoint(path)
+    cfg_path = find_run_config(path)
+    run_cfg = OmegaConf.load(cfg_path) if cfg_path else None
+    target = model_class or (run_cfg.get("model", {}).get("_target_") if run_cfg else None)
+    cls = hydra.utils.get_class(target or DEFAULT_MODEL)
+    try:
+        model = cls(**ckpt["hyper_parameters"])
+        model.load_state_dict(ckpt["state_dict"])
+    except (TypeError, RuntimeError, ValueError) as err:
+        raise ValueError(
+            f"{path}: its hyper-parameters / weights do not build {cls.__name__} ({err}); "
+            f"was it written by another version or model? {_FIX}."
+        ) from err
+    model.eval()
+    log.info("loaded %s (k=%d) from %s", cls.__name__, int(model.hparams.k), path)
+    return TrainedRun(model=model, ckpt_path=path, run_config=run_cfg)

@@ -1,0 +1,111 @@
+"""load_trained: a checkpoint and its run config back to a model and its datamodule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import pytorch_lightning as pl
+import torch
+import trimesh
+from omegaconf import OmegaConf
+
+from spec2shape.checkpoints import load_trained, read_checkpoint
+from spec2shape.data.store import write_dataset
+from spec2shape.models import SpectralAutoencoder
+
+MLP = "spec2shape.models.components.mlp."
+N, K, LATENT = 42, 4, 3
+
+
+def _model():
+    mesh = {"n_vertices": N, "dim": 3, "latent_dim": LATENT}
+    return SpectralAutoencoder(
+        encoder={"_target_": MLP + "MeshEncoder", **mesh},
+        decoder={"_target_": MLP + "MeshDecoder", **mesh},
+        pi={"_target_": MLP + "SpectralMLP", "in_features": K, "out_features": LATENT},
+        rho={"_target_": MLP + "SpectralMLP", "in_features": LATENT, "out_features": K},
+        k=K,
+        latent_dim=LATENT,
+        n_vertices=N,
+        shape_normalization="vertex",
+    )
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    """A run directory as src/train.py leaves it: checkpoint + .hydra/config.yaml + data."""
+    root = tmp_path_factory.mktemp("run")
+    ico = trimesh.creation.icosphere(subdivisions=1)
+    radius = np.linspace(0.7, 1.3, 8)
+    data = write_dataset(
+        root / "spheres.h5",
+        vertices=radius[:, None, None] * ico.vertices[None],
+        faces=ico.faces,
+        K=K,
+        split=["train"] * 6 + ["test"] * 2,
+        evals=np.array([2.0, 2.0, 2.0, 6.0]) / radius[:, None] ** 2,
+    )
+    torch.manual_seed(0)
+    model = _model()
+    model.set_shape_stats(torch.as_tensor(radius[:, None, None] * ico.vertices[None]).float())
+    trainer = pl.Trainer(max_steps=0, logger=False, enable_checkpointing=False)
+    trainer.strategy.connect(model)
+    (root / "checkpoints").mkdir()
+    trainer.save_checkpoint(root / "checkpoints" / "last.ckpt")
+    cfg = {
+        "paths": {"data_dir": str(root)},
+        "model": {"_target_": "spec2shape.models.spectral_ae.SpectralAutoencoder", "k": K},
+        "data": {
+            "_target_": "spec2shape.data.datamodules.SpectralDataModule",
+            "path": "${paths.data_dir}/spheres.h5",
+            "k": "${model.k}",
+            "batch_size": 2,
+        },
+    }
+    (root / ".hydra").mkdir()
+    OmegaConf.save(OmegaConf.create(cfg), root / ".hydra" / "config.yaml")
+    return root, data, model.eval()
+
+
+def test_model_and_data_come_back(run_dir):
+    root, data, model = run_dir
+    run = load_trained(root / "checkpoints" / "last.ckpt")
+    assert run.k == K and run.mode == "mesh" and not run.model.training
+    evals = torch.tensor([[2.0, 2.0, 2.0, 6.0]])
+    with torch.no_grad():
+        torch.testing.assert_close(
+            run.model.shape_from_spectrum(evals), model.shape_from_spectrum(evals)
+        )
+    dm = run.datamodule("test")
+    assert dm.k == K and dm.split_sizes["test"] == 2
+    assert run.data_config().path == str(data)
+
+
+def test_moved_checkpoint_needs_a_data_path(run_dir, tmp_path):
+    root, data, _ = run_dir
+    moved = tmp_path / "alone.ckpt"
+    moved.write_bytes((root / "checkpoints" / "last.ckpt").read_bytes())
+    run = load_trained(moved)
+    assert run.run_config is None
+    with pytest.raises(ValueError, match="no .hydra/config.yaml found next to .*alone.ckpt"):
+        run.datamodule()
+    assert run.datamodule("test", path=str(data)).split_sizes["train"] == 6
+
+
+def test_missing_truncated_and_foreign_files_name_the_path(run_dir, tmp_path):
+    root, _, _ = run_dir
+    with pytest.raises(FileNotFoundError, match="nope.ckpt' does not exist"):
+        read_checkpoint(tmp_path / "nope.ckpt")
+    good = (root / "checkpoints" / "last.ckpt").read_bytes()
+    cut = tmp_path / "cut.ckpt"
+    cut.write_bytes(good[: len(good) // 2])
+    with pytest.raises(ValueError, match=r"cut.ckpt \(\d+ bytes\) is not a readable PyTorch"):
+        read_checkpoint(cut)
+    text = tmp_path / "notes.ckpt"
+    text.write_text("hello")
+    with pytest.raises(ValueError, match="notes.ckpt .*not a"):
+        read_checkpoint(text)
+    other = tmp_path / "tensor.ckpt"
+    torch.save({"weights": torch.zeros(2)}, other)
+    with pytest.raises(ValueError, match="not a Lightning checkpoint .*'state_dict'"):
+        read_checkpoint(other)
