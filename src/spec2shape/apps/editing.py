@@ -1,0 +1,97 @@
+"""Spectrum editing: scale bands of eigenvalues, the input of ``D(π(μ))`` exploration.
+
+An edit is a list of bands ``(start, stop, gain)`` over the 1-based eigenvalue indices
+λ_start..λ_stop (inclusive, as the paper counts λ1..λk); each band multiplies its
+eigenvalues by ``gain`` (> 0), bands applied in order, so overlapping bands multiply. The
+paper's two named edits (Sec. 5, Fig. 8) are :func:`low_pass` — lower the first 12
+eigenvalues — and :func:`band_pass` — raise the last 12.
+
+A spectrum is non-decreasing; an edit can break that (lowering λ13..λ30 below λ12). What to
+return then is a choice, ``order``: ``"sort"`` (default) re-sorts, so the result is again a
+spectrum — index i then holds the i-th smallest edited value; ``"keep"`` returns the values
+in edit order (what the user typed, e.g. one slider per eigenvalue); ``"error"`` refuses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Band", "band_pass", "edit_spectrum", "low_pass"]
+
+ORDERS = ("sort", "keep", "error")
+
+
+@dataclass(frozen=True)
+class Band:
+    """Multiply λ_start..λ_stop (1-based, inclusive) by ``gain``."""
+
+    start: int
+    stop: int
+    gain: float
+
+    def check(self, k: int) -> None:
+        """Raise ``ValueError`` unless ``1 <= start <= stop <= k`` and ``gain > 0``."""
+        if not (1 <= self.start <= self.stop <= k):
+            raise ValueError(
+                f"band {self.start}..{self.stop}: indices are 1-based eigenvalue numbers and "
+                f"need 1 <= start <= stop <= k = {k}."
+            )
+        if not (np.isfinite(self.gain) and self.gain > 0):
+            raise ValueError(
+                f"band {self.start}..{self.stop}: gain must be a finite number > 0 "
+                f"(eigenvalues stay positive), got {self.gain}."
+            )
+
+
+def low_pass(k: int, n: int = 12, gain: float = 0.8) -> Band:
+    """Lower the first ``n`` eigenvalues (the paper's low-pass edit): λ1..λn × gain."""
+    return Band(1, min(n, k), gain)
+
+
+def band_pass(k: int, n: int = 12, gain: float = 1.2) -> Band:
+    """Raise the last ``n`` eigenvalues (the paper's band-pass edit): λ(k−n+1)..λk × gain."""
+    return Band(max(1, k - n + 1), k, gain)
+
+
+def edit_spectrum(
+    evals: np.ndarray, bands: Iterable[Band | tuple], order: str = "sort"
+) -> np.ndarray:
+    """Apply band gains to spectra.
+
+    Parameters
+    ----------
+    evals : (k,) or (B, k) float array
+        Eigenvalues λ1..λk (non-decreasing along the last axis).
+    bands : iterable of Band or (start, stop, gain)
+        Applied in order; an empty edit returns a copy of ``evals``.
+    order : {"sort", "keep", "error"}
+        What to do when the edited values are no longer non-decreasing (module docstring).
+
+    Returns
+    -------
+    ndarray, float64, same shape as ``evals``.
+    """
+    if order not in ORDERS:
+        raise ValueError(f"order must be one of {ORDERS}, got {order!r}.")
+    mu = np.array(evals, dtype=np.float64, copy=True)
+    if mu.ndim not in (1, 2) or mu.shape[-1] < 1:
+        raise ValueError(f"evals must be (k,) or (B, k), got shape {mu.shape}.")
+    if not np.isfinite(mu).all():
+        raise ValueError("evals contain NaN or inf; pass a computed spectrum.")
+    k = mu.shape[-1]
+    for band in bands:
+        band = band if isinstance(band, Band) else Band(*band)
+        band.check(k)
+        mu[..., band.start - 1 : band.stop] *= band.gain
+    unsorted = (np.diff(mu, axis=-1) < 0).any()
+    if unsorted and order == "error":
+        raise ValueError(
+            "the edit makes the spectrum decreasing somewhere; use order='sort' to re-sort it "
+            "or smaller gains."
+        )
+    if unsorted and order == "sort":
+        mu = np.sort(mu, axis=-1)
+    return mu
