@@ -100,17 +100,17 @@ def test_check_manifold_accepts_closed_and_open_surfaces():
 
 def test_check_manifold_rejects_edge_with_three_faces():
     f = np.array([[0, 1, 2], [0, 1, 3], [0, 1, 4]])
-    with pytest.raises(ValueError, match=r"1 non-manifold edges .*\(0, 1\)"):
+    with pytest.raises(ValueError, match=r"1 non-manifold edges .*\(0, 1\) in faces \[0, 1, 2\]"):
         check_manifold(f)
 
 
 def test_check_manifold_rejects_bowtie_vertex():
     # Two triangles touching only at vertex 0.
     f = np.array([[0, 1, 2], [0, 3, 4]])
-    with pytest.raises(ValueError, match=r"1 non-manifold vertices .*\[0\]"):
+    with pytest.raises(ValueError, match=r"1 non-manifold vertices .*vertex 0 in faces \[0, 1\]"):
         check_manifold(f)
 
 
 def test_check_manifold_rejects_duplicate_face():
-    with pytest.raises(ValueError, match="more than once"):
+    with pytest.raises(ValueError, match=r"faces \[0, 1\] = \[0, 1, 2\] \(one reversed\)"):
         check_manifold(np.array([[0, 1, 2], [2, 1, 0]]))

@@ -11,12 +11,25 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _csgraph_components
 
-__all__ = ["validate_mesh", "connected_components", "check_manifold", "largest_component"]
+__all__ = [
+    "validate_mesh",
+    "connected_components",
+    "check_manifold",
+    "manifold_fans",
+    "largest_component",
+]
 
 # A face is degenerate when twice its area is below this fraction of its longest edge
 # squared, i.e. when its smallest height is below 1e-12 of its longest edge: such a triangle
 # has a Jacobian that is singular to working precision and its FEM element matrices are noise.
 DEGENERATE_RELATIVE_TOL = 1e-12
+
+# Coordinates must span a range whose 4th power is a normal float64 (the FEM assembly forms
+# Gram determinants |e1|²|e2|² of edge vectors): |x|⁴ < 1.8e308 needs |x| < 1e77, and
+# |x|⁴ > 2.2e-308 needs |x| > 1e-77. The bounds below leave 27 decades of head-room on both
+# sides and still cover every physical unit (1e-50 m to 1e50 m).
+MAX_EXTENT = 1e50
+MIN_EXTENT = 1e-50
 
 _MAX_LISTED = 10
 
@@ -74,8 +87,10 @@ def validate_mesh(
     ------
     ValueError
         Wrong shapes or dtypes, no faces, NaN/inf coordinates (offending vertex indices are
-        named), face indices out of ``[0, n)``, faces with a repeated vertex or (near) zero
-        area (offending face indices are named).
+        named), coordinates spanning more than ``MAX_EXTENT`` or less than ``MIN_EXTENT``
+        (where float64 FEM matrices overflow or underflow: rescale), face indices out of
+        ``[0, n)``, faces with a repeated vertex or (near) zero area (offending face indices
+        are named).
     """
     v = np.asarray(vertices)
     f = np.asarray(faces)
@@ -108,6 +123,7 @@ def validate_mesh(
             f"{source}: {bad_v.size} vertices have NaN or infinite coordinates, vertex "
             f"indices {_list_indices(bad_v)}; repair or remove them."
         )
+    _check_extent(v, source)
     bad_f = np.flatnonzero(((f < 0) | (f >= n)).any(axis=1))
     if bad_f.size:
         raise ValueError(
@@ -133,6 +149,27 @@ def validate_mesh(
             "computing spectra."
         )
     return v, f
+
+
+def _check_extent(v: np.ndarray, source: str) -> None:
+    """Refuse coordinates whose range over- or underflows the FEM's 4th powers (see above)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        extent = float(np.max(v.max(axis=0) - v.min(axis=0)))
+    if not np.isfinite(extent) or extent > MAX_EXTENT:
+        raise ValueError(
+            f"{source}: the coordinates span {extent:.3g} length units, more than "
+            f"{MAX_EXTENT:.0e}: the FEM matrices (4th powers of edge lengths) would overflow "
+            "float64. Rescale the vertices, e.g. divide them by their bounding-box diagonal "
+            "(eigenvalues scale as 1/s² under a scaling by s)."
+        )
+    if 0 < extent < MIN_EXTENT:
+        raise ValueError(
+            f"{source}: the coordinates span only {extent:.3g} length units, less than "
+            f"{MIN_EXTENT:.0e}: the FEM matrices (4th powers of edge lengths) would underflow "
+            "float64 and every face would look degenerate. Rescale the vertices, e.g. divide "
+            "them by their bounding-box diagonal (eigenvalues scale as 1/s² under a scaling "
+            "by s)."
+        )
 
 
 def connected_components(faces, n_vertices: int) -> tuple[int, np.ndarray]:
@@ -162,55 +199,28 @@ def connected_components(faces, n_vertices: int) -> tuple[int, np.ndarray]:
     return int(n_comp), labels.astype(np.int64)
 
 
-def check_manifold(faces, *, source: str = "mesh") -> None:
-    """Raise unless the mesh is an (orientation-agnostic) 2-manifold, possibly with boundary.
+def _edge_slots(f: np.ndarray):
+    """Edge slots grouped by undirected edge.
 
-    Checks that every edge belongs to at most two faces, that no face is duplicated and that
-    the faces around every vertex form a single fan (no "bow-tie" vertices where two
-    surface sheets touch at a point).
-
-    Parameters
-    ----------
-    faces : array_like, int, shape (m, 3)
-    source : str
-        Name used in error messages.
-
-    Raises
-    ------
-    ValueError
-        Naming the non-manifold edges (as vertex pairs) or vertices.
+    Returns ``lo, hi`` (endpoints of slot ``3*face + j``), ``order`` (slots sorted by edge),
+    ``start`` and ``counts`` (slots of edge ``u`` are ``order[start[u]:start[u] + counts[u]]``).
     """
-    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    m = f.shape[0]
-    if m == 0:
-        return
-    sorted_faces = np.sort(f, axis=1)
-    _, face_counts = np.unique(sorted_faces, axis=0, return_counts=True)
-    if (face_counts > 1).any():
-        raise ValueError(
-            f"{source}: {int((face_counts > 1).sum())} faces appear more than once; remove "
-            "duplicate faces (geometry.io.clean_mesh)."
-        )
-
     lo, hi, key = _edge_keys(f)
-    uniq, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    # Edge slots grouped by edge: slots of edge u are order[start[u]:start[u] + counts[u]].
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     order = np.argsort(inverse, kind="stable")
     start = np.cumsum(counts) - counts
-    over = np.flatnonzero(counts > 2)
-    if over.size:
-        pos = order[start[over]]
-        pairs = [(int(lo[p]), int(hi[p])) for p in pos[:_MAX_LISTED]]
-        raise ValueError(
-            f"{source}: {over.size} non-manifold edges shared by more than two faces, vertex "
-            f"pairs {pairs}{' ...' if over.size > _MAX_LISTED else ''}; split or remove the "
-            "extra faces."
-        )
+    return lo, hi, order, start, counts
 
-    # Fan test on "corners" (face f, local vertex j), id 3*f + j. For every interior edge
-    # (a, b) shared by faces f and g, the corner of a in f is joined to the corner of a in
-    # g, and likewise for b. The corners of one vertex then form one graph component per
-    # fan; a manifold vertex has exactly one fan.
+
+def _corner_fans(f: np.ndarray, order, start, counts) -> np.ndarray:
+    """Fan label of every corner ``3*face + j`` (one label per fan of faces around a vertex).
+
+    For every edge (a, b) shared by exactly two faces f and g, the corner of a in f is joined
+    to the corner of a in g, and likewise for b; edges with one face (boundary) or with more
+    than two faces (non-manifold) join nothing. The corners of one vertex then form one graph
+    component per fan, so a manifold vertex has exactly one label.
+    """
+    m = f.shape[0]
     first_of_pair = start[counts == 2]
     e_f = order[first_of_pair]  # edge slot 3*f + j in face f
     e_g = order[first_of_pair + 1]  # the same edge in face g
@@ -225,16 +235,132 @@ def check_manifold(faces, *, source: str = "mesh") -> None:
     cols = np.concatenate([3 * face_g + a_g, 3 * face_g + b_g])
     graph = sp.coo_matrix((np.ones(rows.size, dtype=np.int8), (rows, cols)), shape=(3 * m,) * 2)
     _, corner_label = _csgraph_components(graph, directed=False)
+    return corner_label
+
+
+def _duplicate_face_groups(f: np.ndarray) -> list[np.ndarray]:
+    """Groups (ascending face indices) of faces with the same vertex set, any orientation."""
+    _, inverse, counts = np.unique(
+        np.sort(f, axis=1), axis=0, return_inverse=True, return_counts=True
+    )
+    inverse = inverse.ravel()
+    return [np.flatnonzero(inverse == u) for u in np.flatnonzero(counts > 1)[:_MAX_LISTED]]
+
+
+_NONMANIFOLD_FIX = (
+    "repair the mesh at its source, or cut it apart there with "
+    "geometry.io.clean_mesh(vertices, faces, split_nonmanifold=True), which detaches the "
+    "sheets that meet there (pass component='largest' to mesh_spectrum if that leaves several "
+    "pieces)"
+)
+
+
+def check_manifold(faces, *, source: str = "mesh") -> None:
+    """Raise unless the mesh is an (orientation-agnostic) 2-manifold, possibly with boundary.
+
+    The FEM spectrum is defined for 2-manifolds: a duplicated face counts its area twice, an
+    edge shared by three or more faces and a vertex where two surface sheets touch ("bow
+    tie") couple sheets that a surface does not couple, and all of them shift eigenvalues
+    without any numerical sign. Checks, in this order, that no face is duplicated (same
+    three vertices in any order, so also a reversed copy), that every edge belongs to at
+    most two faces, and that the faces around every vertex form a single fan.
+
+    Parameters
+    ----------
+    faces : array_like, int, shape (m, 3)
+    source : str
+        Name used in error messages.
+
+    Raises
+    ------
+    ValueError
+        Naming the duplicated faces, the non-manifold edges (as vertex pairs, with their
+        faces) or vertices (with their faces), and the fix.
+    """
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if f.shape[0] == 0:
+        return
+    groups = _duplicate_face_groups(f)
+    if groups:
+        n_dup = int(np.unique(np.sort(f, axis=1), axis=0).shape[0])
+        shown = "; ".join(
+            f"faces {g.tolist()} = {f[g[0]].tolist()}"
+            + (" (one reversed)" if any(_reversed(f[g[0]], f[i]) for i in g[1:]) else "")
+            for g in groups
+        )
+        raise ValueError(
+            f"{source}: {f.shape[0] - n_dup} faces duplicate another face (same three "
+            f"vertices, in any order): {shown}{' ...' if len(groups) >= _MAX_LISTED else ''}; "
+            "a duplicate counts its area twice. Remove them with "
+            "geometry.io.clean_mesh(vertices, faces)."
+        )
+
+    lo, hi, order, start, counts = _edge_slots(f)
+    over = np.flatnonzero(counts > 2)
+    if over.size:
+        listed = []
+        for u in over[:_MAX_LISTED]:
+            slots = order[start[u] : start[u] + counts[u]]
+            p = slots[0]
+            listed.append(f"({int(lo[p])}, {int(hi[p])}) in faces {(slots // 3).tolist()}")
+        raise ValueError(
+            f"{source}: {over.size} non-manifold edges shared by more than two faces: "
+            f"{'; '.join(listed)}{' ...' if over.size > _MAX_LISTED else ''}; "
+            f"{_NONMANIFOLD_FIX}."
+        )
+
+    corner_label = _corner_fans(f, order, start, counts)
     corner_vertex = f.ravel()
     fans = np.unique(np.stack([corner_vertex, corner_label], axis=1), axis=0)[:, 0]
     fan_vertices, fan_counts = np.unique(fans, return_counts=True)
     bad = fan_vertices[fan_counts > 1]
     if bad.size:
-        raise ValueError(
-            f"{source}: {bad.size} non-manifold vertices where separate surface sheets touch, "
-            f"vertex indices {_list_indices(bad)}; duplicate those vertices per sheet or "
-            "remove the touching faces."
+        listed = "; ".join(
+            f"{int(b)} in faces {np.flatnonzero((f == b).any(axis=1)).tolist()}"
+            for b in bad[:_MAX_LISTED]
         )
+        raise ValueError(
+            f"{source}: {bad.size} non-manifold vertices where separate surface sheets touch "
+            f"at a point: vertex {listed}{' ...' if bad.size > _MAX_LISTED else ''}; "
+            f"{_NONMANIFOLD_FIX}."
+        )
+
+
+def _reversed(a: np.ndarray, b: np.ndarray) -> bool:
+    """True when triangle ``b`` is ``a`` with the opposite orientation."""
+    return any(np.array_equal(np.roll(a[::-1], s), b) for s in range(3))
+
+
+def manifold_fans(faces) -> tuple[np.ndarray, np.ndarray]:
+    """Cut a triangle set along its non-manifold edges and vertices.
+
+    Every corner (face, local vertex) gets the fan it belongs to: faces around a vertex are
+    in one fan when they are joined through edges shared by exactly two faces. A new vertex
+    per (vertex, fan) then makes a mesh in which every edge has at most two faces and every
+    vertex one fan (Guéziec et al. 2001, "Cutting and stitching"); a manifold mesh is
+    returned unchanged. Duplicate faces must be removed first (they are their own fan).
+
+    Parameters
+    ----------
+    faces : array_like, int, shape (m, 3)
+
+    Returns
+    -------
+    faces : ndarray, int64, shape (m, 3)
+        Faces over the new vertices.
+    source_vertex : ndarray, int64, shape (n_new,)
+        Input vertex of every new vertex (ascending, so new vertices keep the input order
+        and the copies of one vertex are adjacent).
+    """
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if f.shape[0] == 0:
+        return f.copy(), np.zeros(0, dtype=np.int64)
+    _, _, order, start, counts = _edge_slots(f)
+    corner_label = _corner_fans(f, order, start, counts)
+    pairs, new_id = np.unique(
+        np.stack([f.ravel(), corner_label], axis=1), axis=0, return_inverse=True
+    )
+    return new_id.reshape(-1, 3).astype(np.int64), pairs[:, 0].astype(np.int64)
 
 
 def largest_component(vertices, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

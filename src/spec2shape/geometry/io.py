@@ -24,7 +24,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components as _csgraph_components
 from scipy.spatial import cKDTree
 
-from .checks import DEGENERATE_RELATIVE_TOL
+from .checks import DEGENERATE_RELATIVE_TOL, manifold_fans
 
 __all__ = ["load_mesh", "load_obj_raw", "save_mesh", "load_points", "clean_mesh", "CleanReport"]
 
@@ -306,9 +306,14 @@ class CleanReport:
     unreferenced_vertices : int
         Vertices dropped because no remaining face uses them.
     vertex_map : ndarray, int64, shape (n_in,)
-        New index of every input vertex, ``-1`` if it was dropped.
+        New index of every input vertex, ``-1`` if it was dropped (the first copy of a vertex
+        split by ``split_nonmanifold``).
     face_index : ndarray, int64, shape (m_out,)
         Input index of every output face.
+    split_vertices : int
+        Vertex copies added by ``split_nonmanifold`` (0 without it).
+    source_vertex : ndarray, int64, shape (n_out,), optional
+        Input index of every output vertex (None unless ``split_nonmanifold``).
     """
 
     merged_vertices: int
@@ -317,6 +322,8 @@ class CleanReport:
     unreferenced_vertices: int
     vertex_map: np.ndarray
     face_index: np.ndarray
+    split_vertices: int = 0
+    source_vertex: np.ndarray | None = None
 
     @property
     def changed(self) -> bool:
@@ -325,13 +332,28 @@ class CleanReport:
             or self.degenerate_faces
             or self.duplicate_faces
             or self.unreferenced_vertices
+            or self.split_vertices
         )
 
 
 def clean_mesh(
-    vertices, faces, *, tol: float = 0.0, source: str = "mesh"
+    vertices,
+    faces,
+    *,
+    tol: float = 0.0,
+    source: str = "mesh",
+    split_nonmanifold: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, CleanReport]:
     """Merge duplicate vertices, drop degenerate/duplicate faces and unreferenced vertices.
+
+    With ``split_nonmanifold`` the mesh is also cut along its non-manifold edges (shared by
+    three or more faces) and vertices (where sheets touch at a point), by giving every fan
+    of faces around a vertex its own copy of it
+    (:func:`spec2shape.geometry.checks.manifold_fans`). The result is a manifold mesh in
+    which the sheets that met there are detached from each other: a sheet that continues
+    smoothly through an edge or vertex keeps it, a fin or a second sheet touching at a point
+    gets its own copies (and may become a separate component); where no two faces continue
+    each other, the cut leaves a boundary (Neumann conditions in the spectrum).
 
     Every change is counted, returned in the report and logged as one warning; nothing is
     dropped silently. The relative order of kept vertices and faces is preserved (a merged
@@ -346,6 +368,8 @@ def clean_mesh(
         transitively. ``0`` merges exact duplicates only.
     source : str
         Name used in the warning and in error messages.
+    split_nonmanifold : bool
+        Cut the mesh apart at non-manifold edges and vertices (see above).
 
     Returns
     -------
@@ -427,6 +451,15 @@ def clean_mesh(
     new_index = np.full(n, -1, dtype=np.int64)
     new_index[used_idx] = np.arange(used_idx.size)
     unreferenced = int(n - merged - used_idx.size)
+    out_faces, source_vertex, split = new_index[f], None, 0
+    if split_nonmanifold:
+        # 5. One vertex per fan: out_faces index the copies, source_vertex their input vertex.
+        out_faces, copies = manifold_fans(out_faces)
+        source_vertex = used_idx[copies]
+        split = int(copies.size - used_idx.size)
+        first_copy = np.full(used_idx.size, -1, dtype=np.int64)
+        first_copy[copies[::-1]] = np.arange(copies.size)[::-1]
+        new_index[used_idx] = first_copy
     report = CleanReport(
         merged_vertices=merged,
         degenerate_faces=degenerate,
@@ -434,19 +467,23 @@ def clean_mesh(
         unreferenced_vertices=unreferenced,
         vertex_map=new_index[merge_to],
         face_index=face_index,
+        split_vertices=split,
+        source_vertex=source_vertex,
     )
     if report.changed:
         log.warning(
             "%s: clean_mesh merged %d duplicate vertices, dropped %d degenerate faces, "
-            "%d duplicate faces and %d unreferenced vertices (%d -> %d vertices, %d -> %d faces)",
+            "%d duplicate faces and %d unreferenced vertices, split %d non-manifold vertex "
+            "copies off (%d -> %d vertices, %d -> %d faces)",
             source,
             merged,
             degenerate,
             duplicate,
             unreferenced,
+            split,
             n,
-            used_idx.size,
+            used_idx.size + split,
             m,
             f.shape[0],
         )
-    return v[used_idx], new_index[f], report
+    return v[used_idx if source_vertex is None else source_vertex], out_faces, report

@@ -6,7 +6,12 @@ import logging
 
 import numpy as np
 
-from spec2shape.geometry.checks import connected_components, largest_component, validate_mesh
+from spec2shape.geometry.checks import (
+    check_manifold,
+    connected_components,
+    largest_component,
+    validate_mesh,
+)
 
 from .eigs import smallest_eigenpairs
 from .fem import fem_matrices
@@ -46,7 +51,9 @@ def mesh_spectrum(
         Vertex positions (length unit L). A planar mesh (d = 2) gives the Neumann spectrum
         of the domain.
     faces : array_like, int, shape (m, 3)
-        Triangles; every vertex must belong to at least one.
+        Triangles of a 2-manifold (possibly with boundary): no duplicated faces, at most two
+        faces per edge, one fan of faces around every vertex; every vertex must belong to at
+        least one face.
     k : int
         Number of eigenvalues; needs ``k + 1 ≤`` the number of FEM degrees of freedom.
     order : {1, 2, 3}
@@ -74,9 +81,12 @@ def mesh_spectrum(
     Raises
     ------
     ValueError
-        Invalid mesh (see :func:`spec2shape.geometry.checks.validate_mesh`), vertices used by
-        no face, several connected components (with ``component="error"``), bad options, or
-        ``k`` too large for the discretisation.
+        Invalid mesh (see :func:`spec2shape.geometry.checks.validate_mesh`), duplicated
+        faces or non-manifold edges and vertices (see
+        :func:`spec2shape.geometry.checks.check_manifold`; ``geometry.io.clean_mesh`` removes
+        duplicates and, with ``split_nonmanifold=True``, cuts the mesh apart there), vertices
+        used by no face, several connected components (with ``component="error"``), bad
+        options, or ``k`` too large for the discretisation.
     """
     if normalize not in NORMALIZATIONS:
         raise ValueError(f"normalize must be one of {NORMALIZATIONS}, got {normalize!r}.")
@@ -85,6 +95,7 @@ def mesh_spectrum(
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise ValueError(f"k must be a positive integer, got {k!r}.")
     v, f = validate_mesh(vertices, faces, source="mesh_spectrum")
+    check_manifold(f, source="mesh_spectrum")
     n_in = v.shape[0]
 
     if component == "largest":

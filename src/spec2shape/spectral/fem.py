@@ -251,18 +251,34 @@ def fem_matrices(vertices, faces, order: int = 3) -> tuple[sp.csr_matrix, sp.csr
         Stiffness matrix ``∫ ∇φ_i · ∇φ_j dA`` (dimensionless), symmetric positive
         semi-definite with the constants in its kernel.
     M : scipy.sparse.csr_matrix, float64, shape (n_dofs, n_dofs)
-        Consistent mass matrix ``∫ φ_i φ_j dA`` (units L²), symmetric positive definite;
-        ``1ᵀ M 1`` is the total area.
+        Consistent mass matrix ``∫ φ_i φ_j dA`` (units L²), symmetric positive definite
+        (every node lies in a face of positive area, which is checked); ``1ᵀ M 1`` is the
+        total area.
+
+    Raises
+    ------
+    ValueError
+        On invalid meshes (:func:`spec2shape.geometry.checks.validate_mesh`: shapes, NaN/inf,
+        coordinates that over- or underflow, indices, degenerate faces) and on vertices used
+        by no face (their rows of K and M would be zero, so M would be singular).
 
     Notes
     -----
     ``n_dofs = n + (order - 1) n_edges + [order == 3] m``; see the module docstring for the
     node numbering. Boundary edges get natural (Neumann) conditions: no rows are removed.
-    Raises ``ValueError`` (via :func:`spec2shape.geometry.checks.validate_mesh`) on invalid
-    meshes.
+    Topology is not checked here: the matrices are assembled for any set of valid triangles
+    (also a non-manifold one, whose sheets they couple); :func:`spec2shape.spectral.
+    mesh_spectrum` refuses non-manifold meshes and several components before solving.
     """
     order = _check_order(order)
     v, f = validate_mesh(vertices, faces, source="fem_matrices")
+    unused = np.setdiff1d(np.arange(v.shape[0]), f.ravel())
+    if unused.size:
+        raise ValueError(
+            f"fem_matrices: {unused.size} vertices are used by no face, indices "
+            f"{unused[:10].tolist()}{' ...' if unused.size > 10 else ''}; their rows of K and M "
+            "would be zero (M singular). Remove them (geometry.io.clean_mesh)."
+        )
     mass_ref, s_xx, s_xy, s_yy = reference_matrices(order)
     s_mixed = s_xy + s_xy.T
 
