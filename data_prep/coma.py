@@ -30,23 +30,21 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.coma import import_coma_mat, prepare_coma
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     sub = parser.add_subparsers(dest="source", required=True)
-    raw = sub.add_parser("raw", help="raw COMA registrations (.ply)")
+    raw = sub.add_parser("raw", help="raw COMA registrations (.ply)", formatter_class=HelpFormatter)
     raw.add_argument("root", help="COMA folder <root>/<subject>/<expression>/*.ply")
-    raw.add_argument("--every", type=int, default=10, help="frame stride (default: 10)")
+    raw.add_argument("--every", type=int, default=10, help="frame stride")
     raw.add_argument(
         "--test-every",
         type=int,
         default=1,
-        help="frame stride over the test subject (default: 1, all frames)",
+        help="frame stride over the test subject (1: all frames)",
     )
     raw.add_argument(
         "--test-subject",
@@ -70,16 +68,18 @@ def main(argv: list[str] | None = None) -> int:
         "--n-variant-shapes",
         type=int,
         default=100,
-        help="test shapes decimated per variant (default: 100)",
+        help="test shapes decimated per variant",
     )
     raw.add_argument(
         "--point-fraction",
         type=float,
         default=0.2,
-        help="fraction of vertices in the fixed point cloud (default: 0.2)",
+        help="fraction of vertices in the fixed point cloud",
     )
-    raw.add_argument("--k", type=int, default=60, help="eigenvalues stored (default: 60)")
-    mat = sub.add_parser("mat", help="the authors' coma_FEM.mat release")
+    raw.add_argument("--k", type=int, default=60, help="eigenvalues λ1..λk stored")
+    mat = sub.add_parser(
+        "mat", help="the authors' coma_FEM.mat release", formatter_class=HelpFormatter
+    )
     mat.add_argument("mat_dir", help="folder with coma_FEM.mat (+ remeshed_*.mat, PI_coma.mat)")
     mat.add_argument(
         "--faces-from",
@@ -99,7 +99,7 @@ def main(argv: list[str] | None = None) -> int:
             type=float,
             default=0.05,
             help="validation size / training size, drawn from unused frames of "
-            "the training subjects (default: 0.05)",
+            "the training subjects",
         )
         add_prep_arguments(p, k=False, spectra=False)
     raw.add_argument("--no-spectra", action="store_true", help="write shapes only")

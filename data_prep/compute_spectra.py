@@ -15,25 +15,23 @@ import logging
 import sys
 
 from spec2shape.data.spectra import compute_spectra
-from spec2shape.sources.cli import run_prep
+from spec2shape.sources.cli import HelpFormatter, run_prep
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("path", help="dataset .h5 file written by a data_prep script")
     parser.add_argument(
         "--order",
         type=int,
         default=3,
         choices=(1, 2, 3),
-        help="FEM element degree (default: 3, cubic)",
+        help="FEM element degree (3 = cubic)",
     )
     parser.add_argument(
         "--k", type=int, default=None, help="eigenvalues per shape (default: the file's K)"
     )
-    parser.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
+    parser.add_argument("--workers", type=int, default=1, help="worker processes")
     parser.add_argument(
         "--chunk-size",
         type=int,
@@ -56,6 +54,12 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="discard stored spectra (needed to change k/order/normalize)",
     )
+    parser.add_argument(
+        "--recompute-invalid",
+        action="store_true",
+        help="also recompute rows flagged done whose values are NaN/inf, negative or "
+        "unsorted (the rows the dataset reader refuses)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
 
@@ -70,6 +74,7 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             normalize=args.normalize,
             overwrite_evals=args.overwrite_evals,
+            recompute_invalid=args.recompute_invalid,
         )
         logging.getLogger("compute_spectra").info(
             "done: %d computed, %d already done, %d failed, %.1f s",

@@ -25,7 +25,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.sources.cli import prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, prep_kwargs, run_prep
 from spec2shape.sources.ict_facekit import REGIONS, ICTFaceConfig, prepare_ict_face
 
 
@@ -35,28 +35,50 @@ def _template(value: str) -> int | None:
 
 def main(argv: list[str] | None = None) -> int:
     d = ICTFaceConfig()  # the defaults
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument(
         "--raw-dir", required=True, help="the ICT-FaceKit FaceXModel/ folder (see above)"
     )
     parser.add_argument("--out", required=True, help="output .h5 file")
-    parser.add_argument("--region", choices=sorted(REGIONS), default=d.region)
+    parser.add_argument(
+        "--region", choices=sorted(REGIONS), default=d.region, help="part of the head kept"
+    )
     parser.add_argument(
         "--template-vertices",
         type=_template,
         default=d.template_vertices,
         help="decimated template size, or 'none' for the full-resolution region",
     )
-    parser.add_argument("--n-identities", type=int, default=d.n_identities)
-    parser.add_argument("--expressions-per-identity", type=int, default=d.expressions_per_identity)
-    parser.add_argument("--n-expression-types", type=int, default=d.n_expression_types)
+    parser.add_argument(
+        "--n-identities", type=int, default=d.n_identities, help="random identities drawn"
+    )
+    parser.add_argument(
+        "--expressions-per-identity",
+        type=int,
+        default=d.expressions_per_identity,
+        help="expressions per identity (the neutral face is one of them)",
+    )
+    parser.add_argument(
+        "--n-expression-types",
+        type=int,
+        default=d.n_expression_types,
+        help="expression types (label expression) the random expressions are drawn from",
+    )
     parser.add_argument(
         "--max-active", type=int, default=d.max_active, help="blendshapes per expression"
     )
-    parser.add_argument("--identity-scale", type=float, default=d.identity_scale)
-    parser.add_argument("--n-identity-modes", type=int, default=d.n_identity_modes)
+    parser.add_argument(
+        "--identity-scale",
+        type=float,
+        default=d.identity_scale,
+        help="standard deviation of the identity-mode weights",
+    )
+    parser.add_argument(
+        "--n-identity-modes",
+        type=int,
+        default=d.n_identity_modes,
+        help="identity (shape) modes of the model used",
+    )
     parser.add_argument(
         "--expressions", nargs="*", default=None, help="blendshape names (default: all)"
     )
@@ -67,14 +89,32 @@ def main(argv: list[str] | None = None) -> int:
         default=d.resolutions,
         help="vertex counts of the re-meshed test variants",
     )
-    parser.add_argument("--point-fraction", type=float, default=d.point_fraction)
-    parser.add_argument("--nonuniform-strength", type=float, default=d.nonuniform_strength)
-    parser.add_argument("--K", dest="k", type=int, default=60, help="eigenvalues stored per shape")
-    parser.add_argument("--order", type=int, choices=(1, 2, 3), default=3)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--overwrite", action="store_true")
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument(
+        "--point-fraction",
+        type=float,
+        default=d.point_fraction,
+        help="fraction of vertices in the fixed point cloud",
+    )
+    parser.add_argument(
+        "--nonuniform-strength",
+        type=float,
+        default=d.nonuniform_strength,
+        help="density contrast of the non-uniformly sampled test point clouds",
+    )
+    parser.add_argument(
+        "--K", dest="k", type=int, default=60, help="eigenvalues λ1..λK stored per shape"
+    )
+    parser.add_argument(
+        "--order", type=int, choices=(1, 2, 3), default=3, help="FEM degree (3 = cubic)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of identities, expressions, split"
+    )
+    parser.add_argument("--workers", type=int, default=2, help="processes for the spectra")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="rebuild an existing --out from scratch"
+    )
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     return run_prep(
         "ict_facekit",

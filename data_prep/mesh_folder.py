@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.mesh_folder import prepare_mesh_folder
 
 
@@ -35,15 +35,13 @@ def _label(text: str) -> tuple[str, str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("root", help="folder of meshes")
     parser.add_argument("--out", required=True, help="output dataset .h5")
     parser.add_argument(
         "--pattern",
         default="*.ply",
-        help="glob relative to root (default: *.ply; '**/*.obj' recurses)",
+        help="glob relative to root ('**/*.obj' recurses)",
     )
     parser.add_argument(
         "--label",
@@ -53,9 +51,7 @@ def main(argv: list[str] | None = None) -> int:
         metavar="NAME=REGEX",
         help="per-file label from the relative path",
     )
-    parser.add_argument(
-        "--split", default="0.8,0.1,0.1", help="train,val,test fractions (default: 0.8,0.1,0.1)"
-    )
+    parser.add_argument("--split", default="0.8,0.1,0.1", help="train,val,test fractions")
     parser.add_argument(
         "--split-by",
         default=None,

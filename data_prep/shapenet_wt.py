@@ -26,7 +26,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.shapenet_wt import (
     DEFAULT_CLASSES,
     DEFAULT_OUTLIER_THRESHOLD,
@@ -36,9 +36,7 @@ from spec2shape.sources.shapenet_wt import (
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("root", nargs="?", help="folder of <synset>/ class folders")
     parser.add_argument("--out", required=True, help="output dataset .h5")
     parser.add_argument(
@@ -51,11 +49,9 @@ def main(argv: list[str] | None = None) -> int:
         "--max-vertices",
         type=int,
         default=10000,
-        help="decimate larger meshes to at most this (default: 10000)",
+        help="decimate larger meshes to at most this many vertices",
     )
-    parser.add_argument(
-        "--n-points", type=int, default=500, help="surface points per shape (default: 500)"
-    )
+    parser.add_argument("--n-points", type=int, default=500, help="surface points per shape")
     parser.add_argument(
         "--max-per-class",
         type=int,
@@ -65,14 +61,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--split",
         default="0.8,0.1,0.1",
-        help="train,val,test fractions per class (default: 0.8,0.1,0.1)",
+        help="train,val,test fractions per class",
     )
     parser.add_argument(
         "--outlier-threshold",
         type=float,
         default=DEFAULT_OUTLIER_THRESHOLD,
-        help="max |modified z| of log-eigenvalues kept in training "
-        f"(default: {DEFAULT_OUTLIER_THRESHOLD}; <= 0 disables)",
+        help="max |modified z| of log-eigenvalues kept in training (<= 0 disables)",
     )
     parser.add_argument(
         "--prune-only",

@@ -21,14 +21,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.smal import SMAL_N_SHAPES, prepare_smal
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("--model", required=True, help="path of smal_CVPR2017.pkl")
     parser.add_argument("--data", required=True, help="path of smal_CVPR2017_data.pkl")
     parser.add_argument("--out", required=True, help="output dataset .h5")
@@ -36,30 +34,30 @@ def main(argv: list[str] | None = None) -> int:
         "--n-shapes",
         type=int,
         default=SMAL_N_SHAPES,
-        help=f"animals in total, equal per family (default: {SMAL_N_SHAPES})",
+        help="animals in total, equal per family",
     )
     parser.add_argument(
         "--split",
         default="0.8,0.1,0.1",
-        help="train,val,test fractions within each family (default: 0.8,0.1,0.1)",
+        help="train,val,test fractions within each family",
     )
     parser.add_argument(
         "--test-cov-scale",
         type=float,
         default=1.0,
-        help="covariance factor for the test animals (default: 1)",
+        help="covariance factor for the test animals",
     )
     parser.add_argument(
         "--max-angle",
         type=float,
         default=0.3,
-        help="largest joint rotation, radians (default: 0.3)",
+        help="largest joint rotation, radians",
     )
     parser.add_argument(
         "--point-fraction",
         type=float,
         default=0.2,
-        help="fraction of vertices in the fixed point cloud (default: 0.2)",
+        help="fraction of vertices in the fixed point cloud",
     )
     add_prep_arguments(parser)
     args = parser.parse_args(argv)

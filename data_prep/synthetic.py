@@ -23,7 +23,7 @@ import argparse
 import sys
 from functools import partial
 
-from spec2shape.sources.cli import prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, prep_kwargs, run_prep
 from spec2shape.sources.synthetic import (
     Synthetic2DConfig,
     SyntheticConfig,
@@ -34,15 +34,15 @@ from spec2shape.sources.synthetic import (
 
 def main(argv: list[str] | None = None) -> int:
     d3, d2 = SyntheticConfig(), Synthetic2DConfig()  # the defaults
-    parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=HelpFormatter)
     parser.add_argument("--out", required=True, help="output .h5 file")
     parser.add_argument("--dim", type=int, choices=(2, 3), default=3, help="3D tubes or 2D")
     parser.add_argument("--n-shapes", type=int, default=d3.n_shapes, help="number of shapes")
-    parser.add_argument("--K", dest="k", type=int, default=60, help="eigenvalues stored per shape")
+    parser.add_argument(
+        "--K", dest="k", type=int, default=60, help="eigenvalues λ1..λK stored per shape"
+    )
     parser.add_argument("--order", type=int, choices=(1, 2, 3), default=3, help="FEM degree")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0, help="seed of shapes and split")
     parser.add_argument("--workers", type=int, default=2, help="processes for the spectra")
     parser.add_argument(
         "--variant", choices=("closed", "open"), default="closed", help="3D: capped or open"
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         help="2D: interior triangles per domain for the spectrum (max_area = area / this)",
     )
     parser.add_argument("--overwrite", action="store_true", help="regenerate an existing file")
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     common = dict(n_shapes=args.n_shapes, **prep_kwargs(args))
     if args.dim == 3:

@@ -20,6 +20,39 @@ from .schema import FORMAT_NAME, default_prepare_hint
 # Rows read per block when a whole array is scanned (NaN checks): bounds memory on big files.
 _SCAN_BLOCK = 1 << 22
 
+# A stored spectrum row must be λ1 ≤ … ≤ λK with λ1 ≥ 0, up to this round-off relative to the
+# row's largest |λ| (compute_spectra clips round-off negatives to 0 and sorts, so its rows
+# pass exactly; imported spectra get the tolerance).
+EVALS_RTOL = 1e-8
+
+
+def invalid_evals(values: np.ndarray) -> dict[str, np.ndarray]:
+    """Rows of an (n, K) array that are not a spectrum λ1 ≤ … ≤ λK, λ1 ≥ 0.
+
+    Returns
+    -------
+    dict
+        ``"NaN/inf"``, ``"negative"`` and ``"unsorted"`` -> ascending row indices (int64;
+        empty when none). A non-finite row is reported only as ``"NaN/inf"``.
+    """
+    values = np.asarray(values, dtype=np.float64).reshape(len(values), -1)
+    finite = np.isfinite(values).all(axis=1)
+    safe = np.where(finite[:, None], values, 0.0)
+    tol = EVALS_RTOL * np.abs(safe).max(axis=1, initial=0.0)[:, None]
+    negative = finite & (safe < -tol).any(axis=1)
+    unsorted = finite & (np.diff(safe, axis=1) < -tol).any(axis=1)
+    return {
+        "NaN/inf": np.flatnonzero(~finite),
+        "negative": np.flatnonzero(negative),
+        "unsorted": np.flatnonzero(unsorted),
+    }
+
+
+def describe_rows(rows: np.ndarray, limit: int = 10) -> str:
+    """``[3, 17, 40, ...] (12 rows)`` for error messages."""
+    shown = ", ".join(str(int(r)) for r in rows[:limit])
+    return f"[{shown}{', ...' if len(rows) > limit else ''}] ({len(rows)} rows)"
+
 
 def _decode(value):
     return value.decode() if isinstance(value, bytes) else value
@@ -44,9 +77,19 @@ class DatasetFile:
     :meth:`load_vertices` and :meth:`evals_for` read whole arrays at once for training.
     """
 
-    def __init__(self, path: str | os.PathLike):
+    def __init__(self, path: str | os.PathLike, *, prepare_hint: str | None = None):
         self.path = Path(path)
-        self._f = h5py.File(self.path, "r")
+        try:
+            self._f = h5py.File(self.path, "r")
+        except OSError as err:
+            size = self.path.stat().st_size if self.path.exists() else 0
+            detail = str(err).splitlines()[0] if str(err) else type(err).__name__
+            hint = prepare_hint or default_prepare_hint(self.path)
+            raise ValueError(
+                f"{self.path} ({size} bytes) cannot be read as an HDF5 dataset file ({detail}): "
+                "it is truncated (an interrupted copy or download) or not an HDF5 file. Copy it "
+                f"again, or delete it and re-create it: {hint}"
+            ) from err
         try:
             self._validate()
         except BaseException:
@@ -345,7 +388,19 @@ class DatasetFile:
                 f"(first rows {missing[:10].tolist()}); run "
                 f"`python data_prep/compute_spectra.py {self.path}`"
             )
-        return g["evals"][:, :k]
+        values = g["evals"][()]
+        bad = {what: rows for what, rows in invalid_evals(values).items() if rows.size}
+        if bad:
+            field = f"{group.name.strip('/')}/evals".lstrip("/")
+            listed = "; ".join(
+                f"{what} in rows {describe_rows(rows)}" for what, rows in bad.items()
+            )
+            raise ValueError(
+                f"{self.path}: field '{field}': rows flagged done hold values that are not "
+                f"eigenvalues 0 ≤ λ1 ≤ … ≤ λK: {listed}. Recompute exactly those rows with "
+                f"`python data_prep/compute_spectra.py {self.path} --recompute-invalid`"
+            )
+        return values[:, :k]
 
     @property
     def failures(self) -> dict[int, str]:
@@ -472,11 +527,12 @@ def open_dataset(path: str | os.PathLike, *, prepare_hint: str | None = None) ->
     FileNotFoundError
         If the file does not exist (the message says how to create it).
     ValueError
-        If a field is missing or has the wrong shape/dtype, or vertices hold NaN/inf.
+        If the file is not readable HDF5 (truncated copy), a field is missing or has the
+        wrong shape/dtype, or vertices hold NaN/inf.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(
             f"dataset file {path} does not exist; {prepare_hint or default_prepare_hint(path)}"
         )
-    return DatasetFile(path)
+    return DatasetFile(path, prepare_hint=prepare_hint)

@@ -12,10 +12,8 @@ uninterrupted one.
 from __future__ import annotations
 
 import logging
-import multiprocessing
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +22,10 @@ import numpy as np
 import threadpoolctl
 from tqdm.auto import tqdm
 
+from spec2shape.data.pool import WorkerPool
+from spec2shape.data.reader import describe_rows, invalid_evals
 from spec2shape.data.store import ShapeGroup, open_dataset, read_failures, spec2shape_version
+from spec2shape.geometry.checks import check_manifold
 
 log = logging.getLogger(__name__)
 
@@ -144,6 +145,29 @@ def _prepare_evals(
             )
 
 
+def _reset_invalid(path: Path, groups: list[ShapeGroup]) -> int:
+    """Clear ``evals_done`` of rows whose stored values are not a spectrum (NaN/inf,
+    negative, unsorted; see :func:`spec2shape.data.reader.invalid_evals`); returns how many."""
+    n_reset = 0
+    with h5py.File(path, "r+") as f:
+        for group in groups:
+            g = f[group.name]
+            done = g["evals_done"][()]
+            rows = np.unique(np.concatenate(list(invalid_evals(g["evals"][()]).values())))
+            rows = rows[done[rows]]
+            if rows.size:
+                log.warning(
+                    "%s %s: recomputing rows %s flagged done with invalid values",
+                    path,
+                    group.name,
+                    describe_rows(rows),
+                )
+                done[rows] = False
+                g["evals_done"][...] = done
+                n_reset += rows.size
+    return n_reset
+
+
 def _read_chunk(path: Path, group: ShapeGroup, rows: np.ndarray):
     """Vertices (and per-shape faces unless shared) of ``rows`` of one group."""
     with h5py.File(path, "r") as f:
@@ -187,6 +211,7 @@ def compute_spectra(
     progress: bool = True,
     normalize: str = "none",
     overwrite_evals: bool = False,
+    recompute_invalid: bool = False,
 ) -> SpectraReport:
     """Compute λ1..λk of every main shape and every variant of a dataset file, in place.
 
@@ -211,6 +236,9 @@ def compute_spectra(
     overwrite_evals : bool
         Discard stored spectra and recompute all; required when ``k``/``order``/``normalize``
         differ from what the file already holds.
+    recompute_invalid : bool
+        Also recompute rows flagged done whose values are NaN/inf, negative or unsorted (what
+        the dataset reader refuses), e.g. written by an older version or an import.
 
     Returns
     -------
@@ -221,7 +249,8 @@ def compute_spectra(
     SpectraFailedError
         If some shapes failed and ``allow_failures`` is False (after all others are written).
     ValueError
-        On bad arguments or when stored spectra were computed with other settings.
+        On bad arguments, when stored spectra were computed with other settings, or when the
+        shared faces are not a manifold mesh (checked before any spectrum is computed).
     """
     global _WORKER_FACES
     t0 = time.perf_counter()
@@ -238,8 +267,13 @@ def compute_spectra(
         shared_faces = ds.faces() if ds.shared_faces else None
     if k < 1:
         raise ValueError(f"k must be >= 1, got {k}")
+    if shared_faces is not None:
+        # One check for all shapes (mesh_spectrum checks ragged shapes one by one).
+        check_manifold(shared_faces, source=f"{path}: field 'faces' (shared by every shape)")
     chunk_size = int(chunk_size or 8 * workers)
     _prepare_evals(path, groups, k, order, normalize, overwrite_evals)
+    if recompute_invalid:
+        _reset_invalid(path, groups)
 
     todo = {}
     report = SpectraReport()
@@ -261,15 +295,9 @@ def compute_spectra(
 
     pool = None
     if workers > 1 and total > 0:
-        # Fork keeps substituted functions (tests) and costs no re-import; no HDF5 file is open
-        # in this process while workers are started (see the module docstring).
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
-        pool = ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=multiprocessing.get_context(method),
-            initializer=_init_worker,
-            initargs=(shared_faces,),
-        )
+        # Forked workers (substituted functions in tests survive, no re-import) that die with
+        # this process; no HDF5 file is open here while they start (module docstring).
+        pool = WorkerPool(workers, initializer=_init_worker, initargs=(shared_faces,))
     # In-process path: the same global the pool initializer sets in workers, and the same
     # single-threaded BLAS, so results do not depend on the number of workers.
     previous_faces, _WORKER_FACES = _WORKER_FACES, shared_faces
@@ -298,6 +326,10 @@ def compute_spectra(
                     bar.update()
                 _write_chunk(path, group, rows, values, reasons)
                 report.computed += sum(1 for r in reasons if not r)
+    except BaseException:
+        if pool is not None:
+            pool.terminate()  # do not wait for the tasks in flight
+        raise
     finally:
         bar.close()
         blas_limit.restore_original_limits()

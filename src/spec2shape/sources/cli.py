@@ -1,5 +1,7 @@
 """Pieces shared by the ``data_prep/`` command-line scripts.
 
+:class:`HelpFormatter` keeps a script's docstring layout in ``--help`` and shows every
+option's default;
 :func:`add_prep_arguments` adds the spectrum and rebuild options most scripts take,
 :func:`prep_kwargs` turns them into the keyword arguments of the ``prepare_*`` functions, and
 :func:`run_prep` runs a preparation with logging set up, turning the expected failures (a
@@ -14,6 +16,18 @@ import time
 from collections.abc import Callable
 
 from ..data.spectra import SpectraFailedError
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    """The script's docstring as written, and ``(default: …)`` after every option's help.
+
+    Defaults that say nothing (``None``, and ``False`` of on/off flags) are not shown.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        if action.default is None or action.default is False:
+            return action.help or ""
+        return super()._get_help_string(action)
 
 
 def add_prep_arguments(
@@ -36,16 +50,18 @@ def add_prep_arguments(
         Help text of ``--workers`` (what the processes are used for).
     """
     if k:
-        parser.add_argument("--k", type=int, default=60, help="eigenvalues stored (default: 60)")
+        parser.add_argument("--k", type=int, default=60, help="eigenvalues λ1..λk stored")
     parser.add_argument(
-        "--order", type=int, default=3, choices=(1, 2, 3), help="FEM degree (default: 3)"
+        "--order", type=int, default=3, choices=(1, 2, 3), help="FEM degree (3 = cubic)"
     )
     parser.add_argument("--workers", type=int, default=1, help=workers_help)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--overwrite", action="store_true", help="rebuild an existing --out")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the split and sampling")
+    parser.add_argument(
+        "--overwrite", action="store_true", help="rebuild an existing --out from scratch"
+    )
     if spectra:
         parser.add_argument("--no-spectra", action="store_true", help="write shapes only")
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def prep_kwargs(args: argparse.Namespace) -> dict:
