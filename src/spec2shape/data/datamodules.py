@@ -55,8 +55,9 @@ class SpectralDataModule(pl.LightningDataModule):
     seed : int
         Seed of shuffling and point subsets.
     prepare : callable, optional
-        ``prepare(path)`` creates the file when it is missing (e.g. a partial of the synthetic
-        generator); without it a missing file raises with ``prepare_hint``.
+        ``prepare(path)`` creates the file when it is missing, or resumes it when its spectra
+        are incomplete (e.g. a partial of the synthetic generator); without it a missing file
+        raises with ``prepare_hint``.
     prepare_hint : str, optional
         The command that creates the file, quoted in the error.
     """
@@ -99,12 +100,27 @@ class SpectralDataModule(pl.LightningDataModule):
         return FileNotFoundError(f"dataset file {self.path} does not exist; {self.prepare_hint}")
 
     def prepare_data(self) -> None:
-        """Create the file with ``prepare`` when it is missing, else say how to create it."""
+        """Create the file with ``prepare`` when it is missing, else say how to create it.
+
+        With ``prepare``, a file whose spectra are not all computed (a first-use preparation
+        that was interrupted) is handed to ``prepare`` again, which resumes it (the
+        ``prepare_*`` functions keep an existing file and compute only the missing rows).
+        """
         if self.path.is_file():
-            return
-        if self.prepare is None:
+            if self.prepare is None:
+                return
+            with open_dataset(self.path, prepare_hint=self.prepare_hint) as ds:
+                if ds.spectra_complete:
+                    return
+            log.info(
+                "%s: spectra not all computed (interrupted preparation?): resuming with %r",
+                self.path,
+                self.prepare,
+            )
+        elif self.prepare is None:
             raise self._missing()
-        log.info("%s missing: preparing it with %r", self.path, self.prepare)
+        else:
+            log.info("%s missing: preparing it with %r", self.path, self.prepare)
         self.prepare(self.path)
         if not self.path.is_file():
             raise RuntimeError(f"prepare={self.prepare!r} returned without creating {self.path}")

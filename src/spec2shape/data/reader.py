@@ -355,6 +355,11 @@ class DatasetFile:
         return self._f["evals_done"][()]
 
     @property
+    def spectra_complete(self) -> bool:
+        """True when every row of the main shapes and of every variant is computed."""
+        return all(bool(self._group(g)["evals_done"][()].all()) for g in self.shape_groups())
+
+    @property
     def evals(self) -> np.ndarray:
         """(N, K) float64 λ1..λK of every shape (raises if any row is not computed)."""
         return self.evals_for(self.K)
