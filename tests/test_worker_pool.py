@@ -73,6 +73,7 @@ def _wait(condition, timeout: float) -> bool:
 def test_workers_exit_when_the_parent_is_killed(tmp_path, sig):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     parent = subprocess.Popen([sys.executable, "-c", RUN, str(tmp_path / "d.h5")], env=env)
+    workers = []
     try:
         assert _wait(lambda: len(_children(parent.pid)) >= 2, 120), "workers never started"
         workers = _children(parent.pid)
@@ -85,8 +86,9 @@ def test_workers_exit_when_the_parent_is_killed(tmp_path, sig):
     finally:
         if parent.poll() is None:
             parent.kill()
-        for w in _children(parent.pid):
-            os.kill(w, signal.SIGKILL)
+        for w in set(workers) | set(_children(parent.pid)):
+            if _alive(w):  # only on failure: leave no stray processes behind
+                os.kill(w, signal.SIGKILL)
 
 
 def test_an_exception_in_the_parent_stops_the_workers_at_once():
