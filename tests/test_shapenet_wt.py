@@ -164,6 +164,7 @@ def test_prune_spectral_outliers(tmp_path):
     evals = base * np.exp(rng.normal(0, 0.02, (n, 5)))
     classes = np.array(["a"] * 40 + ["b"] * 20)
     evals[40:] *= 10.0  # class b: a different (larger-eigenvalue) family, normal within it
+    evals = np.sort(evals, axis=1)  # spectra are ascending (the reader refuses other rows)
     split = np.array(["train"] * n, dtype=object)
     split[[5, 45]] = "test"
     evals[3] *= [1, 1, 1, 1.5, 1.5]  # a training outlier of class a

@@ -20,9 +20,21 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 from pytorch_lightning.loggers import TensorBoardLogger
 
+from spec2shape.checkpoints import read_checkpoint
+
 log = logging.getLogger(__name__)
 
 __all__ = ["train", "instantiate_collection"]
+
+
+def _not_a_cloud_tip(record: logging.LogRecord) -> bool:
+    """Drop Lightning's advertisement of its cloud services (litlogger / litmodels tips)."""
+    return not str(record.msg).startswith("💡 Tip: For seamless cloud")
+
+
+# Lightning logs these tips through its rank-zero loggers on every Trainer construction.
+for _name in ("pytorch_lightning.utilities.rank_zero", "lightning_fabric.utilities.rank_zero"):
+    logging.getLogger(_name).addFilter(_not_a_cloud_tip)
 
 
 def instantiate_collection(cfg: Mapping | None, what: str) -> list[Any]:
@@ -89,7 +101,17 @@ def train(cfg: DictConfig) -> dict[str, float]:
     dict of str to float
         The trainer's final metrics (``train/…``, ``val/…`` after fitting, ``test/…`` after
         testing).
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        ``ckpt_path`` (resume) missing, truncated or not a Lightning checkpoint
+        (:func:`spec2shape.checkpoints.read_checkpoint`), checked before anything else.
     """
+    ckpt_path = cfg.get("ckpt_path") if cfg.get("train", True) else None
+    if ckpt_path:
+        # Fail before any work, naming the file and the fix (missing, truncated, foreign).
+        read_checkpoint(ckpt_path)
     if cfg.get("seed") is not None:
         pl.seed_everything(int(cfg.seed), workers=True)
     if cfg.get("num_threads") is not None:
@@ -116,7 +138,6 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
     metrics: dict[str, float] = {}
     if cfg.get("train", True):
-        ckpt_path = cfg.get("ckpt_path")
         if ckpt_path:
             log.info("Resuming from %s", ckpt_path)
         trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)

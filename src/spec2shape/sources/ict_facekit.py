@@ -37,13 +37,12 @@ from __future__ import annotations
 
 import json
 import logging
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..data.pool import WorkerPool
 from .common import build_or_resume
 
 __all__ = [
@@ -293,7 +292,7 @@ def load_face_model(
         )
     paths = [find_obj(raw_dir, n) for n in names + chosen]
     if workers > 1:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        with WorkerPool(workers) as pool:
             loaded = list(
                 tqdm(
                     pool.map(_load_vertices, paths),
@@ -547,8 +546,7 @@ def prepare_ict_face(
         for res in cfg.resolutions:
             jobs = [(vertices[i], model.faces, res, f"ict_face shape {i}") for i in test_rows]
             if workers > 1:
-                ctx = multiprocessing.get_context("fork")
-                with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+                with WorkerPool(workers) as pool:
                     meshes = list(pool.map(_decimate_one, jobs, chunksize=8))
             else:
                 meshes = [_decimate_one(j) for j in jobs]

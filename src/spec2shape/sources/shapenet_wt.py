@@ -24,16 +24,15 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import multiprocessing
 import shutil
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import h5py
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..data.pool import WorkerPool
 from ..geometry.checks import check_manifold, connected_components, validate_mesh
 from ..geometry.io import load_mesh
 from ..geometry.remesh import decimate
@@ -382,8 +381,7 @@ def _process_all(found, out, max_vertices, n_points, seed, workers, progress) ->
     bar = tqdm(total=len(todo), desc="processing meshes", disable=not progress)
     pool = None
     if workers > 1 and len(todo) > 1:
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
-        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context(method))
+        pool = WorkerPool(workers)  # workers die with this process (spec2shape.data.pool)
     try:
         stream = pool.map(_process_task, todo, chunksize=4) if pool else map(_process_task, todo)
         for i, res in stream:

@@ -201,12 +201,10 @@ def prepare_synthetic2d(
     -------
     Path
     """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
     import h5py
     from tqdm.auto import tqdm
 
+    from spec2shape.data.pool import WorkerPool
     from spec2shape.data.store import spec2shape_version, write_dataset
 
     path = Path(path)
@@ -242,9 +240,7 @@ def prepare_synthetic2d(
         contours = f["vertices"][()].astype(np.float64)
     pool = None
     if workers > 1 and todo.size:
-        pool = ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("fork")
-        )
+        pool = WorkerPool(workers)  # workers die with this process (spec2shape.data.pool)
     bar = tqdm(total=todo.size, desc=f"planar spectra {path.name}", disable=not progress)
     try:
         for start in range(0, todo.size, chunk_size):
