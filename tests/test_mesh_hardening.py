@@ -141,3 +141,22 @@ def test_compute_spectra_records_a_ragged_duplicate_face_by_name(tmp_path, spher
     report = compute_spectra(path, progress=False, allow_failures=True)
     assert list(report.failures["/"]) == [1]
     assert "faces [0, 320]" in report.failures["/"][1]
+
+
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda t, rng: np.c_[t, 2 * t, 3 * t], r"200 points lie on a line \(rows \[0, 1"),
+        (lambda t, rng: np.c_[t, 2 * t], r"lie on a line"),
+        (lambda t, rng: np.c_[t, 2 * t, 3 * t + 1e-14 * rng.normal(size=t.size)], "on a line"),
+        (lambda t, rng: rng.normal(size=(8, 3)), r"n_neighbors in \[3, n - 1 = 7\]"),
+    ],
+)
+def test_local_triangulation_validates_before_calling_the_library(make, match):
+    from spec2shape.spectral.pointcloud import point_cloud_spectrum
+
+    pytest.importorskip("robust_laplacian")
+    rng = np.random.default_rng(0)
+    points = make(rng.uniform(0, 1, 200), rng)
+    with pytest.raises(ValueError, match=match):
+        point_cloud_spectrum(points, k=5, method="local_triangulation")

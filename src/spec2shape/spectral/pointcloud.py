@@ -250,6 +250,44 @@ def belkin_laplacian(
     return K, M, t
 
 
+# A neighbourhood whose second principal extent is below this fraction of its first is a
+# line to working precision: robust_laplacian cannot triangulate it (it then fails inside
+# geometry-central with "GC_SAFETY_ASSERT FAILURE ... unreferenced vertex").
+COLLINEAR_RTOL = 1e-6
+
+
+def _check_local_triangulation_input(p: np.ndarray, n_neighbors) -> None:
+    """Refuse what robust_laplacian's tangent-plane triangulations cannot handle.
+
+    ``n_neighbors`` must lie in ``[3, n - 1]``, and the ``n_neighbors`` nearest neighbours of
+    every point must span a plane (not be collinear): the two leading principal extents of
+    each neighbourhood are compared. Raises ``ValueError`` naming the offending rows.
+    """
+    n = p.shape[0]
+    if isinstance(n_neighbors, bool) or not isinstance(n_neighbors, int | np.integer):
+        raise ValueError(
+            f"point_cloud_spectrum: n_neighbors must be an integer, got {n_neighbors!r}"
+        )
+    if not 3 <= n_neighbors <= n - 1:
+        raise ValueError(
+            f"point_cloud_spectrum: method='local_triangulation' needs n_neighbors in [3, n - 1 "
+            f"= {n - 1}] for {n} points, got {n_neighbors}; pass a smaller n_neighbors or more "
+            "points"
+        )
+    _, idx = cKDTree(p).query(p, k=n_neighbors + 1)
+    local = p[idx] - p[idx].mean(axis=1, keepdims=True)  # (n, n_neighbors + 1, d)
+    var = np.linalg.eigvalsh(np.einsum("nkd,nke->nde", local, local))  # ascending
+    collinear = np.flatnonzero(var[:, -2] <= COLLINEAR_RTOL**2 * var[:, -1])
+    if collinear.size:
+        raise ValueError(
+            f"point_cloud_spectrum: the {n_neighbors} nearest neighbours of {collinear.size} "
+            f"points lie on a line (rows {collinear[:10].tolist()}"
+            f"{' ...' if collinear.size > 10 else ''}), so no tangent-plane triangulation "
+            "exists: the points must sample a surface (not a curve); remove those points or "
+            "pass a larger n_neighbors"
+        )
+
+
 def _local_triangulation_laplacian(p: np.ndarray, n_neighbors: int, mollify_factor: float):
     """``robust_laplacian.point_cloud_laplacian`` on (n, 3) points (2D clouds get z = 0)."""
     try:
@@ -270,9 +308,17 @@ def _local_triangulation_laplacian(p: np.ndarray, n_neighbors: int, mollify_fact
             f"point_cloud_spectrum: method='local_triangulation' needs points in R^2 or R^3, "
             f"got d={p.shape[1]}; use method='belkin' for higher dimensions"
         )
-    L, M = robust_laplacian.point_cloud_laplacian(
-        p, mollify_factor=mollify_factor, n_neighbors=n_neighbors
-    )
+    _check_local_triangulation_input(p, n_neighbors)
+    try:
+        L, M = robust_laplacian.point_cloud_laplacian(
+            p, mollify_factor=mollify_factor, n_neighbors=int(n_neighbors)
+        )
+    except RuntimeError as exc:  # geometry-central's assertions, on inputs not caught above
+        raise ValueError(
+            f"point_cloud_spectrum: robust_laplacian could not triangulate the {len(p)} points "
+            f"({str(exc).splitlines()[0]}); check that they sample a surface without "
+            "duplicates, or use method='belkin'"
+        ) from exc
     return sp.csr_matrix(L, dtype=np.float64), sp.csr_matrix(M, dtype=np.float64)
 
 
