@@ -1,6 +1,10 @@
 # Procedural articulated tubes: the embedded default (no download). docs/datasets.md#synthetic
-# The file is generated on first use (prepare_data calls `prepare`, ~3 min on 2 cores) and
-# cached under paths.data_dir; same as `python data_prep/synthetic.py --out <path>`.
+# The file is generated on first use (prepare_data calls `prepare`) and cached under
+# paths.data_dir; same as `python data_prep/synthetic.py --out <path>`. Its cost is the 2,000
+# cubic-FEM spectra (K=60): ~0.26 CPU-s per shape, so ~4-5 min with 2 workers on 2 idle
+# cores, and proportionally longer on a shared machine (925 s seen on a loaded 2-core one;
+# 2.8 s per shape at load 16). See docs/benchmarks.md "Synthetic default". An interrupted
+# preparation is resumed by the next `python src/train.py`.
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/synthetic.h5
 k: 30                 # first k of the stored K=60; train.yaml sets data.k: ${model.k}

@@ -3,79 +3,30 @@
 Shift-invert: with a shift ``σ < 0`` the operator ``A = (K - σ M)⁻¹ M`` maps the smallest
 eigenvalues ``λ ≥ 0`` of the pencil to its largest, well separated eigenvalues
 ``μ = 1 / (λ - σ)``. ``K - σ M`` is symmetric positive definite (``K`` is positive
-semi-definite and ``M`` positive definite), so it is factored once; every Krylov step then
-costs a pair of triangular solves. Two Krylov solvers share the factorisation:
+semi-definite and ``M`` positive definite), so it is factored once (:func:`factorize_spd`:
+CHOLMOD's Cholesky through the optional ``cholespy`` package, else SuperLU with
+the COLAMD ordering); every Krylov step then costs a pair of triangular solves. Two Krylov
+solvers share the factorisation:
 
 * the block Krylov–Schur method of :func:`_block_shift_invert` (default for
   ``N ≥ BLOCK_MIN_DOFS``): blocks of ``BLOCK_SIZE`` vectors, so that each step is one
-  multi-right-hand-side solve (CHOLMOD on the 46 387-DOF P3 pencil of the 5 227-vertex open
-  cap of ``benchmarks/bench_spectra.py``, idle machine: (N, 1) 2.3 ms, (N, 4) 3.8 ms,
-  (N, 8) 7.8 ms) and the M-orthogonalisation against the basis is BLAS-3;
+  multi-right-hand-side solve and the M-orthogonalisation against the basis is BLAS-3;
 * ARPACK (:func:`scipy.sparse.linalg.eigsh`, mode 3), single-vector implicitly restarted
-  Lanczos, for smaller pencils and as the fallback.
+  Lanczos with ``ncv ≈ 5k/3``, for smaller pencils and as the fallback; pencils up to
+  ``DENSE_MAX_DOFS`` are solved densely with LAPACK.
 
-Measured on the P3 pencil (46 081 DOFs, 0.78 M non-zeros) of the 5 185-vertex open
-hemisphere of ``benchmarks/bench_spectra.py`` (vertices jittered by 0.002 N(0, 1)), one thread
-(``OMP_NUM_THREADS=1``), median of 3 on the development machine (2 cores shared with other
-jobs, so absolute times vary by ±30 %), CHOLMOD backend, with LaPy's linear FEM
-(``Solver(TriaMesh(v, f), lump=False).eigs(n)``, 5 185 DOFs) on the same mesh:
-
-=========  ===============  ===============  =========  ============================
-n          ARPACK [s]       block [s]        LaPy [s]   block / LaPy
-=========  ===============  ===============  =========  ============================
-31         1.69             1.42             0.14       10
-61         3.51             2.49             0.31       8.0
-=========  ===============  ===============  =========  ============================
-
-(eigenvalues of the two methods agree to 2e-13 relative; a second run at the same settings
-gave 1.87 / 1.45 / 0.15 and 3.76 / 2.51 / 0.31 s; block width 8, the first default). ARPACK
-spends most of its time in its memory-bound single-vector re-orthogonalisation. The block
-width trades the number of vectors a block Krylov space needs (for a Weyl-law spectrum
-about ``√(b n) ln(1/tol)``) against the per-column cost of a solve, which is flat from
-b = 4 on (above). Interleaved A/B runs on the idle machine (median of 6; that open cap /
-the 44 344-DOF P3 pencil of a 4 999-vertex ICT-FaceKit face): n = 31, b = 3, 4, 5, 8:
-1.08, 1.06, 1.25, 1.24 s / 0.84, 0.88, 0.93, 1.19 s (114, 128, 140, 176 solves);
-n = 61, b = 3, 4, 5, 6, 8: 1.86, 1.83, 1.92, 1.92, 2.00 s / 1.55, 1.52, 1.64, 1.74,
-1.77 s (204 solves for b = 4, 256 for b = 8), hence ``BLOCK_SIZE = 4`` (re-checked with the
-constant deflated and every other second Gram–Schmidt round skipped, see
-:func:`_block_shift_invert`: face, n = 60, b = 3, 4, 5, 6, 8: 1.33, 1.33, 1.44, 1.49,
-1.52 s under load). The price is paid
-on exactly symmetric meshes only: an icosahedral mesh has groups of 4–5 equal eigenvalues,
-which trigger the deflated pass of ``verify="auto"`` (trimesh icosphere, subdivision 4, P3,
-23 042 DOFs: n = 31 1.35 s vs 0.67 s with b = 8, n = 61 1.64 vs 0.97 s); scanned and
-jittered meshes have no such groups (octahedral and rotational symmetries give at most 3
-and 2 copies, below the block width). For n = 61 and b = 4 (cProfile, 1.86 s in all) the
-method spent 0.33 s factoring, 0.37 s in 51 solves, 0.29 s in sparse ``M`` products,
-~0.5 s in Gram–Schmidt and ~0.3 s in small dense work and the final residual check. A
-basis cap of 3n, 4n or 6n (+ 4b) gave 2.16, 2.19, 2.31 s (b = 8: 272, 256, 256 solves; 3n
-needs one restart). Deflating the constant and skipping every other second round
-(``mesh_spectrum`` passes the null space) cut the face pencil's n = 60 time from 1.34 to
-1.11 s (interleaved, median of 6 faces; a second run under load 1.61 to 1.38 s; n = 30:
-0.81 to 0.74 s), cProfile per face: factor 0.27 s, 48 solves 0.21 s, Gram–Schmidt 0.29 s
-+ 0.18 s in ``M`` products, small dense work ~0.15 s. For small pencils ARPACK is as
-fast or faster (block width 8; n = 31 on jittered icosphere pencils: 642 DOFs 0.015 s vs 0.030 s,
-2 562 DOFs 0.054 vs 0.071 s, 5 762 DOFs 0.14 vs 0.14 s, 10 242 DOFs 0.26 vs 0.25 s), hence
-``BLOCK_MIN_DOFS``.
-
-Factorisation backends for ARPACK, same pencil, k = 61 (earlier measurement):
-
-=================================  ==========  ==========  ===========  ==================
-backend                            factor [s]  solve [ms]  nnz(L+U)     total, ncv=123 [s]
-=================================  ==========  ==========  ===========  ==================
-CHOLMOD (``cholespy``)             0.43        5–8         —            3.8
-SuperLU, ``permc_spec="COLAMD"``   0.84–1.0    20          12.8 M       7.0–7.6
-SuperLU, ``"MMD_ATA"``             1.2–1.5     23          14.6 M       8.6
-SuperLU, ``"MMD_AT_PLUS_A"``       5.4         27          4.6 M        —
-SuperLU, ``"MMD_AT_PLUS_A"`` +
-symmetric mode (diagonal pivots)   4.9–6.1     42          4.6 M        13.1
-reverse Cuthill–McKee + natural    0.93        —           —            9.6
-=================================  ==========  ==========  ===========  ==================
-
-ARPACK's basis size matters through its re-orthogonalisation work: for k = 61 (best of 3
-under load) ncv = 70: 7.3 s, 80: 4.6 s, 92: 4.3 s, 105: 4.2 s, 123 (ARPACK's usual 2k + 1):
-5.0 s, with ~185 solves in all cases, hence the default ncv ≈ 5k/3. CHOLMOD's supernodal
-Cholesky is used when the optional ``cholespy`` package is importable, otherwise SuperLU
-with COLAMD, the fastest SuperLU ordering above.
+Choices. The block width trades the number of vectors a block Krylov space needs (for a
+Weyl-law spectrum about ``√(b n) ln(1/tol)``) against the per-column cost of a solve, which
+is flat from b = 4 on: ``BLOCK_SIZE = 4`` needs 20–25 % fewer solves than 8 at the same cost
+per right-hand side. Its price is paid only on exactly symmetric meshes, whose groups of 4–5
+equal eigenvalues trigger the deflated completion pass of ``verify="auto"`` (Krylov methods
+can miss copies of a repeated eigenvalue); scanned and jittered meshes have at most 2–3
+copies. For small pencils ARPACK is as fast or faster, hence ``BLOCK_MIN_DOFS``. With
+``nullspace=`` (the constants, passed by ``mesh_spectrum``) the block method runs on the
+M-orthogonal complement of K's null space and skips every other second Gram–Schmidt round
+while the measured loss of orthogonality stays below ``SEMI_ORTHOGONALITY``. The timings and
+A/B runs behind each of these choices are in ``docs/benchmarks.md`` ("Eigensolver design
+measurements").
 """
 
 from __future__ import annotations
