@@ -2,7 +2,6 @@
 (issue 14). Spectra come from an analytic substitute (the round sphere's l(l+1)/r²) so the
 bookkeeping is checked fast."""
 
-import importlib.util
 import re
 from pathlib import Path
 
@@ -13,17 +12,9 @@ import trimesh
 
 import spec2shape.data.spectra as spectra
 from spec2shape.data import SpectralDataModule, compute_spectra, open_dataset, write_dataset
+from test_compute_spectra import _cli, analytic, sphere_spectrum
 
 RADII = np.array([0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
-
-
-def sphere_spectrum(k, r):
-    l = np.repeat(np.arange(1, 20), 2 * np.arange(1, 20) + 1)[:k]
-    return l * (l + 1) / r**2
-
-
-def analytic(vertices, faces, k, order, normalize):
-    return sphere_spectrum(k, float(np.linalg.norm(vertices, axis=1).mean()))
 
 
 @pytest.fixture
@@ -37,14 +28,6 @@ def _dataset(path, K=6):
     return write_dataset(
         path, vertices=m.vertices[None] * RADII[:, None, None], faces=m.faces, K=K, split=split
     )
-
-
-def _cli():
-    script = Path(__file__).resolve().parents[1] / "data_prep" / "compute_spectra.py"
-    spec = importlib.util.spec_from_file_location("compute_spectra_cli", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.main
 
 
 def _spoil(path, rows_values):
