@@ -69,6 +69,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--point-fraction", type=float, default=d.point_fraction)
     parser.add_argument("--nonuniform-strength", type=float, default=d.nonuniform_strength)
+    parser.add_argument(
+        "--fractions",
+        type=float,
+        nargs=3,
+        default=d.fractions,
+        metavar=("TRAIN", "VAL", "TEST"),
+        help="identity split fractions (test identities are unseen in training)",
+    )
     parser.add_argument("--K", dest="k", type=int, default=60, help="eigenvalues stored per shape")
     parser.add_argument("--order", type=int, choices=(1, 2, 3), default=3)
     parser.add_argument("--seed", type=int, default=0)
@@ -93,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
             resolutions=args.resolutions,
             point_fraction=args.point_fraction,
             nonuniform_strength=args.nonuniform_strength,
+            fractions=args.fractions,
             **prep_kwargs(args),
         ),
         timed=True,

@@ -24,6 +24,7 @@ import argparse
 import sys
 
 from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.data.schema import LENGTH_UNITS
 from spec2shape.sources.mesh_folder import prepare_mesh_folder
 
 
@@ -75,6 +76,12 @@ def main(argv: list[str] | None = None) -> int:
         help="with --split-by: label values forming the validation split "
         "(default: a --split share of the other shapes)",
     )
+    parser.add_argument(
+        "--length-unit",
+        required=True,
+        choices=sorted(LENGTH_UNITS),
+        help="unit of the meshes' coordinates (the training objective is computed in metres)",
+    )
     add_prep_arguments(parser)
     args = parser.parse_args(argv)
     if args.split_by is None and (args.test_values or args.val_values):
@@ -90,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
             split_label=args.split_by,
             test_values=args.test_values,
             val_values=args.val_values,
+            length_unit=args.length_unit,
             **prep_kwargs(args),
         ),
     )

@@ -113,6 +113,8 @@ def test_cli_random_split_is_seeded(tmp_path):
                 "0.5,0.25,0.25",
                 "--no-spectra",
                 "--no-progress",
+                "--length-unit",
+                "cm",
                 "--label",
                 "subject=tr_reg_\\d(\\d)\\d",
             ]
@@ -120,8 +122,10 @@ def test_cli_random_split_is_seeded(tmp_path):
         assert rc == 0
         with open_dataset(tmp_path / name) as ds:
             splits.append([ds.split_indices(s).tolist() for s in ("train", "val", "test")])
+            assert ds.length_unit == "cm"
     assert splits[0] == splits[1] and [len(s) for s in splits[0]] == [10, 5, 5]
-    assert cli.main([str(tmp_path / "nowhere"), "--out", str(tmp_path / "c.h5")]) == 1
+    nowhere = [str(tmp_path / "nowhere"), "--out", str(tmp_path / "c.h5"), "--length-unit", "m"]
+    assert cli.main(nowhere) == 1
 
 
 @pytest.mark.parametrize(

@@ -129,8 +129,9 @@ def test_pointnet_permutation_invariance(activation):
 
 
 def test_loss_matches_paper_formula():
+    # loss_reduction="mean" is the printed Eqs. 3-5 (tests/test_objective.py pins both).
     torch.manual_seed(0)
-    model = SpectralAutoencoder(**model_kwargs(alpha=0.3))
+    model = SpectralAutoencoder(**model_kwargs(alpha=0.3, loss_reduction="mean"))
     batch = scaled_family(n_shapes=8)
     model.set_spectrum_stats(batch["evals"])
     model.set_shape_stats(batch["vertices"])
@@ -150,25 +151,6 @@ def test_loss_matches_paper_formula():
     # The buffers hold the statistics rounded from float64: float32-level differences.
     torch.testing.assert_close(terms["rho"], rho, rtol=1e-4, atol=0)
     torch.testing.assert_close(terms["loss"], recon + 0.3 * (pi + rho), rtol=1e-4, atol=0)
-
-
-def test_training_is_invariant_to_the_length_unit():
-    # Normalised coordinates make the optimisation unit-free: data in "cm" (×100) follow the
-    # same trajectory as data in "m", and ℓ_X scales by 100² (α = 0 keeps ℓ_λ out; Adam is
-    # invariant to a constant gradient factor once its eps is negligible).
-    # float64 keeps rounding differences from being amplified by Adam's sign-like steps.
-    batch = {key: v.double() if v.is_floating_point() else v
-             for key, v in scaled_family(n_shapes=8).items()}  # fmt: skip
-    big = {**batch, "vertices": 100 * batch["vertices"], "evals": batch["evals"] / 100**2}
-    finals = []
-    for data in (batch, big):
-        torch.manual_seed(0)
-        model = SpectralAutoencoder(**model_kwargs(alpha=0.0)).double()
-        model.set_shape_stats(data["vertices"])
-        model.set_spectrum_stats(data["evals"])
-        _overfit(model, data, steps=20, lr=1e-3, eps=1e-30)
-        finals.append(float(model._losses(data)["recon"]))
-    assert finals[1] == pytest.approx(1e4 * finals[0], rel=1e-6)
 
 
 def test_weight_l2_adds_kernel_penalty():

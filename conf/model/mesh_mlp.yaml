@@ -16,6 +16,14 @@ alpha: 1.0e-4       # weight of ℓ_λ
 use_rho: true       # false = the paper's "without ρ" ablation
 weight_l2: 0.0      # L2 kernel penalty (see SpectralAutoencoder docstring for the default)
 recon: mse
+# Reduction of the terms: authors = what the authors' code trains (Σ over vertices of the
+# xyz-mean squared error; spectral terms as MSE over k and over the latent); mean = the
+# printed Eqs. 3-5 (mean over vertices). See the SpectralAutoencoder docstring.
+loss_reduction: authors
+objective_unit: m       # the objective's length unit (the data's unit comes from the file)
+chamfer_squared: false  # recon=chamfer: the authors' unsquared nearest-neighbour distances
+standardize_spectrum: true  # ρ predicts standardised eigenvalues (false: raw, the authors')
+grad_norm_every: 50     # log train/grad_encoder/{recon,pi,rho} every N steps (0: never)
 detach_latent: false
 shape_normalization: vertex  # E sees (X - mean shape) / RMS; D outputs the inverse
 

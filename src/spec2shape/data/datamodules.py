@@ -123,6 +123,7 @@ class SpectralDataModule(pl.LightningDataModule):
                 )
             self._evals64 = ds.evals_for(self._k)
             self._dim = ds.dim
+            self._length_unit = ds.length_unit
             self._faces = ds.load_faces().astype(np.int64) if ds.shared_faces else None
             self._n_vertices = ds.vertices(0).shape[0] if ds.shared_faces else None
             vertices = ds.load_vertices()
@@ -164,6 +165,21 @@ class SpectralDataModule(pl.LightningDataModule):
     @property
     def k(self) -> int:
         return self._k
+
+    @property
+    def length_unit(self) -> str:
+        """Length unit of the shapes (eigenvalues in 1/unit²), from the file's ``length_unit``
+        attribute. Files written without it (e.g. before spec2shape 0.2) are taken to be in
+        metres, with a warning: their objective is then the one they were trained with."""
+        self._require_setup()
+        if self._length_unit is None:
+            log.warning(
+                "%s declares no length_unit attribute: assuming metres. Set it with h5py "
+                "(f.attrs['length_unit'] = 'cm') or re-create the file.",
+                self.path,
+            )
+            self._length_unit = "m"
+        return self._length_unit
 
     @property
     def faces(self) -> np.ndarray | None:

@@ -15,7 +15,7 @@ from typing import Any
 import h5py
 import numpy as np
 
-from .schema import FORMAT_NAME, default_prepare_hint
+from .schema import FORMAT_NAME, LENGTH_UNITS, default_prepare_hint
 
 # Rows read per block when a whole array is scanned (NaN checks): bounds memory on big files.
 _SCAN_BLOCK = 1 << 22
@@ -192,6 +192,7 @@ class DatasetFile:
                 "/", f"root attribute storage={storage!r}, expected 'shared' or 'ragged'"
             )
         self._root = ShapeGroup("/", storage == "shared", n)
+        self._length_unit = self._read_length_unit()
         self._validate_evals(f, n)
         if "split" in f:
             split = self._require(f, "split", np.uint8, 1)
@@ -261,6 +262,27 @@ class DatasetFile:
         if isinstance(out.get("parameters"), str):
             out["parameters"] = json.loads(out["parameters"] or "{}")
         return out
+
+    def _read_length_unit(self) -> str | None:
+        # "units" is the name ICT-FaceKit files used before the format named the attribute.
+        for key in ("length_unit", "units"):
+            if key in self._f.attrs:
+                unit = _decode(self._f.attrs[key])
+                if unit not in LENGTH_UNITS:
+                    raise self._error(
+                        f"/@{key}",
+                        f"unknown length unit {unit!r}, expected one of {sorted(LENGTH_UNITS)}; "
+                        "fix it with h5py (f.attrs['length_unit'] = 'm') or re-create the file",
+                    )
+                return unit
+        return None
+
+    @property
+    def length_unit(self) -> str | None:
+        """Declared length unit of the shapes (``"m"``, ``"cm"``, ...; eigenvalues are in
+        1/unit²), or None for files written before the attribute existed (callers then
+        assume the objective's unit, see ``SpectralDataModule.length_unit``)."""
+        return self._length_unit
 
     @property
     def evals_attrs(self) -> dict[str, Any]:

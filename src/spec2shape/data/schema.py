@@ -8,6 +8,21 @@ from importlib import metadata
 FORMAT_NAME = "spec2shape-dataset"
 FORMAT_VERSION = 1
 SPLIT_NAMES = ("train", "val", "test")
+# Length units a file may declare in its ``length_unit`` root attribute, in metres. Every
+# source records one (metres for COMA and SMAL, centimetres for raw ICT-FaceKit, whatever a
+# mesh folder declares, a documented choice for the synthetic sets); eigenvalues are then in
+# 1/length_unit². Models convert to one objective unit with these factors.
+LENGTH_UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001}
+
+
+def length_unit_metres(unit: str, where: str = "length_unit") -> float:
+    """Metres per ``unit`` (one of :data:`LENGTH_UNITS`); a clear error names ``where``."""
+    if unit not in LENGTH_UNITS:
+        raise ValueError(
+            f"{where}: unknown length unit {unit!r}; use one of {sorted(LENGTH_UNITS)} "
+            "(metres per unit: " + ", ".join(f"{k}={v:g}" for k, v in LENGTH_UNITS.items()) + ")."
+        )
+    return LENGTH_UNITS[unit]
 
 
 def spec2shape_version() -> str:

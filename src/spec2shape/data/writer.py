@@ -16,7 +16,13 @@ from typing import Any
 import h5py
 import numpy as np
 
-from .schema import FORMAT_NAME, FORMAT_VERSION, SPLIT_NAMES, spec2shape_version
+from .schema import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    SPLIT_NAMES,
+    length_unit_metres,
+    spec2shape_version,
+)
 
 log = logging.getLogger(__name__)
 
@@ -163,6 +169,8 @@ def _provenance(attrs: Mapping[str, Any] | None) -> dict[str, Any]:
             value = json.dumps(value, sort_keys=True, default=str)
         elif value is None:
             value = ""
+        elif key == "length_unit":
+            length_unit_metres(value, "attrs['length_unit']")
         out[key] = value
     out.setdefault("created", datetime.now(timezone.utc).isoformat(timespec="seconds"))
     out["format"] = FORMAT_NAME
@@ -217,8 +225,10 @@ def write_dataset(
         Re-meshed versions of some shapes (e.g. ``"res1000"``), always ragged; an optional
         ``"evals"`` (Nv, K) entry stores precomputed spectra.
     attrs : mapping, optional
-        Provenance: ``source``, ``generator``, ``parameters`` (dict, stored as JSON), ``seed``
-        and anything else scalar; ``created`` defaults to now (UTC).
+        Provenance: ``source``, ``generator``, ``parameters`` (dict, stored as JSON), ``seed``,
+        ``length_unit`` (the shapes' unit, one of ``schema.LENGTH_UNITS``: "m", "cm", ...;
+        every source should record it) and anything else scalar; ``created`` defaults to
+        now (UTC).
     overwrite : bool
         Replace an existing file (otherwise :class:`FileExistsError`).
     evals : (N, K) float array, optional

@@ -2,38 +2,50 @@
 
 An autoencoder ``X ≈ D(E(X))`` whose latent space is tied to the Laplace–Beltrami spectrum
 ``λ = (λ1..λk)`` by two learnt maps, π (spectrum → latent) and ρ (latent → spectrum),
-trained jointly with (Eqs. 3–5 of the paper)
+trained jointly with ℓ = ℓ_X + α (ℓ_π + ℓ_ρ). At test time shape-from-spectrum is
+``D(π(λ))`` and spectrum-from-shape is ``ρ(E(X))``.
 
-    ℓ   = ℓ_X + α ℓ_λ
-    ℓ_X = (1/n) ‖D(E(X)) − X‖²_F                        (per shape, mean over the batch)
-    ℓ_λ = (1/k) (‖π(λ) − E(X)‖² + ‖ρ(E(X)) − λ‖²)        (per shape, mean over the batch)
+Reduction (``loss_reduction``), per shape, then the mean over the batch:
 
-At test time shape-from-spectrum is ``D(π(λ))`` and spectrum-from-shape is ``ρ(E(X))``.
+    "authors" (default; what the authors' code differentiates — Keras MSE over the xyz
+    coordinates summed over vertices, the spectral terms as MSE over k and over the latent):
+        ℓ_X = Σ_v (1/d) ‖x̂_v − x_v‖²,  ℓ_π = (1/m) ‖π(λ) − E(X)‖²,  ℓ_ρ = (1/k) ‖ρ(E(X)) − λ‖²
+    "mean" (the printed Eqs. 3–5):
+        ℓ_X = (1/n) Σ_v ‖x̂_v − x_v‖²,   ℓ_π + ℓ_ρ = (1/k) (‖π(λ) − E(X)‖² + ‖ρ(E(X)) − λ‖²)
 
-Gradient flow. As in the paper (and the authors' code, which differentiates the sum of all
-terms w.r.t. all weights) both ℓ_λ terms also reach the encoder through ``E(X)``: the latent
+with n vertices, d coordinates, m = latent_dim. "authors" weighs ℓ_X n/d times more than
+"mean" (n = 2,020 faces: ×673), so the same α = 1e-4 means different balances. For point
+clouds (``recon="chamfer"``) ℓ_X is the symmetric Chamfer distance with *unsquared*
+nearest-neighbour distances (the authors'; ``chamfer_squared=True`` squares them), and under
+"authors" the spectral terms are summed over the batch while the Chamfer term is averaged
+(as in the authors' PointNet script), i.e. α acts as α·B per shape.
+
+Units. Every dataset file declares its length unit (``length_unit``); the objective is
+computed in ``objective_unit`` (metres by default, as the authors' COMA training), whatever
+the storage unit: with c = metres per data unit / metres per objective unit, ℓ_X is scaled
+by c² (c for unsquared Chamfer), ρ's residual and π's input by 1/c² (eigenvalues are
+1/length²; π's input batch norm has an eps that is not scale-free). So α
+means the paper's α on every dataset, and the same shapes stored in cm or in m give the same
+parameter updates. ``objective_unit=None`` keeps the data's own unit (the old behaviour).
+Logged metrics (``sfs_error``, ``spectrum_error``) stay in the data's units.
+
+Gradient flow. Both spectral terms also reach the encoder through ``E(X)`` (as in the
+authors' code, which differentiates the sum of all terms w.r.t. all weights): the latent
 space is shaped by the spectrum, not only by the reconstruction. ``detach_latent=True``
-stops that gradient (E, D trained by ℓ_X only; π, ρ fitted to a latent they cannot move),
-an ablation. With Adam, α matters only for the encoder: π, ρ and D each receive gradients
-from one term only, and Adam's update is invariant to a constant scaling of a gradient.
+stops that gradient (an ablation). With Adam, α matters only for the encoder: π, ρ and D
+each receive gradients from one term only. Every ``grad_norm_every`` steps the model logs
+the norm of the gradient each weighted term sends into the encoder,
+``train/grad_encoder/{recon,pi,rho}`` (and ``…/rho_over_recon``, ``…/pi_over_recon``), so
+TensorBoard shows whether the spectrum shapes the latent space.
 
-Spectrum units. ρ's last layer predicts standardised eigenvalues; ``latent_to_spectrum``
-returns ``mean + std ⊙ ρ_net(z)`` with per-eigenvalue mean and std of the training set
-(buffers, saved in the checkpoint). This is a reparametrisation only — the loss is the
-paper's, in the dataset's units — and it spares the linear output layer from having to
-grow to the eigenvalues' magnitude (10²–10⁴ for shapes of unit size) at lr 1e-4.
-
-Shape units. Likewise the networks see normalised coordinates: ``E`` encodes
+Spectrum and shape standardisation (reparametrisations; the loss stays the one above).
+ρ's last layer predicts standardised eigenvalues; ``latent_to_spectrum`` returns
+``mean + std ⊙ ρ_net(z)`` with per-eigenvalue training statistics (buffers;
+``standardize_spectrum=False`` is the authors' raw output). ``E`` encodes
 ``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)``, with ``offset`` the
-training mean shape (``shape_normalization="vertex"``, meshes in correspondence) or the
-mean point (``"global"``, point clouds) and ``scale`` the RMS deviation from it (buffers).
-Again the loss stays in the data's units; without it the first tanh layer saturates for
-data in centimetres (ICT-FaceKit: coordinates ~10, Glorot pre-activations ~10) and the
-autoencoder collapses to the mean shape, while the paper's COMA data in metres is fine.
-
-Reconstruction. ``recon="mse"`` is ℓ_X above (meshes in correspondence);
-``recon="chamfer"`` replaces it by the symmetric Chamfer distance with squared
-nearest-neighbour distances (point clouds, PointNet).
+training mean shape (``shape_normalization="vertex"``) or mean point (``"global"``) and
+``scale`` the RMS deviation from it; without it the first tanh layer saturates for data in
+centimetres and the autoencoder collapses to the mean shape.
 """
 
 from __future__ import annotations
@@ -50,6 +62,7 @@ from omegaconf import DictConfig, OmegaConf
 from pytorch_lightning.utilities import rank_zero_warn
 from torch import nn
 
+from spec2shape.data.schema import length_unit_metres
 from spec2shape.geometry.chamfer import chamfer_distance
 
 log = logging.getLogger(__name__)
@@ -59,6 +72,7 @@ __all__ = ["SpectralAutoencoder"]
 _DEFAULT_OPTIMIZER = {"_target_": "torch.optim.Adam", "lr": 1e-4}
 _RECON = ("mse", "chamfer")
 _SHAPE_NORMALIZATION = ("vertex", "global", "none")
+_REDUCTIONS = ("authors", "mean")
 
 
 def _plain(cfg: Any) -> Any:
@@ -108,6 +122,19 @@ class SpectralAutoencoder(pl.LightningModule):
         faces in metres) 0.01·Σ‖W‖² would dominate the objective by orders of magnitude.
     recon : {"mse", "chamfer"}
         Reconstruction loss (see the module docstring).
+    loss_reduction : {"authors", "mean"}
+        How the terms are reduced (module docstring): the authors' code (default) or the
+        paper's printed equations.
+    chamfer_squared : bool
+        ``recon="chamfer"``: squared nearest-neighbour distances (default False = the
+        authors' plain distances).
+    objective_unit : str or None
+        Length unit of the objective (``"m"`` default, as the authors); the data's unit comes
+        from the dataset file via :meth:`set_length_unit`. None: the data's own unit.
+    standardize_spectrum : bool
+        ρ predicts standardised eigenvalues (default) or raw ones (the authors').
+    grad_norm_every : int
+        Log the per-term encoder gradient norms every this many training steps (0: never).
     detach_latent : bool
         Stop the gradient of ℓ_λ into the encoder (ablation; default ``False`` = paper).
     shape_normalization : {"vertex", "global", "none"}
@@ -139,6 +166,11 @@ class SpectralAutoencoder(pl.LightningModule):
         recon: str = "mse",
         detach_latent: bool = False,
         shape_normalization: str = "global",
+        loss_reduction: str = "authors",
+        chamfer_squared: bool = False,
+        objective_unit: str | None = "m",
+        standardize_spectrum: bool = True,
+        grad_norm_every: int = 50,
     ):
         super().__init__()
         encoder, decoder, pi, rho = _plain(encoder), _plain(decoder), _plain(pi), _plain(rho)
@@ -154,6 +186,12 @@ class SpectralAutoencoder(pl.LightningModule):
                 f"model.shape_normalization must be one of {_SHAPE_NORMALIZATION}, got "
                 f"{shape_normalization!r}."
             )
+        if loss_reduction not in _REDUCTIONS:
+            raise ValueError(
+                f"model.loss_reduction must be one of {_REDUCTIONS}, got {loss_reduction!r}."
+            )
+        if objective_unit is not None:
+            length_unit_metres(objective_unit, "model.objective_unit")
         if shape_normalization == "vertex" and n_vertices is None:
             raise ValueError("model.shape_normalization='vertex' needs model.n_vertices.")
         if use_rho and rho is None:
@@ -174,6 +212,8 @@ class SpectralAutoencoder(pl.LightningModule):
         rows = n_vertices if shape_normalization == "vertex" else 1
         self.register_buffer("shape_offset", torch.zeros(rows, dim))
         self.register_buffer("shape_scale", torch.ones(()))
+        # Objective length units per data length unit (set_length_unit; 1 until known).
+        self.register_buffer("length_scale", torch.ones((), dtype=torch.float64))
 
     # ------------------------------------------------------------------ construction
     def _check_interfaces(self) -> None:
@@ -251,14 +291,30 @@ class SpectralAutoencoder(pl.LightningModule):
         self.shape_offset.copy_(offset)
         self.shape_scale.copy_(scale if scale > 0 else torch.ones(()))
 
+    def set_length_unit(self, data_unit: str) -> None:
+        """Declare the data's length unit (``"m"``, ``"cm"``, ...): the objective is then
+        computed in ``objective_unit`` (module docstring). Stored in the checkpoint."""
+        metres = length_unit_metres(data_unit, "dataset length_unit")
+        target = self.hparams.objective_unit
+        scale = 1.0 if target is None else metres / length_unit_metres(target)
+        self.length_scale.fill_(scale)
+
     def setup(self, stage: str) -> None:
         if stage != "fit":
             return
         dm = getattr(self.trainer, "datamodule", None)
         if dm is not None and hasattr(dm, "train_evals") and hasattr(dm, "train_shapes"):
             self.set_shape_stats(dm.train_shapes())
-            if self.rho is not None:
+            if self.rho is not None and self.hparams.standardize_spectrum:
                 self.set_spectrum_stats(dm.train_evals())
+            if hasattr(dm, "length_unit"):
+                self.set_length_unit(dm.length_unit)
+                log.info(
+                    "data in %s, objective in %s (length scale %g)",
+                    dm.length_unit,
+                    self.hparams.objective_unit or dm.length_unit,
+                    float(self.length_scale),
+                )
         elif bool((self.spectrum_mean == 0).all()) and bool((self.shape_scale == 1).all()):
             log.warning(
                 "no datamodule with train_evals()/train_shapes(): shapes and spectra are not "
@@ -285,7 +341,12 @@ class SpectralAutoencoder(pl.LightningModule):
 
     def spectrum_to_latent(self, evals: torch.Tensor) -> torch.Tensor:
         """π: ``(B, k)`` eigenvalues λ1..λk → ``(B, latent_dim)``."""
-        return self.pi(self._as_input(evals))
+        return self._pi(self._as_input(evals))
+
+    def _pi(self, evals: torch.Tensor) -> torch.Tensor:
+        # π sees eigenvalues in the objective's unit, so its input batch norm (whose eps is
+        # not scale-free) behaves the same whatever the storage unit.
+        return self.pi(evals * self.length_scale.to(evals.dtype) ** -2)
 
     def latent_to_spectrum(self, z: torch.Tensor) -> torch.Tensor:
         """ρ: ``(B, latent_dim)`` → ``(B, k)`` eigenvalues in the dataset's units."""
@@ -324,10 +385,11 @@ class SpectralAutoencoder(pl.LightningModule):
         return batch[keys[0]]
 
     def reconstruction_error(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """Per-shape reconstruction error, shape (B,).
+        """Per-shape reconstruction error in the data's units, shape (B,).
 
-        ``recon="mse"``: mean over vertices of the squared Euclidean distance (ℓ_X);
-        ``recon="chamfer"``: symmetric Chamfer distance with squared distances.
+        ``recon="mse"``: mean over vertices of the squared Euclidean distance (length²);
+        ``recon="chamfer"``: symmetric Chamfer distance, unsquared nearest-neighbour
+        distances (length) unless ``chamfer_squared`` (length²).
         """
         if self.hparams.recon == "mse":
             if pred.shape != target.shape:
@@ -336,7 +398,27 @@ class SpectralAutoencoder(pl.LightningModule):
                     f"{tuple(pred.shape)} vs {tuple(target.shape)}; use recon='chamfer'."
                 )
             return ((pred - target) ** 2).sum(dim=-1).mean(dim=-1)
-        return chamfer_distance(pred, target, reduction="none")
+        return chamfer_distance(
+            pred, target, reduction="none", squared=self.hparams.chamfer_squared
+        )
+
+    def _recon_objective(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """ℓ_X per shape (B,), in the objective's unit and reduction (module docstring)."""
+        hp = self.hparams
+        error = self.reconstruction_error(pred, target)
+        squared = hp.recon == "mse" or hp.chamfer_squared
+        error = error * self.length_scale.to(error.dtype) ** (2 if squared else 1)
+        if hp.recon == "mse" and hp.loss_reduction == "authors":
+            # (1/n) Σ_v ‖·‖²  →  Σ_v (1/d) ‖·‖²
+            error = error * (target.shape[1] / target.shape[2])
+        return error
+
+    def spectral_weight(self, batch_size: int) -> float:
+        """The factor of ℓ_π + ℓ_ρ in ℓ: α, or α·B for Chamfer under "authors"."""
+        hp = self.hparams
+        if hp.recon == "chamfer" and hp.loss_reduction == "authors":
+            return hp.alpha * batch_size
+        return hp.alpha
 
     def l2_penalty(self) -> torch.Tensor:
         """``Σ ‖W‖²_F`` over the weights of every linear / 1×1-conv layer (scalar)."""
@@ -352,18 +434,39 @@ class SpectralAutoencoder(pl.LightningModule):
                 "eigenvalues; set data.k to model.k (the default config interpolates it)."
             )
         z = self._encode(x)
-        terms = {"recon": self.reconstruction_error(self._decode(z), x).mean()}
+        terms = {"recon": self._recon_objective(self._decode(z), x).mean()}
         z_target = z.detach() if hp.detach_latent else z
-        terms["pi"] = ((self.pi(lam) - z_target) ** 2).sum(dim=-1).mean() / hp.k
+        # Eigenvalues in 1/data_unit² → 1/objective_unit²: divide by c².
+        inv_c2 = self.length_scale.to(lam.dtype) ** -2
+        per = hp.latent_dim if hp.loss_reduction == "authors" else hp.k
+        terms["pi"] = ((self._pi(lam) - z_target) ** 2).sum(dim=-1).mean() / per
         if self.rho is not None:
-            rho = self.latent_to_spectrum(z_target)
-            terms["rho"] = ((rho - lam) ** 2).sum(dim=-1).mean() / hp.k
+            residual = (self.latent_to_spectrum(z_target) - lam) * inv_c2
+            terms["rho"] = (residual**2).sum(dim=-1).mean() / hp.k
         terms["lambda"] = sum(terms[t] for t in ("pi", "rho") if t in terms)
-        terms["loss"] = terms["recon"] + hp.alpha * terms["lambda"]
+        terms["loss"] = terms["recon"] + self.spectral_weight(x.shape[0]) * terms["lambda"]
         if hp.weight_l2 > 0 and self.training:
             terms["l2"] = hp.weight_l2 * self.l2_penalty()
             terms["loss"] = terms["loss"] + terms["l2"]
         return terms
+
+    def encoder_gradient_norms(
+        self, terms: Mapping[str, torch.Tensor], batch_size: int
+    ) -> dict[str, torch.Tensor]:
+        """‖∂(w_t ℓ_t)/∂θ_E‖ for t in recon, pi, rho: the gradient each term, weighted as in
+        ℓ, sends into the encoder's parameters θ_E (the graph is kept for the backward)."""
+        params = [p for p in self.encoder.parameters() if p.requires_grad]
+        weight = self.spectral_weight(batch_size)
+        norms = {}
+        for name, w in (("recon", 1.0), ("pi", weight), ("rho", weight)):
+            if name not in terms or not terms[name].requires_grad:
+                continue
+            grads = torch.autograd.grad(
+                w * terms[name], params, retain_graph=True, allow_unused=True
+            )
+            squares = [g.pow(2).sum() for g in grads if g is not None]
+            norms[name] = torch.stack(squares).sum().sqrt() if squares else torch.zeros(())
+        return norms
 
     def _check_finite(self, terms, batch, batch_idx: int, stage: str) -> None:
         # One device→host sync per step; the per-term diagnosis runs only on failure.
@@ -400,6 +503,17 @@ class SpectralAutoencoder(pl.LightningModule):
             return None
         terms = self._losses(batch)
         self._check_finite(terms, batch, batch_idx, "train")
+        every = int(self.hparams.grad_norm_every or 0)
+        if every > 0 and self.global_step % every == 0:
+            norms = self.encoder_gradient_norms(terms, n)
+            tiny = torch.finfo(torch.float32).tiny
+            for name in ("pi", "rho"):
+                if name in norms and "recon" in norms:
+                    norms[f"{name}_over_recon"] = norms[name] / norms["recon"].clamp_min(tiny)
+            # Straight to the loggers: self.log(on_step) only writes every log_every_n_steps.
+            metrics = {f"train/grad_encoder/{k}": float(v) for k, v in norms.items()}
+            for logger in self.loggers:
+                logger.log_metrics(metrics, step=self.global_step)
         # Per-step curve for the total only; every term as an epoch mean (each self.log
         # costs host time per step, which counts for small models on CPU).
         for name, value in terms.items():

@@ -66,6 +66,8 @@ N_IDENTITY_FILES = 100
 # model's length unit, cm) move nothing there (e.g. eyeball rotations) and are dropped.
 _ZERO_MODE_TOL = 1e-6
 UPSTREAM = "https://github.com/USC-ICT/ICT-FaceKit"
+# The ICT Face Model's OBJ coordinates are in centimetres (a face is ~20 units wide).
+LENGTH_UNIT = "cm"
 
 
 def layout_help(raw_dir) -> str:
@@ -468,6 +470,7 @@ def prepare_ict_face(
     resolutions=(1000, 500, 200),
     point_fraction: float = 0.2,
     nonuniform_strength: float = 3.0,
+    fractions=(0.8, 0.1, 0.1),
     K: int = 60,
     order: int = 3,
     seed: int = 0,
@@ -485,7 +488,7 @@ def prepare_ict_face(
         Output ``.h5`` file.
     region, template_vertices, n_identities, expressions_per_identity, n_expression_types,
     max_active, identity_scale, n_identity_modes, expressions, resolutions, point_fraction,
-    nonuniform_strength, seed
+    nonuniform_strength, fractions, seed
         See :class:`ICTFaceConfig`.
     K, order : int
         Eigenvalues per shape and FEM order (3 = cubic).
@@ -527,6 +530,7 @@ def prepare_ict_face(
         resolutions=[int(r) for r in resolutions],
         point_fraction=point_fraction,
         nonuniform_strength=nonuniform_strength,
+        fractions=tuple(float(f) for f in fractions),
         seed=seed,
     )
     params = {**asdict(cfg), "K": int(K)}
@@ -593,7 +597,7 @@ def prepare_ict_face(
                 "generator": generator,
                 "parameters": params,
                 "seed": int(seed),
-                "units": "cm",
+                "length_unit": LENGTH_UNIT,
                 "expression_modes": json.dumps(model.expression_names),
             },
             overwrite=True,

@@ -240,6 +240,7 @@ def prepare_mesh_folder(
     split_label: str | None = None,
     test_values: Sequence[str] = (),
     val_values: Sequence[str] = (),
+    length_unit: str = "m",
     K: int = 60,
     order: int = 3,
     workers: int = 1,
@@ -266,6 +267,9 @@ def prepare_mesh_folder(
     split_label : str, optional
         Split by this label: ``test_values``/``val_values`` list its values for test/val;
         without ``val_values``, ``fractions[1]`` of the rest is validation.
+    length_unit : str
+        Unit of the meshes' coordinates (``"m"``, ``"cm"``, ``"mm"``, ``"dm"``), recorded in
+        the file; the training objective converts it to metres.
     K, order, workers : int
         Eigenvalues stored (λ1..λK), FEM order and spectrum worker processes.
     seed : int
@@ -281,9 +285,11 @@ def prepare_mesh_folder(
     Path
         The dataset file.
     """
+    from ..data.schema import length_unit_metres
     from ..data.store import write_dataset
 
     out = Path(out)
+    length_unit_metres(length_unit, "prepare_mesh_folder(length_unit=...)")
 
     def build() -> None:
         paths = find_mesh_files(root, pattern)
@@ -317,6 +323,7 @@ def prepare_mesh_folder(
             attrs={
                 "source": str(Path(root).resolve()),
                 "generator": "spec2shape.sources.mesh_folder",
+                "length_unit": length_unit,  # declared by the caller
                 "parameters": {
                     "pattern": pattern,
                     "labels": dict(labels or {}),

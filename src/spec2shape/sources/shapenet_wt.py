@@ -333,6 +333,7 @@ def prepare_shapenet_wt(
             attrs={
                 "source": str(Path(root).resolve()),
                 "generator": "spec2shape.sources.shapenet_wt.prepare_shapenet_wt",
+                "length_unit": "m",  # no physical unit: the normalised models are declared metres
                 "parameters": {
                     "classes": [list(p) for p in pairs],
                     "max_vertices": max_vertices,

@@ -601,6 +601,7 @@ def prepare_smal(
             attrs={
                 "source": f"{Path(model_path).resolve()}; {Path(data_path).resolve()}",
                 "generator": "spec2shape.sources.smal.prepare_smal",
+                "length_unit": "m",  # the SMAL model is in metres
                 "parameters": {
                     "n_shapes": n_shapes,
                     "fractions": list(fractions),

@@ -513,6 +513,7 @@ def import_coma_mat(
             attrs={
                 "source": str(mat_dir.resolve()),
                 "generator": "spec2shape.sources.coma.import_coma_mat",
+                "length_unit": "m",  # COMA registrations are in metres
                 "parameters": {
                     "protocol": {
                         k: list(v) if isinstance(v, tuple) else v for k, v in prot.items()

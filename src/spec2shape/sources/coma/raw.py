@@ -390,6 +390,7 @@ def prepare_coma(
             attrs={
                 "source": str(Path(root).resolve()),
                 "generator": "spec2shape.sources.coma.prepare_coma",
+                "length_unit": "m",  # COMA registrations are in metres
                 "parameters": {
                     "every": every,
                     "test_every": test_every,

@@ -27,6 +27,10 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+# Synthetic shapes have no physical size; they are declared metres (shapes of unit size,
+# eigenvalues of order 10-10^3 like COMA's faces in metres), so the objective in metres
+# weighs their terms as the paper's alpha does on COMA.
+LENGTH_UNIT = "m"
 
 
 @dataclass
@@ -231,6 +235,7 @@ def prepare_synthetic2d(
             attrs={
                 "source": "synthetic star-shaped planar domains",
                 "generator": generator,
+                "length_unit": LENGTH_UNIT,
                 "parameters": params,
                 "seed": int(seed),
                 "geometry": "planar_contour",

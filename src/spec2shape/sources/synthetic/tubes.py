@@ -51,6 +51,10 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+# Synthetic shapes have no physical size; they are declared metres (shapes of unit size,
+# eigenvalues of order 10-10^3 like COMA's faces in metres), so the objective in metres
+# weighs their terms as the paper's alpha does on COMA.
+LENGTH_UNIT = "m"
 
 # Joint centres as fractions of the tube length, and the joint window width (fraction of L):
 # the windows [f - w/2, f + w/2] must not overlap each other nor the end caps.
@@ -500,6 +504,7 @@ def prepare_synthetic(
             attrs={
                 "source": f"synthetic articulated tubes ({variant})",
                 "generator": generator,
+                "length_unit": LENGTH_UNIT,
                 "parameters": params,
                 "seed": int(seed),
             },
