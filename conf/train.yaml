@@ -22,7 +22,8 @@ defaults:
 task_name: train
 seed: 42          # null = no seeding
 train: true
-test: true        # test the best checkpoint (or the final weights) after training
+test: true        # test after training
+test_ckpt: last   # last = the weights after the final epoch (fixed-epoch protocol); best = best val
 ckpt_path: null   # resume: path to a Lightning checkpoint (e.g. .../checkpoints/last.ckpt)
 # torch intra-op CPU threads. 1 is the fastest for these small MLPs on 2 cores and immune to
 # oversubscription (several threads busy-waiting on a shared machine slowed steps ~10x

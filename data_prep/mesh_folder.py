@@ -23,8 +23,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.data.schema import LENGTH_UNITS
+from spec2shape.sources.cli import add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.mesh_folder import prepare_mesh_folder
 
 

@@ -1,16 +1,18 @@
-"""Merge several runs' shape-from-spectrum results into the paper's Tables 1 and 2.
+"""Merge several runs (several seeds per configuration) into the paper's Tables 1 and 2,
+Fig. 11 and the encoder gradient ratios, with the paper's numbers beside ours.
 
 Usage (OmegaConf/Hydra-style overrides; globs are expanded here, so quote them)::
 
-    python src/report.py 'runs=[multirun/2024-05-01/12-00-00/*,outputs/no_rho]' \
-        [out_dir=outputs/report] [table1_k=30] [length_unit_m=0.01]
+    python src/report.py 'runs=[outputs/i10/runs/*]' [out_dir=outputs/report] \
+        [table1_k=30] [length_unit_m=0.01]
 
-``length_unit_m``: metres per data unit (ICT-FaceKit is in cm: 0.01), so the tables are in
-m² like the paper's; without it they are in the data's squared units.
+Cells are mean ± sample std over the seeds of one configuration (k, ρ, encoder, epochs).
+Errors are converted to m² with the dataset file's ``length_unit``; ``length_unit_m``
+(metres per data unit) is only for files written without that attribute.
 
 Each run directory must contain (anywhere below it) the ``shape_from_spectrum.csv`` written
 by ``python src/eval.py`` / the ShapeFromSpectrumTable callback. Writes ``table1.csv``,
-``table2.csv`` and ``report.md`` to ``out_dir``.
+``table2.csv``, ``fig11.csv`` and ``report.md`` to ``out_dir``.
 """
 
 import logging

@@ -7,10 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from spec2shape.evaluation import paper
 from spec2shape.evaluation.report import (
-    AUTHORS_README_COMA,
+    choose_scale,
     format_markdown_table,
     load_run,
     read_results_csv,
@@ -23,7 +25,18 @@ from spec2shape.evaluation.report import (
 COLUMNS = ["full", "res1000", "res500", "res200"]
 
 
-def _run(root: Path, name: str, k: int, use_rho: bool, base: float, *, json_meta=True) -> Path:
+def _run(
+    root: Path,
+    name: str,
+    k: int,
+    use_rho: bool,
+    base: float,
+    *,
+    json_meta=True,
+    seed=0,
+    epochs=100,
+    dataset=None,
+) -> Path:
     """A fake run directory: model errors base·(1, 2, 3, 4), NN errors 10× larger."""
     out = root / name / "evaluation"
     out.mkdir(parents=True)
@@ -33,12 +46,13 @@ def _run(root: Path, name: str, k: int, use_rho: bool, base: float, *, json_meta
         COLUMNS,
         {"model": model, "nn_spectrum": {c: 10 * v for c, v in model.items()}},
     )
+    meta = {"k": k, "use_rho": use_rho, "dataset": str(dataset or "")}
     if json_meta:
-        (out / "shape_from_spectrum.json").write_text(json.dumps({"k": k, "use_rho": use_rho}))
-    else:
-        hydra = root / name / ".hydra"
-        hydra.mkdir()
-        (hydra / "config.yaml").write_text(f"model:\n  k: {k}\n  use_rho: {str(use_rho).lower()}\n")
+        (out / "shape_from_spectrum.json").write_text(json.dumps(meta))
+    hydra = root / name / ".hydra"
+    hydra.mkdir()
+    model = f"model:\n  k: {k}\n  use_rho: {str(use_rho).lower()}\n" if not json_meta else ""
+    (hydra / "config.yaml").write_text(f"seed: {seed}\n{model}trainer:\n  max_epochs: {epochs}\n")
     return root / name
 
 
@@ -70,30 +84,45 @@ def test_load_run_reads_json_or_hydra_config(runs):
     assert load_run(runs["norho30"]).use_rho is False
 
 
-def test_table1_rows_and_reference(runs):
+def test_table1_rows_and_paper_numbers(runs):
     results = [load_run(p) for p in runs.values()]
     columns, rows = table1(results, k=30)
     assert columns == COLUMNS
-    assert rows["Ours"]["full"] == pytest.approx(1e-5)
-    assert rows["Ours without ρ"]["res200"] == pytest.approx(2e-4)
-    assert rows["NN"]["res1000"] == pytest.approx(2e-4)  # NN row of the with-ρ run
-    ref = rows["Ours [authors' README, COMA, k=30]"]
-    # Aligned by vertex count: README "1000" → our res1000, "full" → full.
-    assert ref == {"full": 1.61e-05, "res1000": 1.61e-05, "res500": 1.71e-05, "res200": 2.13e-05}
-    assert rows["NN [authors' README, COMA, k=30]"]["res200"] == 2.65e-05
-    assert AUTHORS_README_COMA["rows"]["NN"][None] == 4.47e-05
+    assert rows["Ours (n=1)"]["full"][0] == pytest.approx(1e-5)
+    assert math.isnan(rows["Ours (n=1)"]["full"][1])  # one seed: no std
+    assert rows["Ours without ρ (n=1)"]["res200"][0] == pytest.approx(2e-4)
+    assert rows["NN (n=1)"]["res1000"][0] == pytest.approx(2e-4)  # NN row of the with-ρ runs
+    # The paper's Table 1, aligned by vertex count ("1000" → res1000, full → full).
+    assert rows["Ours without ρ [paper, COMA]"] == {
+        "full": 1.89e-05,
+        "res1000": 1.82e-05,
+        "res500": 2.06e-05,
+        "res200": 2.42e-05,
+    }
+    assert "full" not in rows["Cosmo et al. (isospectralization) [paper, COMA]"]  # OOM
 
 
-def test_table2_sorted_by_k_and_duplicates_rejected(runs, tmp_path):
+def test_seeds_are_aggregated_mean_and_sample_std(runs, tmp_path):
+    seeds = [_run(tmp_path / "s", str(i), 30, True, b, seed=i) for i, b in enumerate((1e-5, 3e-5))]
+    columns, rows = table1([load_run(p) for p in [*seeds, runs["norho30"]]], k=30)
+    mean, std = rows["Ours (n=2)"]["full"]
+    assert mean == pytest.approx(2e-5)
+    assert std == pytest.approx(math.sqrt(2) * 1e-5)  # sample std of (1, 3)·1e-5
+    md = format_markdown_table(columns, rows)
+    assert "| Ours (n=2) | 2.00 ± 1.41 | 4.00 ± 2.83 |" in md
+    other = load_run(_run(tmp_path / "s", "late", 30, True, 1e-5, epochs=200))
+    with pytest.raises(ValueError, match="differ in configuration"):
+        table1([load_run(p) for p in seeds] + [other], k=30)
+
+
+def test_table2_sorted_by_k_with_paper_rows(runs):
     results = [load_run(p) for p in runs.values()]
     _, rows = table2(results)
     ours_rows = [r for r in rows if r.startswith("Ours, k=")]
-    assert ours_rows == ["Ours, k=15", "Ours, k=30", "Ours, k=60"]
-    assert rows["Ours, k=60"]["res500"] == pytest.approx(9e-5)
-    dup = load_run(_run(tmp_path, "dup", 30, True, 7e-5))
-    with pytest.raises(ValueError, match="several runs are k=30 with ρ"):
-        table2([*results, dup])
-    with pytest.raises(ValueError, match="no run with k=45"):
+    assert ours_rows == ["Ours, k=15 (n=1)", "Ours, k=30 (n=1)", "Ours, k=60 (n=1)"]
+    assert rows["Ours, k=60 (n=1)"]["res500"][0] == pytest.approx(9e-5)
+    assert rows["k=15 [paper, COMA]"]["full"] == paper.TABLE2[15][None] == 3.74e-5
+    with pytest.raises(ValueError, match="no mesh run with k=45"):
         table1(results, k=45)
 
 
@@ -101,6 +130,9 @@ def test_markdown_scales_to_1e5():
     md = format_markdown_table(["full", "res500"], {"Ours": {"full": 1.61e-5}})
     assert md.splitlines()[0] == "| method | full res. | 500 v |"
     assert md.splitlines()[2] == "| Ours | 1.61 | – |"
+    assert choose_scale([1.61e-5, 4e-5]) == pytest.approx(1e5)
+    assert choose_scale([0.39, 2.0]) == pytest.approx(10.0)  # synthetic data: no ×1e-5
+    assert choose_scale([]) == 1.0
 
 
 def test_write_report_and_cli_with_glob(runs, tmp_path):
@@ -109,10 +141,11 @@ def test_write_report_and_cli_with_glob(runs, tmp_path):
     )
     with open(written["table1_csv"]) as fh:
         t1 = list(csv.reader(fh))
-    assert [r[0] for r in t1[1:4]] == ["Ours", "Ours without ρ", "NN"]
+    assert t1[0][:3] == ["method", "full", "full_std"]
+    assert [r[0] for r in t1[1:4]] == ["Ours (n=1)", "Ours without ρ (n=1)", "NN (n=1)"]
     md = written["report_md"].read_text()
-    assert "| Ours, k=15 | 2.00 | 4.00 | 6.00 | 8.00 |" in md
-    assert "authors' code README" in md
+    assert "| Ours, k=15 (n=1) | 2.00 | 4.00 | 6.00 | 8.00 |" in md
+    assert "[paper, COMA]" in md and "data units²" in md
     # The CLI: OmegaConf-style overrides, glob expanded by the script.
     out = tmp_path / "cli"
     script = Path(__file__).resolve().parents[1] / "src" / "report.py"
@@ -138,20 +171,41 @@ def test_write_report_and_cli_with_glob(runs, tmp_path):
     assert bad.returncode != 0 and "matches no directory" in bad.stderr
 
 
-def test_length_unit_converts_our_rows_to_square_metres(runs, tmp_path):
-    """Data in cm (length_unit_m=0.01): our squared errors shrink by 1e-4, the authors'
-    reference rows (already in m²) do not."""
-    written = write_report(
-        [str(tmp_path / "multirun" / "*"), str(runs["norho30"])],
-        tmp_path / "report_m",
-        length_unit_m=0.01,
+def test_dataset_length_unit_converts_our_rows_to_square_metres(tmp_path):
+    """Data in cm: our squared errors shrink by 1e-4; the paper's rows (m²) do not."""
+    from spec2shape.data.store import write_dataset
+
+    data = write_dataset(
+        tmp_path / "cm.h5",
+        vertices=np.zeros((2, 3, 3)),
+        faces=np.array([[0, 1, 2]]),
+        K=2,
+        attrs={"length_unit": "cm"},
     )
+    run = _run(tmp_path / "runs", "0", 15, True, 2e-1, dataset=data)  # 0.2 cm² = 2e-5 m²
+    written = write_report([str(run)], tmp_path / "report_m")
     md = written["report_md"].read_text()
-    assert "×1e-5 m²" in md.splitlines()[0]
-    # ours k=15: base 2e-5 (data units²) at full res → 2e-9 m² → 0.0002 in ×1e-5 m²
-    assert "| Ours, k=15 | 0.00 |" in md
+    assert "×1e-5 m²" in md and "| Ours, k=15 (n=1) | 2.00 |" in md
     with open(written["table2_csv"]) as fh:
         rows = {r[0]: r[1:] for r in csv.reader(fh)}
-    assert math.isclose(float(rows["Ours, k=15"][0]), 2e-9, rel_tol=1e-12)
-    authors = next(v for name, v in rows.items() if "authors" in name)
-    assert float(authors[0]) == AUTHORS_README_COMA["rows"]["Ours"][None]  # left in m²
+    assert math.isclose(float(rows["Ours, k=15 (n=1)"][0]), 2e-5, rel_tol=1e-12)
+    assert float(rows["k=15 [paper, COMA]"][0]) == paper.TABLE2[15][None]  # left in m²
+    # Files without the attribute: length_unit_m says it.
+    legacy = _run(tmp_path / "runs", "1", 15, True, 2e-1)
+    md = write_report([str(legacy)], tmp_path / "r2", length_unit_m=0.01)["report_md"]
+    assert "| Ours, k=15 (n=1) | 2.00 |" in md.read_text()
+
+
+def test_gradient_ratios_from_tensorboard_events(runs, tmp_path):
+    from torch.utils.tensorboard import SummaryWriter
+
+    from spec2shape.evaluation.report import gradient_ratios
+
+    writer = SummaryWriter(str(runs["ours30"] / "tensorboard"))
+    for step, ratio in enumerate((0.1, 0.2, 0.9)):
+        writer.add_scalar("train/grad_encoder/rho_over_recon", ratio, step)
+    writer.close()
+    run = load_run(runs["ours30"])
+    assert run.grad_ratios["rho_over_recon"] == pytest.approx(0.2)  # the median
+    ((label, values),) = gradient_ratios([run]).items()
+    assert "k=30, ρ=yes (n=1)" in label and values["rho_over_recon"][0] == pytest.approx(0.2)

@@ -1,5 +1,6 @@
 # @package _global_
-# ICT-FaceKit point clouds (fixed vertex subset), PointNet + Chamfer.
+# ICT-FaceKit point clouds, PointNet + unsquared Chamfer: the paper's setting for Fig. 11,
+# ≈20 % of the vertices (404 of the 2,020-vertex template), a fresh subset every epoch.
 # python src/train.py experiment=ict_pointnet
 defaults:
   - override /data: ict_face
@@ -11,6 +12,9 @@ seed: 1234
 data:
   mode: points
   batch_size: 16
+  points_from: vertices
+  n_points: 404
+  resample_points: true
 
 model:
   k: 30

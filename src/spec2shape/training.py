@@ -22,7 +22,38 @@ from pytorch_lightning.loggers import TensorBoardLogger
 
 log = logging.getLogger(__name__)
 
-__all__ = ["train", "instantiate_collection"]
+__all__ = ["train", "instantiate_collection", "test_summary"]
+
+
+def test_summary(metrics: Mapping[str, float], datamodule, model) -> str:
+    """The headline test metrics with their units and the NN baseline beside them.
+
+    ``test/sfs_error`` is in the data's units (length² for meshes and squared Chamfer,
+    length for the unsquared Chamfer the PointNet model trains with); the Table-1 entries
+    of :class:`~spec2shape.evaluation.callbacks.ShapeFromSpectrumTable` are length².
+    """
+    unit = getattr(datamodule, "length_unit", None) or "data unit"
+    hp = model.hparams
+    squared = hp.get("recon", "mse") == "mse" or hp.get("chamfer_squared", False)
+    lines = ["test metrics:"]
+    if "test/sfs_error" in metrics:
+        lines.append(
+            f"  shape from spectrum D(π(λ)): {metrics['test/sfs_error']:.4g} "
+            f"{unit}{'²' if squared else ''}"
+        )
+    full_ours = metrics.get("test/sfs_table/full/model")
+    full_nn = metrics.get("test/sfs_table/full/nn_spectrum")
+    if full_ours is not None and full_nn is not None:
+        lines.append(
+            f"  Table 1, full resolution: ours {full_ours:.4g} {unit}², "
+            f"NN (spectrum) {full_nn:.4g} {unit}²"
+        )
+    if "test/spectrum_error" in metrics:
+        lines.append(
+            f"  spectrum from shape ρ(E(X)): Σ_i |λ̂_i − λ_i| / λ_i = "
+            f"{metrics['test/spectrum_error']:.4g} (unit-free)"
+        )
+    return "\n".join(lines)
 
 
 def instantiate_collection(cfg: Mapping | None, what: str) -> list[Any]:
@@ -124,12 +155,20 @@ def train(cfg: DictConfig) -> dict[str, float]:
     if cfg.get("test", False):
         # The monitored checkpoint callback holds the best model (the "last" one has none).
         best = next((cb.best_model_path for cb in trainer.checkpoint_callbacks if cb.monitor), "")
-        if not best:
-            log.warning("no best checkpoint: testing the current weights")
-        trainer.test(model, datamodule=datamodule, ckpt_path=best or None)
         if best:
-            log.info("Best checkpoint: %s", best)
+            log.info("Best-validation checkpoint: %s", best)
+        which = cfg.get("test_ckpt", "last")
+        if which not in ("last", "best"):
+            raise ValueError(f"test_ckpt must be 'last' or 'best', got {which!r}.")
+        if which == "best" and not best:
+            log.warning("no best checkpoint: testing the current weights")
+        # "last": the weights after the final epoch (fixed-epoch evaluation, the protocol of
+        # the paper's tables); "best": the best-validation checkpoint.
+        ckpt = best if which == "best" and best else None
+        log.info("Testing %s", ckpt or f"the weights after epoch {trainer.current_epoch}")
+        trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+        log.info("%s", test_summary(metrics, datamodule, model))
     for tb_dir in tb_dirs:
         log.info("TensorBoard logs written to %s", tb_dir)
     return metrics

@@ -52,6 +52,11 @@ class SpectralDataModule(pl.LightningDataModule):
         else from the vertices. None = all stored points.
     resample_points : bool
         Points mode: draw a new subset every training epoch (validation/test stay fixed).
+    points_from : {"stored", "vertices"}
+        Points mode: draw the points from the file's stored ``points`` when it has them
+        (default) or always from the mesh vertices (with ``n_points`` and
+        ``resample_points``: a fresh ≈20 % vertex subset per shape and epoch, the paper's
+        PointNet training).
     seed : int
         Seed of shuffling and point subsets.
     prepare : callable, optional
@@ -74,8 +79,11 @@ class SpectralDataModule(pl.LightningDataModule):
         prepare: Callable[[Path], object] | None = None,
         pin_memory: bool = False,
         prepare_hint: str | None = None,
+        points_from: str = "stored",
     ):
         super().__init__()
+        if points_from not in ("stored", "vertices"):
+            raise ValueError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if mode == "mesh" and (n_points is not None or resample_points):
@@ -89,6 +97,7 @@ class SpectralDataModule(pl.LightningDataModule):
         self.resample_points = bool(resample_points)
         self.seed = int(seed)
         self.prepare = prepare
+        self.points_from = points_from
         self.pin_memory = bool(pin_memory)
         self.prepare_hint = prepare_hint or default_prepare_hint(self.path)
         self._loaded = False
@@ -127,7 +136,9 @@ class SpectralDataModule(pl.LightningDataModule):
             self._faces = ds.load_faces().astype(np.int64) if ds.shared_faces else None
             self._n_vertices = ds.vertices(0).shape[0] if ds.shared_faces else None
             vertices = ds.load_vertices()
-            stored_points = ds.points if self.mode == "points" else None
+            stored_points = (
+                ds.points if self.mode == "points" and self.points_from == "stored" else None
+            )
             self._splits = {name: ds.split_indices(name) for name in ds.split_names}
         if "train" not in self._splits:
             raise ValueError(

@@ -38,6 +38,7 @@ from spec2shape.evaluation.metrics import (
 from spec2shape.evaluation.report import (
     RESULTS_CSV,
     RESULTS_JSON,
+    choose_scale,
     find_results_csv,
     format_markdown_table,
     read_results_csv,
@@ -280,8 +281,11 @@ class ShapeFromSpectrumTable(pl.Callback):
         }
         csv_path = out / RESULTS_CSV
         write_table(csv_path, self._columns, results)
+        unit = getattr(self._dm, "length_unit", None) or "data units"
+        scale = choose_scale(v for r in results.values() for v in r.values())
+        scale_label = "" if scale == 1 else f"×1e{-round(math.log10(scale))} "
         md = (
-            "Shape-from-spectrum error ×1e-5 (mean over test shapes of the "
+            f"Shape-from-spectrum error, {scale_label}{unit}² (mean over test shapes of the "
             + (
                 "symmetric Chamfer distance, squared nearest-neighbour distances, "
                 if self._points
@@ -291,7 +295,7 @@ class ShapeFromSpectrumTable(pl.Callback):
             + ", ".join(f"{c}: {counts[c]}" for c in self._columns)
             + "\n\n"
             + format_markdown_table(
-                self._columns, {labels.get(r, r): v for r, v in results.items()}
+                self._columns, {labels.get(r, r): v for r, v in results.items()}, scale=scale
             )
             + "\n"
         )

@@ -1,22 +1,22 @@
-"""Merge the shape-from-spectrum results of several runs into the paper's Tables 1 and 2.
+"""Merge the results of several runs (several seeds per configuration) into the paper's
+Table 1, Table 2 and Fig. 11, with the paper's numbers beside ours.
 
-Each run directory holds what :class:`~spec2shape.evaluation.callbacks.ShapeFromSpectrumTable`
-wrote (anywhere below it): ``shape_from_spectrum.csv`` (rows ``model`` and ``nn_spectrum``,
-one column per resolution, raw errors) and ``shape_from_spectrum.json`` (the model's ``k`` and
-``use_rho`` as trained, read from its hyperparameters). Where the JSON lacks them, the run's
-saved Hydra config (``.hydra/config.yaml``: ``model.k``, ``model.use_rho``) is used.
+Each run directory holds what the evaluation callbacks wrote (anywhere below it):
+``shape_from_spectrum.csv`` (rows ``model`` and ``nn_spectrum``, one column per resolution,
+raw errors in the data's squared length unit) with ``shape_from_spectrum.json`` (``k``,
+``use_rho``, ``dataset``), optionally ``spectrum_curves_summary.csv`` (Fig. 11), the saved
+Hydra config (``.hydra/config.yaml``: ``seed``, ``model.*``, ``trainer.max_epochs``) and the
+TensorBoard events with the encoder gradient norms (``train/grad_encoder/*``).
 
-* **Table 1** — rows "Ours" (ρ, k = ``table1_k``), "Ours without ρ" (same k), "NN" (the
-  nearest-neighbour-spectrum baseline of the "Ours" run); columns = resolutions.
-* **Table 2** — one row per k among the runs with ρ; columns = resolutions.
-
-Markdown shows values ×1e5 (as the paper prints them); CSVs keep raw values.
-
-Reference values. The paper's own Table 1 and Table 2 numbers could not be retrieved here, so
-they are **not** included. What is included is the table published in the authors' code
-repository README (riccardomarin/InstantRecoveryFromSpectrum, "expected result on pre-trained
-model", COMA, dense model, k = 30, evaluated on 100 shapes of the held-out subject by their
-``eval_dense.py``): it is shown in separate rows labelled as the authors' COMA numbers.
+* Runs are grouped by configuration (k, ρ, encoder); a cell is mean ± sample std over the
+  group's seeds (std needs ≥ 2 seeds) — a claim needs ≥ 3.
+* **Table 1** — "Ours" (ρ, k = ``table1_k``), "Ours without ρ", "NN" (nearest-neighbour
+  spectrum, over the "Ours" seeds); **Table 2** — Ours for every k; **Fig. 11** — mean total
+  spectrum error per method and point-cloud test set; **gradient ratios** — median over the
+  logged steps of ‖∂(αℓ_ρ)/∂θ_E‖ / ‖∂ℓ_X/∂θ_E‖ (and π).
+* Units: errors are converted to m² with the dataset's ``length_unit`` (or ``length_unit_m``
+  for files without it), and printed at one power-of-ten scale chosen from the values
+  (×1e-5 m² for faces, like the paper); the paper's rows (``evaluation.paper``) are in m².
 """
 
 from __future__ import annotations
@@ -32,10 +32,12 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from omegaconf import OmegaConf
 
+from spec2shape.evaluation import paper
+
 __all__ = [
-    "AUTHORS_README_COMA",
     "RESULTS_CSV",
     "RESULTS_JSON",
     "RunResult",
@@ -45,8 +47,12 @@ __all__ = [
     "format_markdown_table",
     "load_run",
     "read_results_csv",
+    "aggregate",
     "table1",
     "table2",
+    "fig11",
+    "gradient_ratios",
+    "choose_scale",
     "write_report",
     "write_table",
 ]
@@ -55,18 +61,6 @@ log = logging.getLogger(__name__)
 
 RESULTS_CSV = "shape_from_spectrum.csv"
 RESULTS_JSON = "shape_from_spectrum.json"
-
-# Authors' README, riccardomarin/InstantRecoveryFromSpectrum (readme.md, "The expected result
-# on pre-trained model is"), COMA, dense (mesh MLP) model, k = 30. Keys: input resolution
-# (None = full resolution, else vertices of the decimated input mesh).
-AUTHORS_README_COMA = {
-    "source": "authors' code README (riccardomarin/InstantRecoveryFromSpectrum), COMA, "
-    "pretrained mesh model, k = 30",
-    "rows": {
-        "Ours": {None: 1.61e-05, 1000: 1.61e-05, 500: 1.71e-05, 200: 2.13e-05},
-        "NN": {None: 4.47e-05, 1000: 4.63e-05, 500: 4.01e-05, 200: 2.65e-05},
-    },
-}
 
 _SCALE = 1e5  # the paper prints shape-from-spectrum errors ×1e-5
 
@@ -94,6 +88,17 @@ class RunResult:
     use_rho: bool
     rows: dict[str, dict[str, float]]
     columns: list[str] = field(default_factory=list)
+    seed: int | None = None
+    epochs: int | None = None
+    encoder: str = ""
+    length_unit_m: float | None = None
+    curves: dict[tuple[str, str], float] = field(default_factory=dict)
+    grad_ratios: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def config(self) -> tuple:
+        """What seeds of one configuration share: (k, ρ, encoder, epochs)."""
+        return (self.k, self.use_rho, self.encoder, self.epochs)
 
 
 def read_results_csv(path: str | os.PathLike) -> tuple[list[str], dict[str, dict[str, float]]]:
@@ -182,7 +187,8 @@ def format_markdown_table(
 ) -> str:
     """Markdown table of errors multiplied by ``scale`` (default 1e5, i.e. printed ×1e-5).
 
-    Missing values render as "–".
+    A value may be a float or a ``(mean, std)`` pair (printed ``mean ± std``). Missing values
+    render as "–".
     """
     head = "| method | " + " | ".join(column_label(c) for c in columns) + " |"
     sep = "|---|" + "---:|" * len(columns)
@@ -190,20 +196,26 @@ def format_markdown_table(
     for name, values in rows.items():
         cells = []
         for c in columns:
-            v = values.get(c)
-            cells.append("–" if v is None or math.isnan(v) else f"{v * scale:.2f}")
+            cells.append(_cell(values.get(c), scale))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
-def _hydra_model_cfg(run_dir: Path) -> dict:
-    """``model`` section of the nearest ``.hydra/config.yaml`` at or above ``run_dir``."""
+def _cell(value, scale: float) -> str:
+    if isinstance(value, tuple):
+        mean, std = value
+        if mean is None or math.isnan(mean):
+            return "–"
+        return f"{mean * scale:.2f}" + ("" if math.isnan(std) else f" ± {std * scale:.2f}")
+    return "–" if value is None or math.isnan(value) else f"{value * scale:.2f}"
+
+
+def _hydra_cfg(run_dir: Path) -> dict:
+    """The nearest ``.hydra/config.yaml`` at or above ``run_dir`` (unresolved), or {}."""
     for d in (run_dir, *run_dir.parents):
         cfg_path = d / ".hydra" / "config.yaml"
         if cfg_path.is_file():
-            cfg = OmegaConf.load(cfg_path)
-            model = cfg.get("model")
-            return OmegaConf.to_container(model, resolve=False) if model is not None else {}
+            return OmegaConf.to_container(OmegaConf.load(cfg_path), resolve=False)
     return {}
 
 
@@ -234,8 +246,12 @@ def find_results_csv(run_dir: str | os.PathLike) -> Path:
     return csvs[0]
 
 
-def load_run(run_dir: str | os.PathLike) -> RunResult:
+def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> RunResult:
     """Load one run's results (the CSV may sit anywhere below ``run_dir``).
+
+    ``length_unit_m`` (metres per data unit) is used when the run's dataset file declares no
+    ``length_unit``; with neither the errors stay in the data's units (``length_unit_m``
+    None on the result).
 
     Raises
     ------
@@ -248,8 +264,9 @@ def load_run(run_dir: str | os.PathLike) -> RunResult:
     json_path = csv_path.with_name(RESULTS_JSON)
     if json_path.is_file():
         meta = json.loads(json_path.read_text())
+    cfg = _hydra_cfg(csv_path.parent)
+    model_cfg = cfg.get("model") or {}
     if meta.get("k") is None or meta.get("use_rho") is None:
-        model_cfg = _hydra_model_cfg(csv_path.parent)
         meta.setdefault("k", model_cfg.get("k"))
         meta.setdefault("use_rho", model_cfg.get("use_rho", True))
     if meta.get("k") is None:
@@ -257,13 +274,59 @@ def load_run(run_dir: str | os.PathLike) -> RunResult:
             f"{csv_path}: the number of eigenvalues k is unknown (no 'k' in {RESULTS_JSON} and "
             "no model.k in a .hydra/config.yaml above it); re-run the evaluation."
         )
-    return RunResult(
+    unit_m = _dataset_unit_m(meta.get("dataset"))
+    if unit_m is None:
+        unit_m = None if length_unit_m is None else float(length_unit_m)
+    epochs = (cfg.get("trainer") or {}).get("max_epochs")
+    encoder = str((model_cfg.get("encoder") or {}).get("_target_", "")).rsplit(".", 1)[-1]
+    result = RunResult(
         path=csv_path.parent,
         k=int(meta["k"]),
         use_rho=bool(meta["use_rho"]),
         rows=rows,
         columns=columns,
+        seed=cfg.get("seed"),
+        epochs=int(epochs) if isinstance(epochs, int) else None,
+        encoder=encoder,
+        length_unit_m=unit_m,
     )
+    summary = csv_path.with_name("spectrum_curves_summary.csv")
+    if summary.is_file():
+        with open(summary, newline="") as fh:
+            for rec in csv.DictReader(fh):
+                result.curves[rec["test_set"], rec["method"]] = float(rec["mean_total_error"])
+    result.grad_ratios = _grad_ratios(csv_path.parent.parent)
+    return result
+
+
+def _dataset_unit_m(path) -> float | None:
+    """Metres per length unit of a dataset file, None if unknown (missing file/attribute)."""
+    if not path or not Path(path).is_file():
+        return None
+    from spec2shape.data.schema import length_unit_metres
+    from spec2shape.data.store import open_dataset
+
+    with open_dataset(path) as ds:
+        return None if ds.length_unit is None else length_unit_metres(ds.length_unit)
+
+
+def _grad_ratios(run_dir: Path) -> dict[str, float]:
+    """Median over the logged steps of ``train/grad_encoder/{pi,rho}_over_recon`` (the
+    TensorBoard events below ``run_dir``); {} when none were logged."""
+    events = sorted(run_dir.rglob("events.out.tfevents.*"))
+    if not events:
+        return {}
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    values: dict[str, list[float]] = {}
+    for event in events:
+        acc = EventAccumulator(str(event), size_guidance={"scalars": 0})
+        acc.Reload()
+        for tag in acc.Tags().get("scalars", []):
+            if tag.startswith("train/grad_encoder/"):
+                name = tag.rsplit("/", 1)[-1]
+                values.setdefault(name, []).extend(e.value for e in acc.Scalars(tag))
+    return {name: float(np.median(v)) for name, v in values.items() if v}
 
 
 def find_runs(patterns: Iterable[str]) -> list[Path]:
@@ -286,76 +349,153 @@ def _merged_columns(runs: Sequence[RunResult]) -> list[str]:
     return resolution_columns(variants)
 
 
-def _unique(runs: Sequence[RunResult], what: str) -> RunResult | None:
-    if len(runs) > 1:
-        listed = ", ".join(str(r.path) for r in runs)
+def aggregate(values: Sequence[float]) -> tuple[float, float]:
+    """(mean, sample std) of the finite values; std is NaN with fewer than 2 values."""
+    v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
+    if v.size == 0:
+        return (math.nan, math.nan)
+    return (float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else math.nan)
+
+
+def _row(runs: Sequence[RunResult], row: str, columns: Sequence[str]) -> dict[str, tuple]:
+    return {c: aggregate([r.rows.get(row, {}).get(c, math.nan) for r in runs]) for c in columns}
+
+
+def _group(runs: Sequence[RunResult], what: str) -> list[RunResult]:
+    """The runs of one configuration; an error if they differ in epochs or encoder."""
+    configs = {r.config for r in runs}
+    if len(configs) > 1:
         raise ValueError(
-            f"report: several runs are {what} ({listed}); pass only one run per configuration."
+            f"report: the runs for {what} differ in configuration (k, ρ, encoder, epochs) "
+            f"{sorted(map(str, configs))}; a table compares one epoch count per configuration."
         )
-    return runs[0] if runs else None
+    return list(runs)
 
 
-def _reference_rows(columns: Sequence[str], include: Iterable[str]) -> dict[str, dict]:
-    """The authors' README values aligned to our columns by vertex count."""
+def _seeds(runs: Sequence[RunResult]) -> str:
+    return f"n={len(runs)}"
+
+
+def _paper_rows(table: dict, columns: Sequence[str], labels: dict) -> dict[str, dict]:
+    """The paper's values aligned to our columns by vertex count."""
     out = {}
-    for name in include:
-        by_res = AUTHORS_README_COMA["rows"][name]
+    for key, label in labels.items():
+        by_res = table.get(key, {})
         values = {c: by_res[_resolution(c)] for c in columns if _resolution(c) in by_res}
         if values:
-            out[f"{name} [authors' README, COMA, k=30]"] = values
+            out[f"{label} [paper, COMA]"] = values
     return out
 
 
 def table1(runs: Sequence[RunResult], k: int = 30) -> tuple[list[str], dict[str, dict]]:
-    """Table 1: Ours / Ours without ρ / NN at ``k`` eigenvalues, across resolutions.
-
-    Returns
-    -------
-    columns : list of str
-    rows : dict
-        Our rows first, then the authors' COMA reference rows (labelled).
+    """Table 1: Ours / Ours without ρ / NN at ``k`` eigenvalues (mean ± std over seeds),
+    then the paper's rows.
 
     Raises
     ------
     ValueError
-        No run with ``k`` eigenvalues, or two runs of the same configuration.
+        No run with ``k`` eigenvalues, or runs of one row with different configurations.
     """
-    at_k = [r for r in runs if r.k == k]
+    at_k = [r for r in runs if r.k == k and r.encoder != "PointNetEncoder"]
     if not at_k:
         raise ValueError(
-            f"table 1: no run with k={k} among {len(runs)} runs (k found: "
+            f"table 1: no mesh run with k={k} among {len(runs)} runs (k found: "
             f"{sorted({r.k for r in runs})}); pass table1_k=<one of them>."
         )
-    ours = _unique([r for r in at_k if r.use_rho], f"k={k} with ρ")
-    no_rho = _unique([r for r in at_k if not r.use_rho], f"k={k} without ρ")
-    columns = _merged_columns([r for r in (ours, no_rho) if r is not None])
+    ours = _group([r for r in at_k if r.use_rho], f"k={k} with ρ")
+    no_rho = _group([r for r in at_k if not r.use_rho], f"k={k} without ρ")
+    columns = _merged_columns(ours + no_rho)
     rows: dict[str, dict] = {}
-    if ours is not None:
-        rows["Ours"] = ours.rows["model"]
-    if no_rho is not None:
-        rows["Ours without ρ"] = no_rho.rows["model"]
-    nn_source = ours or no_rho
-    if "nn_spectrum" in nn_source.rows:
-        rows["NN"] = nn_source.rows["nn_spectrum"]
-    rows.update(_reference_rows(columns, ("Ours", "NN")))
+    if ours:
+        rows[f"Ours ({_seeds(ours)})"] = _row(ours, "model", columns)
+    if no_rho:
+        rows[f"Ours without ρ ({_seeds(no_rho)})"] = _row(no_rho, "model", columns)
+    rows[f"NN ({_seeds(ours or no_rho)})"] = _row(ours or no_rho, "nn_spectrum", columns)
+    labels = {name: name for name in paper.TABLE1}
+    rows.update(_paper_rows(paper.TABLE1, columns, labels))
     return columns, rows
 
 
 def table2(runs: Sequence[RunResult]) -> tuple[list[str], dict[str, dict]]:
-    """Table 2: our model (with ρ) for every k among ``runs``, across resolutions."""
-    with_rho = [r for r in runs if r.use_rho]
+    """Table 2: our mesh model with ρ for every k (mean ± std over seeds), then the paper's."""
+    with_rho = [r for r in runs if r.use_rho and r.encoder != "PointNetEncoder"]
     if not with_rho:
-        raise ValueError("table 2: no run with ρ (model.use_rho=true) was given.")
+        raise ValueError("table 2: no mesh run with ρ (model.use_rho=true) was given.")
     ks = sorted({r.k for r in with_rho})
     columns = _merged_columns(with_rho)
     rows = {}
     for k in ks:
-        rows[f"Ours, k={k}"] = _unique([r for r in with_rho if r.k == k], f"k={k} with ρ").rows[
-            "model"
-        ]
-    if 30 in ks:
-        rows.update(_reference_rows(columns, ("Ours",)))
+        group = _group([r for r in with_rho if r.k == k], f"k={k} with ρ")
+        rows[f"Ours, k={k} ({_seeds(group)})"] = _row(group, "model", columns)
+    rows.update(_paper_rows(paper.TABLE2, columns, {k: f"k={k}" for k in ks}))
     return columns, rows
+
+
+FIG11_LABELS = {
+    "ours": "Ours ρ(E(X))",
+    "nn_latent": "NN (latent)",
+    "local_triangulation": "local triangulation (Clarenz et al.)",
+    "belkin": "Belkin et al. 2009",
+}
+
+
+def fig11(runs: Sequence[RunResult]) -> tuple[list[str], dict[str, dict]]:
+    """Fig. 11 legend values: mean total spectrum error per method and point-cloud test set
+    (mean ± std over the runs that computed the curves), beside the paper's faces values."""
+    with_curves = [r for r in runs if r.curves]
+    if not with_curves:
+        raise ValueError("fig. 11: no run holds spectrum_curves_summary.csv.")
+    sets = sorted({s for r in with_curves for s, _ in r.curves}, reverse=True)
+    methods = [m for m in FIG11_LABELS if any(m == mm for r in with_curves for _, mm in r.curves)]
+    columns = [f"{s}" for s in sets] + [f"paper {s}" for s in sets]
+    rows = {}
+    for method in methods:
+        values = {
+            s: aggregate([r.curves.get((s, method), math.nan) for r in with_curves]) for s in sets
+        }
+        values.update({f"paper {s}": paper.FIG11[method].get(s, math.nan) for s in sets})
+        encoders = sorted({r.encoder for r in with_curves})
+        label = f"{FIG11_LABELS[method]} ({', '.join(encoders)}, n={len(with_curves)})"
+        rows[label] = values
+    return columns, rows
+
+
+def gradient_ratios(runs: Sequence[RunResult]) -> dict[str, dict[str, tuple]]:
+    """Per configuration: mean ± std over seeds of each run's median encoder gradient ratio."""
+    out: dict[str, dict[str, tuple]] = {}
+    for config in sorted({r.config for r in runs}, key=str):
+        group = [r for r in runs if r.config == config and r.grad_ratios]
+        if not group:
+            continue
+        k, use_rho, encoder, epochs = config
+        label = f"{encoder or 'model'}, k={k}, ρ={'yes' if use_rho else 'no'} (n={len(group)})"
+        names = sorted({n for r in group for n in r.grad_ratios if n.endswith("_over_recon")})
+        out[label] = {n: aggregate([r.grad_ratios.get(n, math.nan) for r in group]) for n in names}
+    return out
+
+
+def choose_scale(values: Iterable[float]) -> float:
+    """A power of ten that prints the values as O(1) numbers: 1e5 for errors ~1e-5.
+
+    Uses the smallest positive finite value, so the table's smallest entry reads ≥ 1.
+    """
+    finite = [abs(v) for v in values if v is not None and math.isfinite(v) and v != 0]
+    if not finite:
+        return 1.0
+    return 10.0 ** (-math.floor(math.log10(min(finite))))
+
+
+def _ours_values(rows: dict[str, dict]) -> list[float]:
+    return [
+        v[0] if isinstance(v, tuple) else v
+        for name, vals in rows.items()
+        if "[paper" not in name
+        for v in vals.values()
+    ]
+
+
+def _scale_label(scale: float) -> str:
+    return "" if scale == 1 else f"×1e{-round(math.log10(scale))} "
 
 
 def write_report(
@@ -365,59 +505,121 @@ def write_report(
     table1_k: int = 30,
     length_unit_m: float | None = None,
 ) -> dict[str, Path]:
-    """Load ``runs`` (directories or globs), write Table 1 and Table 2 as CSV + Markdown.
+    """Load ``runs`` (directories or globs), write Tables 1, 2, Fig. 11 and the gradient
+    ratios as CSV (raw values; mean and std columns) + one Markdown report.
 
     Returns
     -------
     dict
-        ``{"table1_csv", "table2_csv", "report_md"}`` → written paths (a table is skipped, with
-        a note in the Markdown, when the runs cannot fill it).
+        ``{"table1_csv", "table2_csv", "fig11_csv", "report_md"}`` → written paths (a table
+        is skipped, with a note in the Markdown, when the runs cannot fill it).
     """
     dirs = find_runs([str(r) for r in runs])
-    results = [load_run(d) for d in dirs]
-    unit = "data units²"
-    if length_unit_m is not None:
-        # Squared distances scale with the square of the length unit: convert to m², the
-        # unit of the paper's (and the authors' README) numbers on COMA.
-        factor = float(length_unit_m) ** 2
+    results = [load_run(d, length_unit_m) for d in dirs]
+    units = {r.length_unit_m for r in results}
+    if len(units) > 1:
+        raise ValueError(
+            f"report: the runs' datasets have different length units {sorted(map(str, units))}; "
+            "report one dataset at a time."
+        )
+    unit_m = units.pop() if units else None
+    unit = "data units²" if unit_m is None else "m²"
+    if unit_m is not None:
+        # Squared distances scale with the square of the length unit.
         for r in results:
-            r.rows = {m: {c: v * factor for c, v in vals.items()} for m, vals in r.rows.items()}
-        unit = "m²"
+            r.rows = {m: {c: v * unit_m**2 for c, v in vals.items()} for m, vals in r.rows.items()}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
     md = [
-        f"# Shape-from-spectrum error (×1e-5 {unit}; mean over test shapes of the mean squared "
-        "vertex distance)",
+        "# Results across runs",
         "",
         "Runs: "
-        + ", ".join(f"`{r.path}` (k={r.k}, ρ={'yes' if r.use_rho else 'no'})" for r in results),
+        + ", ".join(
+            f"`{r.path.parent}` (k={r.k}, ρ={'yes' if r.use_rho else 'no'}, seed={r.seed}, "
+            f"epochs={r.epochs})"
+            for r in results
+        ),
         "",
-        f"Rows marked [authors' README, COMA, k=30] are the {AUTHORS_README_COMA['source']}; "
-        "they are on COMA, not on our data. The paper's own Table 1/Table 2 values are not "
-        "reproduced here (not retrievable at the time of writing).",
+        f"Cells: mean ± sample std over seeds (n = number of seeds). Rows marked [paper, COMA] "
+        f"are {paper.PAPER_SOURCE}: another dataset, shown for the ordering and the scale.",
         "",
     ]
-    for name, build in (
-        ("table1", lambda: table1(results, table1_k)),
-        ("table2", lambda: table2(results)),
-    ):
-        title = (
-            f"## Table 1: ours vs. no-ρ vs. NN (k={table1_k})"
-            if name == "table1"
-            else "## Table 2: number of eigenvalues k"
-        )
+    shape_tables = (
+        (
+            "table1",
+            f"## Table 1: ours vs. no-ρ vs. NN (k={table1_k})",
+            lambda: table1(results, table1_k),
+        ),
+        ("table2", "## Table 2: number of eigenvalues k", lambda: table2(results)),
+    )
+    for name, title, build in shape_tables:
         try:
             columns, rows = build()
         except ValueError as err:
             log.warning("%s skipped: %s", name, err)
             md += [title, "", f"_Not available: {err}_", ""]
             continue
-        path = out / f"{name}.csv"
-        write_table(path, columns, rows)
-        written[f"{name}_csv"] = path
-        md += [title, "", format_markdown_table(columns, rows), ""]
+        written[f"{name}_csv"] = _write_aggregate_csv(out / f"{name}.csv", columns, rows)
+        scale = choose_scale(_ours_values(rows))
+        md += [
+            title,
+            "",
+            f"Shape-from-spectrum error, {_scale_label(scale)}{unit} (mean over test shapes of "
+            "the mean squared vertex distance to the full-resolution ground truth).",
+            "",
+            format_markdown_table(columns, rows, scale=scale),
+            "",
+        ]
+    try:
+        columns, rows = fig11(results)
+        written["fig11_csv"] = _write_aggregate_csv(out / "fig11.csv", columns, rows)
+        md += [
+            "## Fig. 11: spectrum from point clouds (mean total error Σ_i |λ̂_i − λ_i| / λ_i)",
+            "",
+            format_markdown_table(columns, rows, scale=1.0),
+            "",
+        ]
+    except ValueError as err:
+        md += ["## Fig. 11", "", f"_Not available: {err}_", ""]
+    ratios = gradient_ratios(results)
+    if ratios:
+        names = sorted({n for v in ratios.values() for n in v})
+        md += [
+            "## Encoder gradient ratios (median over logged steps; mean ± std over seeds)",
+            "",
+            "| configuration | "
+            + " | ".join(f"‖∇ α·ℓ_{n.split('_')[0]}‖ / ‖∇ ℓ_X‖" for n in names)
+            + " |",
+            "|---|" + "---:|" * len(names),
+        ]
+        for label, vals in ratios.items():
+            cells = [_ratio_cell(vals.get(n)) for n in names]
+            md.append(f"| {label} | " + " | ".join(cells) + " |")
+        md.append("")
     report = out / "report.md"
     report.write_text("\n".join(md))
     written["report_md"] = report
     return written
+
+
+def _ratio_cell(value) -> str:
+    if value is None or math.isnan(value[0]):
+        return "–"
+    mean, std = value
+    return f"{mean:.3g}" + ("" if math.isnan(std) else f" ± {std:.2g}")
+
+
+def _write_aggregate_csv(path: Path, columns: Sequence[str], rows: dict[str, dict]) -> Path:
+    """CSV with ``<column>`` (mean) and ``<column>_std`` for aggregated cells, raw units."""
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["method", *[x for c in columns for x in (c, f"{c}_std")]])
+        for name, values in rows.items():
+            cells = []
+            for c in columns:
+                v = values.get(c, math.nan)
+                mean, std = v if isinstance(v, tuple) else (v, math.nan)
+                cells += ["" if math.isnan(x) else repr(float(x)) for x in (mean, std)]
+            writer.writerow([name, *cells])
+    return path

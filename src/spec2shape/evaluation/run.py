@@ -97,7 +97,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     ValueError
         Unreadable checkpoint, or data whose k differs from the model's.
     """
-    from spec2shape.training import instantiate_collection
+    from spec2shape.training import instantiate_collection, test_summary
 
     if not str(cfg.get("ckpt_path") or ""):
         raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
@@ -140,4 +140,6 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         # checkpoint's and trainer.ckpt_path is recorded in the results.
         warnings.filterwarnings("ignore", message=".*callbacks used to create the checkpoint")
         trainer.test(model, datamodule=datamodule, ckpt_path=str(ckpt))
-    return {name: float(v) for name, v in trainer.callback_metrics.items()}
+    metrics = {name: float(v) for name, v in trainer.callback_metrics.items()}
+    log.info("%s", test_summary(metrics, datamodule, model))
+    return metrics
