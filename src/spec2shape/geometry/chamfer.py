@@ -83,8 +83,11 @@ def chamfer_distance(
     """Symmetric Chamfer distance between batched point sets.
 
     ``CD(X, Y) = mean_i min_j D(x_i, y_j) + mean_j min_i D(y_j, x_i)`` with
-    ``D = ||.||^2`` when ``squared`` (the default, as in the authors' TensorFlow code) or
-    ``D = ||.||`` otherwise. Units: squared length units resp. length units.
+    ``D = ||.||^2`` when ``squared`` (the default here, used by the evaluation metrics so
+    that point-cloud errors are in length² like Table 1's) or ``D = ||.||`` otherwise — the
+    authors' TensorFlow training loss uses plain, unsquared distances, which is what
+    ``SpectralAutoencoder(recon="chamfer")`` trains with by default. Units: squared length
+    units resp. length units.
 
     Parameters
     ----------
