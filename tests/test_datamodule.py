@@ -235,3 +235,42 @@ def test_lightning_fit_resamples_each_epoch(tmp_path, mesh):
     assert (e0, e1) == (0, 1) and i0 != i1  # reshuffled
     by_row = [dict(zip(i, p, strict=True)) for i, p in ((i0, p0), (i1, p1))]
     assert not all(torch.equal(by_row[0][r], by_row[1][r]) for r in range(6))
+
+
+def test_points_from_vertices_with_a_fraction_resamples_each_epoch(tmp_path):
+    """The paper's PointNet input: ≈20 % of the vertices, a fresh subset every epoch, even
+    when the file stores a fixed point subset."""
+    from spec2shape.data.store import write_dataset
+
+    rng = np.random.default_rng(0)
+    vertices = rng.normal(size=(6, 50, 3))
+    path = write_dataset(
+        tmp_path / "p.h5",
+        vertices=vertices,
+        faces=np.array([[0, 1, 2]]),
+        K=3,
+        evals=np.sort(rng.uniform(1, 2, (6, 3)), axis=1),
+        split=["train"] * 4 + ["val", "test"],
+        points=vertices[:, :5],
+        point_index=np.arange(5),
+    )
+    stored = SpectralDataModule(path, k=3, mode="points", batch_size=4)
+    assert stored.n_points == 5  # the stored subset by default
+    dm = SpectralDataModule(
+        path,
+        k=3,
+        mode="points",
+        batch_size=4,
+        n_points=0.2,
+        resample_points=True,
+        points_from="vertices",
+    )
+    assert dm.n_points == 10  # 20 % of 50 vertices
+    assert next(iter(dm.train_dataloader()))["points"].shape == (4, 10, 3)
+    train = dm._datasets["train"]  # items are (row, epoch) pairs under resampling
+    first, second = train[0, 0]["points"], train[0, 1]["points"]
+    assert not torch.equal(first, second)  # a new subset of the same shape's vertices
+    rows = {tuple(v) for v in vertices[int(train.rows[0])].astype(np.float32)}
+    assert all(tuple(p) in rows for p in second.numpy())
+    with pytest.raises(ValueError, match="points_from"):
+        SpectralDataModule(path, k=3, mode="points", points_from="surface")

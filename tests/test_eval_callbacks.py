@@ -161,7 +161,9 @@ def test_shape_from_spectrum_table_hand_computed(sphere_file, tmp_path, caplog):
     assert meta["k"] == K and meta["use_rho"] is True
     assert meta["n_shapes"] == {"full": 2, "res42": 2}
     md = (out / "shape_from_spectrum.md").read_text()
-    assert f"| NN (spectrum) | {nn_full * 1e5:.2f} | {nn_var * 1e5:.2f} |" in md
+    # Printed at the scale of the median entry (≈0.02 here: ×1e-2), in the data's units.
+    assert md.startswith("Shape-from-spectrum error, ×1e-2 m²")
+    assert f"| NN (spectrum) | {nn_full * 1e2:.2f} | {nn_var * 1e2:.2f} |" in md
     # One example per column, target / ours / nn, loadable and with the right radius.
     plys = sorted(p.name for p in (out / "meshes").glob("*.ply"))
     assert plys == sorted(

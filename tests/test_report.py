@@ -131,7 +131,8 @@ def test_markdown_scales_to_1e5():
     assert md.splitlines()[0] == "| method | full res. | 500 v |"
     assert md.splitlines()[2] == "| Ours | 1.61 | – |"
     assert choose_scale([1.61e-5, 4e-5]) == pytest.approx(1e5)
-    assert choose_scale([0.39, 2.0]) == pytest.approx(10.0)  # synthetic data: no ×1e-5
+    assert choose_scale([0.39, 2.0]) == pytest.approx(1.0)  # synthetic data: no ×1e-5
+    assert choose_scale([0.0, 1e-15, 3e-2, 5e-2]) == pytest.approx(100.0)  # median decides
     assert choose_scale([]) == 1.0
 
 

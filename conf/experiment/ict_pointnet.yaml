@@ -13,7 +13,7 @@ data:
   mode: points
   batch_size: 16
   points_from: vertices
-  n_points: 404
+  n_points: 0.2   # ≈20 % of the vertices (404 of 2,020), as the paper
   resample_points: true
 
 model:

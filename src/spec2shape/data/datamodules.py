@@ -47,9 +47,10 @@ class SpectralDataModule(pl.LightningDataModule):
         Mesh mode needs shared connectivity.
     batch_size, num_workers, pin_memory :
         DataLoader settings.
-    n_points : int, optional
+    n_points : int or float, optional
         Points mode: points per shape, taken from the stored ``points`` when the file has them,
-        else from the vertices. None = all stored points.
+        else from the vertices. A float in (0, 1) is a fraction of the smallest shape's
+        source points (0.2 = the paper's ≈20 % of the vertices). None = all stored points.
     resample_points : bool
         Points mode: draw a new subset every training epoch (validation/test stay fixed).
     points_from : {"stored", "vertices"}
@@ -164,6 +165,12 @@ class SpectralDataModule(pl.LightningDataModule):
         if self.mode == "mesh":
             return MeshSpectrumDataset(vertices, self._evals64, rows)
         source = stored_points if stored_points is not None else vertices
+        if isinstance(self._n_points_arg, float):
+            fraction = self._n_points_arg
+            if not 0 < fraction < 1:
+                raise ValueError(f"n_points as a fraction must lie in (0, 1), got {fraction}")
+            smallest = source.shape[1] if isinstance(source, np.ndarray) else min(map(len, source))
+            self._n_points_arg = max(1, round(fraction * smallest))
         if self.resample_points and stored_points is None and self._n_points_arg is None:
             raise ValueError("resample_points=True needs n_points (points drawn from vertices)")
         return PointSpectrumDataset(source, self._evals64, rows, self._n_points_arg, self.seed)

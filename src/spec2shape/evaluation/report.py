@@ -475,14 +475,16 @@ def gradient_ratios(runs: Sequence[RunResult]) -> dict[str, dict[str, tuple]]:
 
 
 def choose_scale(values: Iterable[float]) -> float:
-    """A power of ten that prints the values as O(1) numbers: 1e5 for errors ~1e-5.
+    """A power of ten that prints the values as O(1) numbers: 1e5 for errors ~1e-5 (faces
+    in metres, the paper's ×1e-5), 1 for errors ~1 (unit-size synthetic shapes).
 
-    Uses the smallest positive finite value, so the table's smallest entry reads ≥ 1.
+    Uses the median of the positive finite values, so an exact 0 or a rounding-level
+    entry does not set the scale.
     """
     finite = [abs(v) for v in values if v is not None and math.isfinite(v) and v != 0]
     if not finite:
         return 1.0
-    return 10.0 ** (-math.floor(math.log10(min(finite))))
+    return 10.0 ** (-math.floor(math.log10(float(np.median(finite)))))
 
 
 def _ours_values(rows: dict[str, dict]) -> list[float]:
