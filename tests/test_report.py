@@ -110,6 +110,13 @@ def test_seeds_are_aggregated_mean_and_sample_std(runs, tmp_path):
     assert std == pytest.approx(math.sqrt(2) * 1e-5)  # sample std of (1, 3)·1e-5
     md = format_markdown_table(columns, rows)
     assert "| Ours (n=2) | 2.00 ± 1.41 | 4.00 ± 2.83 |" in md
+    # An option changed from the defaults (here ρ's raw output) is its own row, not a seed.
+    raw = _run(tmp_path / "s", "raw", 30, True, 5e-5, seed=0)
+    with open(raw / ".hydra" / "config.yaml", "a") as fh:
+        fh.write("model:\n  standardize_spectrum: false\n")
+    _, rows = table1([load_run(p) for p in [*seeds, raw]], k=30)
+    assert rows["Ours, raw ρ output (n=1)"]["full"][0] == pytest.approx(5e-5)
+    assert rows["Ours (n=2)"]["full"][0] == pytest.approx(2e-5)
     other = load_run(_run(tmp_path / "s", "late", 30, True, 1e-5, epochs=200))
     with pytest.raises(ValueError, match="differ in configuration"):
         table1([load_run(p) for p in seeds] + [other], k=30)
@@ -209,4 +216,4 @@ def test_gradient_ratios_from_tensorboard_events(runs, tmp_path):
     run = load_run(runs["ours30"])
     assert run.grad_ratios["rho_over_recon"] == pytest.approx(0.2)  # the median
     ((label, values),) = gradient_ratios([run]).items()
-    assert "k=30, ρ=yes (n=1)" in label and values["rho_over_recon"][0] == pytest.approx(0.2)
+    assert "k=30, ρ=yes, 100 epochs (n=1)" in label and values["rho_over_recon"][0] == pytest.approx(0.2)

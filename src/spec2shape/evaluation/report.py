@@ -91,14 +91,15 @@ class RunResult:
     seed: int | None = None
     epochs: int | None = None
     encoder: str = ""
+    variant: str = ""
     length_unit_m: float | None = None
     curves: dict[tuple[str, str], float] = field(default_factory=dict)
     grad_ratios: dict[str, float] = field(default_factory=dict)
 
     @property
     def config(self) -> tuple:
-        """What seeds of one configuration share: (k, ρ, encoder, epochs)."""
-        return (self.k, self.use_rho, self.encoder, self.epochs)
+        """What seeds of one configuration share: (k, ρ, encoder, epochs, variant)."""
+        return (self.k, self.use_rho, self.encoder, self.epochs, self.variant)
 
 
 def read_results_csv(path: str | os.PathLike) -> tuple[list[str], dict[str, dict[str, float]]]:
@@ -288,6 +289,7 @@ def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> 
         seed=cfg.get("seed"),
         epochs=int(epochs) if isinstance(epochs, int) else None,
         encoder=encoder,
+        variant=_variant(model_cfg),
         length_unit_m=unit_m,
     )
     summary = csv_path.with_name("spectrum_curves_summary.csv")
@@ -297,6 +299,18 @@ def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> 
                 result.curves[rec["test_set"], rec["method"]] = float(rec["mean_total_error"])
     result.grad_ratios = _grad_ratios(csv_path.parent.parent)
     return result
+
+
+def _variant(model_cfg: dict) -> str:
+    """Label of the options that differ from the reproduction defaults ("" = defaults)."""
+    parts = []
+    if model_cfg.get("standardize_spectrum") is False:
+        parts.append("raw ρ output")
+    if model_cfg.get("loss_reduction") == "mean":
+        parts.append("mean reduction")
+    if model_cfg.get("objective_unit", "m") is None:
+        parts.append("objective in data units")
+    return ", ".join(parts)
 
 
 def _dataset_unit_m(path) -> float | None:
@@ -366,7 +380,8 @@ def _group(runs: Sequence[RunResult], what: str) -> list[RunResult]:
     configs = {r.config for r in runs}
     if len(configs) > 1:
         raise ValueError(
-            f"report: the runs for {what} differ in configuration (k, ρ, encoder, epochs) "
+            f"report: the runs for {what} differ in configuration (k, ρ, encoder, epochs, "
+            "options) "
             f"{sorted(map(str, configs))}; a table compares one epoch count per configuration."
         )
     return list(runs)
@@ -402,12 +417,18 @@ def table1(runs: Sequence[RunResult], k: int = 30) -> tuple[list[str], dict[str,
             f"table 1: no mesh run with k={k} among {len(runs)} runs (k found: "
             f"{sorted({r.k for r in runs})}); pass table1_k=<one of them>."
         )
-    ours = _group([r for r in at_k if r.use_rho], f"k={k} with ρ")
-    no_rho = _group([r for r in at_k if not r.use_rho], f"k={k} without ρ")
-    columns = _merged_columns(ours + no_rho)
+    ours = _group([r for r in at_k if r.use_rho and not r.variant], f"k={k} with ρ")
+    no_rho = _group([r for r in at_k if not r.use_rho and not r.variant], f"k={k} without ρ")
+    columns = _merged_columns(at_k)
     rows: dict[str, dict] = {}
     if ours:
         rows[f"Ours ({_seeds(ours)})"] = _row(ours, "model", columns)
+    for variant in sorted({r.variant for r in at_k if r.variant}):
+        for use_rho in (True, False):
+            group = [r for r in at_k if r.variant == variant and r.use_rho == use_rho]
+            if group:
+                name = "Ours" if use_rho else "Ours without ρ"
+                rows[f"{name}, {variant} ({_seeds(group)})"] = _row(group, "model", columns)
     if no_rho:
         rows[f"Ours without ρ ({_seeds(no_rho)})"] = _row(no_rho, "model", columns)
     rows[f"NN ({_seeds(ours or no_rho)})"] = _row(ours or no_rho, "nn_spectrum", columns)
@@ -418,7 +439,7 @@ def table1(runs: Sequence[RunResult], k: int = 30) -> tuple[list[str], dict[str,
 
 def table2(runs: Sequence[RunResult]) -> tuple[list[str], dict[str, dict]]:
     """Table 2: our mesh model with ρ for every k (mean ± std over seeds), then the paper's."""
-    with_rho = [r for r in runs if r.use_rho and r.encoder != "PointNetEncoder"]
+    with_rho = [r for r in runs if r.use_rho and r.encoder != "PointNetEncoder" and not r.variant]
     if not with_rho:
         raise ValueError("table 2: no mesh run with ρ (model.use_rho=true) was given.")
     ks = sorted({r.k for r in with_rho})
@@ -467,8 +488,10 @@ def gradient_ratios(runs: Sequence[RunResult]) -> dict[str, dict[str, tuple]]:
         group = [r for r in runs if r.config == config and r.grad_ratios]
         if not group:
             continue
-        k, use_rho, encoder, epochs = config
-        label = f"{encoder or 'model'}, k={k}, ρ={'yes' if use_rho else 'no'} (n={len(group)})"
+        k, use_rho, encoder, epochs, variant = config
+        label = f"{encoder or 'model'}, k={k}, ρ={'yes' if use_rho else 'no'}"
+        label += f", {variant}" if variant else ""
+        label += f", {epochs} epochs (n={len(group)})"
         names = sorted({n for r in group for n in r.grad_ratios if n.endswith("_over_recon")})
         out[label] = {n: aggregate([r.grad_ratios.get(n, math.nan) for r in group]) for n in names}
     return out
