@@ -216,4 +216,5 @@ def test_gradient_ratios_from_tensorboard_events(runs, tmp_path):
     run = load_run(runs["ours30"])
     assert run.grad_ratios["rho_over_recon"] == pytest.approx(0.2)  # the median
     ((label, values),) = gradient_ratios([run]).items()
-    assert "k=30, ρ=yes, 100 epochs (n=1)" in label and values["rho_over_recon"][0] == pytest.approx(0.2)
+    assert "k=30, ρ=yes, 100 epochs (n=1)" in label
+    assert values["rho_over_recon"][0] == pytest.approx(0.2)
