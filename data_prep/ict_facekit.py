@@ -102,6 +102,14 @@ def main(argv: list[str] | None = None) -> int:
         help="density contrast of the non-uniformly sampled test point clouds",
     )
     parser.add_argument(
+        "--fractions",
+        type=float,
+        nargs=3,
+        default=d.fractions,
+        metavar=("TRAIN", "VAL", "TEST"),
+        help="identity split fractions (test identities are unseen in training)",
+    )
+    parser.add_argument(
         "--K", dest="k", type=int, default=60, help="eigenvalues λ1..λK stored per shape"
     )
     parser.add_argument(
@@ -133,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
             resolutions=args.resolutions,
             point_fraction=args.point_fraction,
             nonuniform_strength=args.nonuniform_strength,
+            fractions=args.fractions,
             **prep_kwargs(args),
         ),
         timed=True,

@@ -47,11 +47,17 @@ class SpectralDataModule(pl.LightningDataModule):
         Mesh mode needs shared connectivity.
     batch_size, num_workers, pin_memory :
         DataLoader settings.
-    n_points : int, optional
+    n_points : int or float, optional
         Points mode: points per shape, taken from the stored ``points`` when the file has them,
-        else from the vertices. None = all stored points.
+        else from the vertices. A float in (0, 1) is a fraction of the smallest shape's
+        source points (0.2 = the paper's ≈20 % of the vertices). None = all stored points.
     resample_points : bool
         Points mode: draw a new subset every training epoch (validation/test stay fixed).
+    points_from : {"stored", "vertices"}
+        Points mode: draw the points from the file's stored ``points`` when it has them
+        (default) or always from the mesh vertices (with ``n_points`` and
+        ``resample_points``: a fresh ≈20 % vertex subset per shape and epoch, the paper's
+        PointNet training).
     seed : int
         Seed of shuffling and point subsets.
     prepare : callable, optional
@@ -75,8 +81,11 @@ class SpectralDataModule(pl.LightningDataModule):
         prepare: Callable[[Path], object] | None = None,
         pin_memory: bool = False,
         prepare_hint: str | None = None,
+        points_from: str = "stored",
     ):
         super().__init__()
+        if points_from not in ("stored", "vertices"):
+            raise ValueError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if mode == "mesh" and (n_points is not None or resample_points):
@@ -90,6 +99,7 @@ class SpectralDataModule(pl.LightningDataModule):
         self.resample_points = bool(resample_points)
         self.seed = int(seed)
         self.prepare = prepare
+        self.points_from = points_from
         self.pin_memory = bool(pin_memory)
         self.prepare_hint = prepare_hint or default_prepare_hint(self.path)
         self._loaded = False
@@ -139,10 +149,13 @@ class SpectralDataModule(pl.LightningDataModule):
                 )
             self._evals64 = ds.evals_for(self._k)
             self._dim = ds.dim
+            self._length_unit = ds.length_unit
             self._faces = ds.load_faces().astype(np.int64) if ds.shared_faces else None
             self._n_vertices = ds.vertices(0).shape[0] if ds.shared_faces else None
             vertices = ds.load_vertices()
-            stored_points = ds.points if self.mode == "points" else None
+            stored_points = (
+                ds.points if self.mode == "points" and self.points_from == "stored" else None
+            )
             self._splits = {name: ds.split_indices(name) for name in ds.split_names}
         if "train" not in self._splits:
             raise ValueError(
@@ -168,6 +181,12 @@ class SpectralDataModule(pl.LightningDataModule):
         if self.mode == "mesh":
             return MeshSpectrumDataset(vertices, self._evals64, rows)
         source = stored_points if stored_points is not None else vertices
+        if isinstance(self._n_points_arg, float):
+            fraction = self._n_points_arg
+            if not 0 < fraction < 1:
+                raise ValueError(f"n_points as a fraction must lie in (0, 1), got {fraction}")
+            smallest = source.shape[1] if isinstance(source, np.ndarray) else min(map(len, source))
+            self._n_points_arg = max(1, round(fraction * smallest))
         if self.resample_points and stored_points is None and self._n_points_arg is None:
             raise ValueError("resample_points=True needs n_points (points drawn from vertices)")
         return PointSpectrumDataset(source, self._evals64, rows, self._n_points_arg, self.seed)
@@ -180,6 +199,21 @@ class SpectralDataModule(pl.LightningDataModule):
     @property
     def k(self) -> int:
         return self._k
+
+    @property
+    def length_unit(self) -> str:
+        """Length unit of the shapes (eigenvalues in 1/unit²), from the file's ``length_unit``
+        attribute. Files written without it (e.g. before spec2shape 0.2) are taken to be in
+        metres, with a warning: their objective is then the one they were trained with."""
+        self._require_setup()
+        if self._length_unit is None:
+            log.warning(
+                "%s declares no length_unit attribute: assuming metres. Set it with h5py "
+                "(f.attrs['length_unit'] = 'cm') or re-create the file.",
+                self.path,
+            )
+            self._length_unit = "m"
+        return self._length_unit
 
     @property
     def faces(self) -> np.ndarray | None:
