@@ -64,6 +64,7 @@ def refine_latent(
     lr: float = 1e-2,
     order: int = 1,
     mass: str = "lumped",
+    eig_tol: float = 1e-6,
 ) -> LatentRefinement:
     """Refine the latent code so that ``λ(D(v))`` matches ``target_evals`` (module docstring).
 
@@ -81,8 +82,8 @@ def refine_latent(
         Adam steps.
     lr : float
         Adam learning rate in latent units (the codes are tanh outputs in [−1, 1]).
-    order, mass
-        Discretisation of ``λ`` (see :func:`fem_eigenvalues`).
+    order, mass, eig_tol
+        Discretisation of ``λ`` and eigensolver tolerance (see :func:`fem_eigenvalues`).
 
     Returns
     -------
@@ -104,8 +105,9 @@ def refine_latent(
     misfits = []
     for step in range(steps + 1):
         x = model.decode(z[None])[0].double()
-        loss = relative_misfit(fem_eigenvalues(x, faces, k, order=order, mass=mass), mu)
-        misfits.append(float(loss))
+        lam = fem_eigenvalues(x, faces, k, order=order, mass=mass, tol=eig_tol)
+        loss = relative_misfit(lam, mu)
+        misfits.append(loss.item())
         if misfits[-1] < best[0]:
             best = (misfits[-1], z.detach().clone())
         if step == steps:

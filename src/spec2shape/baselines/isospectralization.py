@@ -89,6 +89,8 @@ class IsospectralizationConfig:
         Steps between early-stop checks.
     order, mass
         Discretisation of the eigenvalues (see :func:`fem_eigenvalues`).
+    eig_tol : float
+        Eigensolver residual tolerance (eigenvalue errors ~ its square, ~1e-12 relative).
     length_unit_m : float
         Metres per input length unit; the optimisation runs in metres.
     seed : int
@@ -108,6 +110,7 @@ class IsospectralizationConfig:
     checkpoint: int = 100
     order: int = 1
     mass: str = "lumped"
+    eig_tol: float = 1e-6
     length_unit_m: float = 1.0
     seed: int = 0
 
@@ -206,7 +209,7 @@ class _MeshOperators:
 def isospectral_terms(x0, dx, target, n, decay, cfg, ops, faces):
     """The weighted loss terms of the module docstring (metre units), as a dict of tensors."""
     x = x0 + dx
-    lam = fem_eigenvalues(x, faces, n, order=cfg.order, mass=cfg.mass)
+    lam = fem_eigenvalues(x, faces, n, order=cfg.order, mass=cfg.mass, tol=cfg.eig_tol)
     i = torch.arange(1, n + 1, dtype=x.dtype)
     terms = {
         "spectral": 1e2 * 0.5 * (((lam - target[:n]) / i) ** 2).sum() / n,

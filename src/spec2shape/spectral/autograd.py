@@ -126,11 +126,11 @@ class FEMEigenvalues(torch.autograd.Function):
     """``λ_1..λ_k(X)`` of the FEM pencil with the analytic backward of the module docstring.
 
     Use through :func:`fem_eigenvalues`; ``apply(vertices, faces, k, order, mass,
-    cluster_rtol)`` with ``faces`` an int64 numpy array.
+    cluster_rtol, tol)`` with ``faces`` an int64 numpy array.
     """
 
     @staticmethod
-    def forward(ctx, vertices, faces, k, order, mass, cluster_rtol):
+    def forward(ctx, vertices, faces, k, order, mass, cluster_rtol, tol):
         v = vertices.detach().cpu().double().numpy()
         K, M = fem_pencil(v, faces, order=order, mass=mass)
         if k + 1 > K.shape[0]:
@@ -138,7 +138,7 @@ class FEMEigenvalues(torch.autograd.Function):
                 f"fem_eigenvalues: k={k} needs k + 1 <= {K.shape[0]} (the P{order} degrees "
                 "of freedom of this mesh); lower k or refine the mesh."
             )
-        evals, evecs = smallest_eigenpairs(K, M, k, nullspace=np.ones(K.shape[0]))
+        evals, evecs = smallest_eigenpairs(K, M, k, tol=tol, nullspace=np.ones(K.shape[0]))
         ctx.save_for_backward(vertices)
         ctx.fem = (v, faces, order, mass, cluster_rtol, evals, evecs)
         return torch.as_tensor(evals, dtype=vertices.dtype, device=vertices.device)
@@ -165,7 +165,7 @@ class FEMEigenvalues(torch.autograd.Function):
         lam = evals @ avg  # cluster-mean eigenvalues (= evals when simple)
         grad = _vertex_gradient(v, f, a11 @ w, a12 @ w, a22 @ w, -(am @ (w * lam)))
         out = torch.as_tensor(grad, dtype=vertices.dtype, device=vertices.device)
-        return out, None, None, None, None, None
+        return out, None, None, None, None, None, None
 
 
 def fem_eigenvalues(
@@ -176,6 +176,7 @@ def fem_eigenvalues(
     order: int = 1,
     mass: str = "consistent",
     cluster_rtol: float = 1e-8,
+    tol: float = 0.0,
 ) -> torch.Tensor:
     """The ``k`` smallest non-zero Laplace–Beltrami eigenvalues, differentiable in ``vertices``.
 
@@ -195,6 +196,10 @@ def fem_eigenvalues(
     cluster_rtol : float
         Relative gap below which neighbouring eigenvalues count as one repeated eigenvalue
         and get the gradient of their mean (module docstring).
+    tol : float
+        Residual tolerance of the eigensolver (see :func:`smallest_eigenpairs`; 0: machine
+        precision). Eigenvalue errors are of the order of ``tol²`` relative, so 1e-6 loses
+        nothing visible in an optimisation and saves Krylov iterations.
 
     Returns
     -------
@@ -212,4 +217,6 @@ def fem_eigenvalues(
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise ValueError(f"fem_eigenvalues: k must be a positive integer, got {k!r}.")
     f = faces.detach().cpu().numpy() if isinstance(faces, torch.Tensor) else np.asarray(faces)
-    return FEMEigenvalues.apply(vertices, f.astype(np.int64), int(k), order, mass, cluster_rtol)
+    return FEMEigenvalues.apply(
+        vertices, f.astype(np.int64), int(k), order, mass, cluster_rtol, float(tol)
+    )

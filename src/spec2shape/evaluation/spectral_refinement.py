@@ -1,0 +1,382 @@
+"""Table 1's optimisation rows: isospectralization, the hybrid and latent refinement.
+
+For each test shape ``s`` and input resolution (column ``full`` or a variant such as
+``res500``) the target is the spectrum ``μ`` of that input mesh and the ground truth the
+full-resolution shape ``s`` (the super-resolution protocol of Table 1). Methods:
+
+* ``ours`` — ``D(π(μ))``, one forward pass (timed as the median of 5);
+* ``iso_mean`` — isospectralization (:func:`spec2shape.baselines.isospectralize`) of the
+  training mean shape on the decoder's full-resolution template;
+* ``iso_hybrid`` — the same started from ``D(π(μ))`` (its time includes the forward pass);
+* ``latent`` — test-time latent refinement (:func:`spec2shape.apps.latent_refinement.
+  refine_latent`) from ``π(μ)``.
+
+Every method deforms the same full-resolution template, so all errors are the paper's
+shape error (mean over vertices of the squared distance to the ground truth, data units²)
+with no correspondence step. Per-(shape, column, method) records are appended to a JSON-lines
+file as soon as they are computed (flushed and fsynced; a torn last line from a kill is cut
+off on the next start), so a killed run continues where it stopped: :func:`run_refinement`
+skips the keys already present.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import statistics
+import time
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from spec2shape.apps.latent_refinement import refine_latent
+from spec2shape.baselines.isospectralization import IsospectralizationConfig, isospectralize
+from spec2shape.evaluation.report import format_markdown_table, write_table
+from spec2shape.spectral.api import mesh_spectrum
+
+__all__ = [
+    "METHODS",
+    "PAPER_TABLE1",
+    "ResultLog",
+    "refinement_inputs",
+    "run_refinement",
+    "summarize",
+    "write_refinement_report",
+]
+
+log = logging.getLogger(__name__)
+
+METHODS = ("ours", "iso_mean", "iso_hybrid", "latent")
+
+
+class ResultLog:
+    """Append-only JSON-lines store of per-(shape, column, method) records.
+
+    Parameters
+    ----------
+    path : path-like
+        Created (with its folder) when missing. A last line without its newline (a run
+        killed mid-write) is removed when the file is opened.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.records: list[dict] = []
+        if self.path.exists():
+            raw = self.path.read_bytes()
+            keep = raw[: raw.rfind(b"\n") + 1]
+            if len(keep) < len(raw):
+                log.warning(
+                    "%s: dropping a torn last record (%d bytes)", self.path, len(raw) - len(keep)
+                )
+                with open(self.path, "r+b") as fh:
+                    fh.truncate(len(keep))
+            for i, line in enumerate(keep.decode().splitlines()):
+                try:
+                    self.records.append(json.loads(line))
+                except json.JSONDecodeError as err:
+                    raise ValueError(
+                        f"{self.path}: line {i + 1} is not JSON ({err}); the file is not a "
+                        "result log of run_refinement — move it away or pass another path."
+                    ) from err
+
+    @staticmethod
+    def key(record: dict) -> tuple:
+        return int(record["shape"]), str(record["column"]), str(record["method"])
+
+    def done(self) -> set[tuple]:
+        return {self.key(r) for r in self.records}
+
+    def append(self, record: dict) -> None:
+        with open(self.path, "a") as fh:
+            fh.write(json.dumps(record) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        self.records.append(record)
+
+
+def refinement_inputs(dm, shapes: Sequence[int]) -> dict:
+    """Targets and ground truths of the chosen test shapes from a set-up datamodule.
+
+    Parameters
+    ----------
+    dm : SpectralDataModule
+        Mesh mode, set up (``TrainedRun.datamodule("test")``).
+    shapes : sequence of int
+        Dataset rows of test shapes (see ``dm.split_indices("test")``).
+
+    Returns
+    -------
+    dict with ``faces`` (m, 3), ``mean_shape`` (n, 3) (training mean), ``truth``
+    {row: (n, 3)} and ``targets`` {(row, column): (k,) μ}; columns ``full`` and every
+    variant holding the row.
+    """
+    test = set(int(i) for i in dm.split_indices("test"))
+    bad = [int(s) for s in shapes if int(s) not in test]
+    if bad:
+        raise ValueError(f"refinement_inputs: rows {bad} are not test shapes of {dm.path}.")
+    data = dm._datasets["test"]
+    pos = {int(r): j for j, r in enumerate(dm.split_indices("test"))}
+    truth, targets = {}, {}
+    for s in shapes:
+        item = data[pos[int(s)]]
+        truth[int(s)] = np.asarray(item["vertices"], dtype=np.float64)
+        targets[(int(s), "full")] = np.asarray(item["evals"], dtype=np.float64)
+    for name, variant in dm.variants.items():
+        for j, src in enumerate(variant.source_index):
+            if int(src) in truth:
+                targets[(int(src), name)] = np.asarray(variant.evals[j], dtype=np.float64)
+    return {
+        "faces": np.asarray(dm.faces, dtype=np.int64),
+        "mean_shape": dm.train_shapes().astype(np.float64).mean(axis=0),
+        "truth": truth,
+        "targets": targets,
+    }
+
+
+def _shape_error(x: np.ndarray, truth: np.ndarray) -> float:
+    return float(((x - truth) ** 2).sum(axis=1).mean())
+
+
+def _spectrum_error(x, faces, mu, order) -> float:
+    """Σ_i |λ_i(x) − μ_i| / μ_i with the P``order`` FEM (the paper's Fig. 11 measure)."""
+    lam = mesh_spectrum(x, faces, k=mu.size, order=order)
+    return float((np.abs(lam - mu) / mu).sum())
+
+
+def run_refinement(
+    model,
+    inputs: dict,
+    out_path: str | os.PathLike,
+    *,
+    columns: Iterable[str],
+    methods: Iterable[str] = METHODS,
+    iso_config: IsospectralizationConfig | None = None,
+    latent_steps: int = 50,
+    latent_lr: float = 1e-2,
+    spectrum_order: int | None = 3,
+) -> list[dict]:
+    """Compute (or resume) every record of ``inputs``' shapes × ``columns`` × ``methods``.
+
+    Parameters
+    ----------
+    model : SpectralAutoencoder
+        Trained mesh model, eval mode.
+    inputs : dict
+        From :func:`refinement_inputs`.
+    out_path : path-like
+        The JSON-lines :class:`ResultLog`; existing records are kept and skipped.
+    columns : iterable of str
+        ``"full"`` and/or variant names.
+    methods : iterable of str
+        Subset of :data:`METHODS`.
+    iso_config : IsospectralizationConfig
+        Settings of both isospectralization methods.
+    latent_steps, latent_lr : int, float
+        Settings of :func:`refine_latent`.
+    spectrum_order : int or None
+        FEM order of the recorded spectrum error of each result (None: not computed).
+
+    Returns
+    -------
+    list of dict
+        All records of the log (old and new). Fields: ``shape``, ``column``, ``method``,
+        ``error`` (data units²), ``seconds``, ``spectrum_error`` and method extras.
+    """
+    methods = list(methods)
+    unknown = set(methods) - set(METHODS)
+    if unknown:
+        raise ValueError(f"run_refinement: unknown methods {sorted(unknown)}; use {METHODS}.")
+    cfg = iso_config or IsospectralizationConfig()
+    store = ResultLog(out_path)
+    done = store.done()
+    faces = inputs["faces"]
+    for s in sorted(inputs["truth"]):
+        truth = inputs["truth"][s]
+        for column in columns:
+            mu = inputs["targets"].get((s, column))
+            if mu is None:
+                log.warning("shape %d has no %r input; skipped", s, column)
+                continue
+            todo = [m for m in methods if (s, column, m) not in done]
+            if not todo:
+                continue
+            mu_t = torch.as_tensor(mu[None], dtype=model.dtype)
+            with torch.no_grad():
+                times = []
+                for _ in range(5):
+                    t0 = time.perf_counter()
+                    pred = model.shape_from_spectrum(mu_t)[0]
+                    times.append(time.perf_counter() - t0)
+            pred = pred.double().numpy()
+            t_ours = statistics.median(times)
+            for method in todo:
+                extra = {}
+                if method == "ours":
+                    x, seconds = pred, t_ours
+                elif method in ("iso_mean", "iso_hybrid"):
+                    init = inputs["mean_shape"] if method == "iso_mean" else pred
+                    res = isospectralize(init, faces, mu, cfg)
+                    x = res.vertices
+                    seconds = res.seconds + (t_ours if method == "iso_hybrid" else 0.0)
+                    extra = {
+                        "steps": len(res.history),
+                        "restarts": res.restarts,
+                        "spectral_start": res.history[0]["spectral"],
+                        "spectral_end": res.history[-1]["spectral"],
+                    }
+                else:
+                    res = refine_latent(model, mu, faces, steps=latent_steps, lr=latent_lr)
+                    x, seconds = res.vertices, res.seconds
+                    extra = {
+                        "steps": latent_steps,
+                        "misfit_start": res.misfits[0],
+                        "misfit_end": min(res.misfits),
+                    }
+                record = {
+                    "shape": s,
+                    "column": column,
+                    "method": method,
+                    "error": _shape_error(x, truth),
+                    "seconds": seconds,
+                    **extra,
+                }
+                if spectrum_order is not None:
+                    record["spectrum_error"] = _spectrum_error(x, faces, mu, spectrum_order)
+                store.append(record)
+                log.info(
+                    "shape %d %s %s: error %.4g, %.1f s",
+                    s,
+                    column,
+                    method,
+                    record["error"],
+                    seconds,
+                )
+    return store.records
+
+
+def summarize(records: Sequence[dict], columns: Sequence[str], field: str = "error") -> dict:
+    """Mean of ``field`` per method and column over the shapes that have every method.
+
+    Returns ``{method: {column: mean}}`` and, under ``"_count"``, ``{column: n_shapes}``:
+    a column's means use only shapes for which all methods present in ``records`` exist,
+    so the rows compare the same shapes.
+    """
+    methods = [m for m in METHODS if any(r["method"] == m for r in records)]
+    by_key = {(r["shape"], r["column"], r["method"]): r for r in records}
+    out: dict = {m: {} for m in methods}
+    out["_count"] = {}
+    for c in columns:
+        shapes = sorted({r["shape"] for r in records if r["column"] == c})
+        full = [s for s in shapes if all((s, c, m) in by_key for m in methods)]
+        out["_count"][c] = len(full)
+        for m in methods:
+            vals = [by_key[(s, c, m)].get(field) for s in full]
+            vals = [v for v in vals if v is not None]
+            out[m][c] = float(np.mean(vals)) if vals else float("nan")
+    return out
+
+
+# Cosmo et al. on COMA as printed in the paper's Table 1 (×1e-5 m²; full resolution: "out of
+# memory"), and the paper's own method in the same table, for printing beside ours.
+PAPER_TABLE1 = {
+    "paper: Cosmo et al. (COMA)": {"res1000": 16.4e-5, "res500": 7.11e-5, "res200": 4.08e-5},
+    "paper: Ours (COMA)": {
+        "full": 1.61e-5,
+        "res1000": 1.62e-5,
+        "res500": 1.71e-5,
+        "res200": 2.13e-5,
+    },
+}
+LABELS = {
+    "ours": "Ours D(π(λ))",
+    "iso_mean": "Isospectralization (mean-shape init)",
+    "iso_hybrid": "Hybrid: isospectralization from D(π(λ))",
+    "latent": "Latent refinement from π(λ)",
+}
+
+
+def write_refinement_report(
+    records: Sequence[dict],
+    out_dir: str | os.PathLike,
+    columns: Sequence[str],
+    *,
+    length_unit_m: float,
+    name: str = "isospectralization",
+    header: str = "",
+) -> Path:
+    """Write ``<name>.md`` (errors ×1e-5 m², timings, the paper's rows) and ``<name>.csv``.
+
+    The CSV has one row per method with the mean error in m² per column, then
+    ``seconds_<column>`` (mean wall time per shape) and ``n_<column>`` (shapes averaged).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    err = summarize(records, columns, "error")
+    secs = summarize(records, columns, "seconds")
+    spec = summarize(records, columns, "spectrum_error")
+    counts = err.pop("_count")
+    for d in (secs, spec):
+        d.pop("_count")
+    m2 = length_unit_m**2
+    rows = {LABELS[m]: {c: v * m2 for c, v in err[m].items()} for m in err}
+    table_rows = dict(rows)
+    table_rows.update(PAPER_TABLE1)
+    csv_rows = {}
+    for m in err:
+        r = dict(rows[LABELS[m]])
+        r.update({f"seconds_{c}": secs[m][c] for c in columns})
+        r.update({f"spectrum_error_{c}": spec[m][c] for c in columns})
+        r.update({f"n_{c}": counts[c] for c in columns})
+        csv_rows[LABELS[m]] = r
+    csv_cols = [
+        *columns,
+        *(f"{p}_{c}" for p in ("seconds", "spectrum_error", "n") for c in columns),
+    ]
+    write_table(out / f"{name}.csv", csv_cols, csv_rows)
+
+    def plain(d, fmt):
+        head = "| method | " + " | ".join(columns) + " |"
+        lines = [head, "|---|" + "---:|" * len(columns)]
+        for m in d:
+            cells = [fmt(d[m][c]) for c in columns]
+            lines.append(f"| {LABELS[m]} | " + " | ".join(cells) + " |")
+        return "\n".join(lines)
+
+    ours = secs.get("ours", {})
+    speed = {
+        m: {c: secs[m][c] / ours[c] if ours.get(c) else float("nan") for c in columns} for m in secs
+    }
+    text = [
+        header.strip(),
+        "",
+        "## Shape from spectrum, ×1e-5 m² (mean over the shapes of the mean squared vertex "
+        "distance to the full-resolution ground truth)",
+        "",
+        format_markdown_table(columns, table_rows),
+        "",
+        "Shapes per column: "
+        + ", ".join(f"{c}: {counts[c]}" for c in columns)
+        + ". Paper rows are on COMA (the paper's full-resolution Cosmo et al. entry is "
+        '"out of memory"), shown for scale.',
+        "",
+        "## Wall time per shape [s]",
+        "",
+        plain(secs, lambda v: f"{v:.3g}"),
+        "",
+        "## Time relative to D(π(λ)) (×)",
+        "",
+        plain(speed, lambda v: f"{v:.3g}"),
+        "",
+        "## Spectrum error of the result, Σ_i |λ_i − μ_i| / μ_i (cubic FEM, i = 1..k)",
+        "",
+        plain(spec, lambda v: f"{v:.3g}"),
+        "",
+    ]
+    path = out / f"{name}.md"
+    path.write_text("\n".join(text))
+    return path

@@ -1,0 +1,136 @@
+"""Latent refinement and the resumable Table 1 runner (isospectralization / hybrid rows)."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+import spec2shape.evaluation.spectral_refinement as sr
+from spec2shape.apps.latent_refinement import refine_latent
+from spec2shape.baselines import IsospectralizationConfig
+from spec2shape.models import SpectralAutoencoder
+from spec2shape.spectral import mesh_spectrum
+
+MLP = "spec2shape.models.components.mlp."
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    """An untrained mesh model on a 42-vertex ellipsoid template, k = 6, latent 5."""
+    torch.manual_seed(0)
+    s = trimesh.creation.icosphere(1)
+    v, f = np.asarray(s.vertices) * [1.0, 0.8, 0.6], np.asarray(s.faces)
+    n, k, latent = len(v), 6, 5
+    model = SpectralAutoencoder(
+        encoder={"_target_": MLP + "MeshEncoder", "n_vertices": n, "dim": 3, "latent_dim": latent},
+        decoder={"_target_": MLP + "MeshDecoder", "n_vertices": n, "dim": 3, "latent_dim": latent},
+        pi={"_target_": MLP + "SpectralMLP", "in_features": k, "out_features": latent},
+        rho={"_target_": MLP + "SpectralMLP", "in_features": latent, "out_features": k},
+        k=k,
+        latent_dim=latent,
+        n_vertices=n,
+        dim=3,
+        shape_normalization="vertex",
+    )
+    rng = np.random.default_rng(0)
+    shapes = v[None] * (1 + 0.05 * rng.standard_normal((20, 1, 3)))
+    model.set_shape_stats(shapes)
+    model.set_spectrum_stats(np.stack([mesh_spectrum(x, f, k=k, order=1) for x in shapes]))
+    return model.double().eval(), v, f
+
+
+def test_latent_refinement_matches_a_decoded_spectrum(tiny):
+    model, _, f = tiny
+    z_true = torch.full((5,), 0.3, dtype=torch.float64)
+    with torch.no_grad():
+        target = mesh_spectrum(model.decode(z_true[None])[0].numpy(), f, k=6, order=1)
+    out = refine_latent(model, target, f, init=np.zeros(5), steps=40, lr=0.05, mass="consistent")
+    assert min(out.misfits) < 0.05 * out.misfits[0]
+    # The returned shape is the decoded best code, and its spectrum has that misfit.
+    with torch.no_grad():
+        np.testing.assert_allclose(
+            out.vertices, model.decode(torch.tensor(out.latent)[None])[0].numpy(), atol=1e-12
+        )
+    lam = mesh_spectrum(out.vertices, f, k=6, order=1)
+    assert np.mean(((lam - target) / target) ** 2) == pytest.approx(min(out.misfits), rel=1e-6)
+
+
+def _inputs(model, v, f):
+    rng = np.random.default_rng(3)
+    truth = {r: v * (1 + 0.04 * rng.standard_normal(3)) for r in (7, 9)}
+    targets = {(r, "full"): mesh_spectrum(x, f, k=6, order=3) for r, x in truth.items()}
+    return {"faces": f, "mean_shape": v, "truth": truth, "targets": targets}
+
+
+def test_runner_resumes_after_a_kill_and_skips_done_records(tiny, tmp_path, monkeypatch):
+    model, v, f = tiny
+    inputs = _inputs(model, v, f)
+    cfg = IsospectralizationConfig(evals=(3, 6), steps=2)
+    kw = dict(columns=["full"], iso_config=cfg, latent_steps=2, spectrum_order=1)
+    log = tmp_path / "records.jsonl"
+    real, calls = sr.isospectralize, []
+
+    def killed_on_third_call(*a, **k):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(sr, "isospectralize", killed_on_third_call)
+    with pytest.raises(KeyboardInterrupt):
+        sr.run_refinement(model, inputs, log, **kw)
+    first = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [(r["shape"], r["method"]) for r in first] == [
+        (7, "ours"),
+        (7, "iso_mean"),
+        (7, "iso_hybrid"),
+        (7, "latent"),
+        (9, "ours"),
+    ]
+    with open(log, "a") as fh:
+        fh.write('{"shape": 9, "col')  # torn write of the killed run
+    calls.clear()
+    monkeypatch.setattr(sr, "isospectralize", real)
+    records = sr.run_refinement(model, inputs, log, **kw)
+    keys = [sr.ResultLog.key(r) for r in records]
+    assert len(keys) == len(set(keys)) == 8
+    assert records[:5] == first  # kept, not recomputed
+    lines = log.read_text().splitlines()
+    assert len(lines) == 8 and all(json.loads(line) for line in lines)
+    for r in records:
+        x_err = r["error"]
+        assert np.isfinite(x_err) and r["seconds"] >= 0 and r["spectrum_error"] >= 0
+    ours = next(r for r in records if r["shape"] == 7 and r["method"] == "ours")
+    with torch.no_grad():
+        pred = model.shape_from_spectrum(torch.tensor(inputs["targets"][(7, "full")][None]))[0]
+    assert ours["error"] == pytest.approx(((pred.numpy() - inputs["truth"][7]) ** 2).sum(1).mean())
+
+
+def test_summarize_and_report(tmp_path):
+    recs = [
+        {"shape": s, "column": c, "method": m, "error": e, "seconds": t, "spectrum_error": 1.0}
+        for s, c, m, e, t in [
+            (1, "full", "ours", 1.0, 0.01),
+            (1, "full", "iso_mean", 3.0, 10.0),
+            (2, "full", "ours", 2.0, 0.03),
+            (2, "full", "iso_mean", 5.0, 30.0),
+            (3, "full", "ours", 9.0, 0.02),  # no iso_mean for shape 3: left out of the means
+        ]
+    ]
+    out = sr.summarize(recs, ["full"])
+    assert out["ours"]["full"] == 1.5 and out["iso_mean"]["full"] == 4.0
+    assert out["_count"]["full"] == 2
+    path = sr.write_refinement_report(recs, tmp_path, ["full"], length_unit_m=0.01, name="t")
+    text = path.read_text()
+    assert "| Isospectralization (mean-shape init) | 40.00 |" in text  # 4 cm² = 4e-4 m²: 40 ×1e-5
+    assert "| paper: Cosmo et al. (COMA) | – |" in text  # "out of memory" at full resolution
+    assert "| paper: Ours (COMA) | 1.61 |" in text and (tmp_path / "t.csv").exists()
+
+
+def test_bad_log_file(tmp_path):
+    p = tmp_path / "x.jsonl"
+    p.write_text("not json\n")
+    with pytest.raises(ValueError, match="not JSON"):
+        sr.ResultLog(p)
