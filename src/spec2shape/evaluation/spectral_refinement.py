@@ -11,6 +11,14 @@ full-resolution shape ``s`` (the super-resolution protocol of Table 1). Methods:
 * ``latent`` — test-time latent refinement (:func:`spec2shape.apps.latent_refinement.
   refine_latent`) from ``π(μ)``.
 
+Discretisation. The targets are cubic-FEM spectra, the optimisers use the linear lumped
+FEM (the authors' discretisation, ~10× cheaper per step); on a 2,020-vertex face the two
+differ by < 0.1 % at λ_1..λ_10 but by −1.2 % at λ_20 and −3.7 % at λ_30, a bias that an
+optimiser would "correct" by distorting the shape. With ``correct_discretisation`` (default)
+each optimiser's target is ``μ ⊙ λ_P1(X₀) / λ_P3(X₀)`` for its initial shape ``X₀``
+(one cubic and one linear solve per start): the misfit is then zero exactly when the
+optimiser's own spectrum moved by as much as the cubic one must, to first order.
+
 Every method deforms the same full-resolution template, so all errors are the paper's
 shape error (mean over vertices of the squared distance to the ground truth, data units²)
 with no correspondence step. Per-(shape, column, method) records are appended to a JSON-lines
@@ -36,6 +44,7 @@ from spec2shape.apps.latent_refinement import refine_latent
 from spec2shape.baselines.isospectralization import IsospectralizationConfig, isospectralize
 from spec2shape.evaluation.report import format_markdown_table, write_table
 from spec2shape.spectral.api import mesh_spectrum
+from spec2shape.spectral.autograd import fem_eigenvalues
 
 __all__ = [
     "METHODS",
@@ -142,10 +151,16 @@ def _shape_error(x: np.ndarray, truth: np.ndarray) -> float:
     return float(((x - truth) ** 2).sum(axis=1).mean())
 
 
-def _spectrum_error(x, faces, mu, order) -> float:
-    """Σ_i |λ_i(x) − μ_i| / μ_i with the P``order`` FEM (the paper's Fig. 11 measure)."""
-    lam = mesh_spectrum(x, faces, k=mu.size, order=order)
+def _spectrum_error(lam: np.ndarray, mu: np.ndarray) -> float:
+    """Σ_i |λ_i − μ_i| / μ_i (the paper's Fig. 11 measure)."""
     return float((np.abs(lam - mu) / mu).sum())
+
+
+def _linear_target(mu, x0, faces, cfg, lam3=None) -> np.ndarray:
+    """``μ ⊙ λ_P1(x0) / λ_P3(x0)``: the cubic target moved to the optimiser's discretisation."""
+    lam1 = fem_eigenvalues(torch.as_tensor(x0), faces, mu.size, order=cfg.order, mass=cfg.mass)
+    lam3 = mesh_spectrum(x0, faces, k=mu.size, order=3) if lam3 is None else lam3
+    return mu * lam1.numpy() / lam3
 
 
 def run_refinement(
@@ -159,6 +174,7 @@ def run_refinement(
     latent_steps: int = 50,
     latent_lr: float = 1e-2,
     spectrum_order: int | None = 3,
+    correct_discretisation: bool = True,
 ) -> list[dict]:
     """Compute (or resume) every record of ``inputs``' shapes × ``columns`` × ``methods``.
 
@@ -180,6 +196,8 @@ def run_refinement(
         Settings of :func:`refine_latent`.
     spectrum_order : int or None
         FEM order of the recorded spectrum error of each result (None: not computed).
+    correct_discretisation : bool
+        Move the optimisers' targets to their discretisation (module docstring).
 
     Returns
     -------
@@ -195,6 +213,7 @@ def run_refinement(
     store = ResultLog(out_path)
     done = store.done()
     faces = inputs["faces"]
+    mean3 = None
     for s in sorted(inputs["truth"]):
         truth = inputs["truth"][s]
         for column in columns:
@@ -214,15 +233,33 @@ def run_refinement(
                     times.append(time.perf_counter() - t0)
             pred = pred.double().numpy()
             t_ours = statistics.median(times)
+            lam3 = {}  # cubic spectra of the two possible starting shapes, computed once
+            t_p3 = 0.0  # charged to the methods that start from D(π(μ)) when they use it
+            if correct_discretisation or spectrum_order == 3:
+                t0 = time.perf_counter()
+                lam3["ours"] = mesh_spectrum(pred, faces, k=mu.size, order=3)
+                t_p3 = (time.perf_counter() - t0) if correct_discretisation else 0.0
+                if "iso_mean" in todo:
+                    lam3["mean"] = mean3 = (
+                        mean3
+                        if mean3 is not None
+                        else mesh_spectrum(inputs["mean_shape"], faces, k=mu.size, order=3)
+                    )
             for method in todo:
                 extra = {}
                 if method == "ours":
                     x, seconds = pred, t_ours
                 elif method in ("iso_mean", "iso_hybrid"):
                     init = inputs["mean_shape"] if method == "iso_mean" else pred
-                    res = isospectralize(init, faces, mu, cfg)
+                    t0 = time.perf_counter()
+                    goal = mu
+                    if correct_discretisation:
+                        key = "mean" if method == "iso_mean" else "ours"
+                        goal = _linear_target(mu, init, faces, cfg, lam3[key])
+                    res = isospectralize(init, faces, goal, cfg)
                     x = res.vertices
-                    seconds = res.seconds + (t_ours if method == "iso_hybrid" else 0.0)
+                    seconds = time.perf_counter() - t0
+                    seconds += t_ours + t_p3 if method == "iso_hybrid" else 0.0
                     extra = {
                         "steps": len(res.history),
                         "restarts": res.restarts,
@@ -230,8 +267,12 @@ def run_refinement(
                         "spectral_end": res.history[-1]["spectral"],
                     }
                 else:
-                    res = refine_latent(model, mu, faces, steps=latent_steps, lr=latent_lr)
-                    x, seconds = res.vertices, res.seconds
+                    t0 = time.perf_counter()
+                    goal = mu
+                    if correct_discretisation:
+                        goal = _linear_target(mu, pred, faces, cfg, lam3["ours"])
+                    res = refine_latent(model, goal, faces, steps=latent_steps, lr=latent_lr)
+                    x, seconds = res.vertices, time.perf_counter() - t0 + t_p3
                     extra = {
                         "steps": latent_steps,
                         "misfit_start": res.misfits[0],
@@ -246,7 +287,12 @@ def run_refinement(
                     **extra,
                 }
                 if spectrum_order is not None:
-                    record["spectrum_error"] = _spectrum_error(x, faces, mu, spectrum_order)
+                    lam = (
+                        lam3["ours"]
+                        if method == "ours" and spectrum_order == 3
+                        else mesh_spectrum(x, faces, k=mu.size, order=spectrum_order)
+                    )
+                    record["spectrum_error"] = _spectrum_error(lam, mu)
                 store.append(record)
                 log.info(
                     "shape %d %s %s: error %.4g, %.1f s",
