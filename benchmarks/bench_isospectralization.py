@@ -11,6 +11,13 @@ runs the methods of :mod:`spec2shape.evaluation.spectral_refinement` and records
 wall time per shape in a JSON-lines log. Killing and rerunning with the same arguments
 continues where it stopped (records already in the log are skipped; a different setting
 needs a different ``--log``). Then writes ``<report-dir>/<name>.md`` and ``.csv``.
+
+    python benchmarks/bench_isospectralization.py --layer-timing --data <file>.h5
+
+instead times one optimisation step's eigenvalue layer (forward + backward, k = 30) on the
+dataset's template (its first shape) for P1 lumped / P1 consistent / P3, against the dense
+generalised eigensolver the authors' code uses (``scipy.linalg.eigh`` on the dense pencil),
+median of ``--repeats``.
 """
 
 from __future__ import annotations
@@ -37,9 +44,49 @@ from spec2shape.evaluation.spectral_refinement import (
 )
 
 
+def layer_timing(path: str, repeats: int) -> str:
+    """Markdown table of the eigenvalue layer's step time on the template of ``path``."""
+    import scipy.linalg
+
+    from spec2shape.data import open_dataset
+    from spec2shape.spectral.autograd import fem_eigenvalues, fem_pencil
+
+    with open_dataset(path) as ds:
+        v, f = np.asarray(ds.vertices(0), dtype=np.float64), ds.load_faces().astype(np.int64)
+    rows = ["| layer | DOFs | forward [s] | backward [s] |", "|---|---:|---:|---:|"]
+    for order, mass in ((1, "lumped"), (1, "consistent"), (3, "consistent")):
+        fw, bw = [], []
+        for _ in range(repeats):
+            x = torch.tensor(v, requires_grad=True)
+            t0 = time.perf_counter()
+            # tol 1e-6 as in the optimisers (P1, ARPACK); P3 uses the block method at tol 0.
+            tol = 1e-6 if order == 1 else 0.0
+            lam = fem_eigenvalues(x, f, 30, order=order, mass=mass, tol=tol)
+            t1 = time.perf_counter()
+            lam.sum().backward()
+            fw.append(t1 - t0)
+            bw.append(time.perf_counter() - t1)
+        n = fem_pencil(v, f, order=order, mass=mass)[0].shape[0]
+        rows.append(
+            f"| P{order} {mass} (sparse) | {n} | {np.median(fw):.3f} | {np.median(bw):.3f} |"
+        )
+    K, M = fem_pencil(v, f, order=1, mass="lumped")
+    dense = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        scipy.linalg.eigh(K.toarray(), M.toarray(), subset_by_index=(0, 30))
+        dense.append(time.perf_counter() - t0)
+    rows.append(
+        f"| P1 lumped, dense `eigh` (forward only) | {K.shape[0]} | {np.median(dense):.3f} | – |"
+    )
+    return "\n".join(rows)
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--ckpt", required=True)
+    p.add_argument("--ckpt", default=None)
+    p.add_argument("--layer-timing", action="store_true")
+    p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--data", default=None, help="dataset path (default: the run's)")
     p.add_argument("--n-shapes", type=int, default=6)
     p.add_argument("--columns", nargs="*", default=None, help="default: full + all variants")
@@ -57,6 +104,13 @@ def main(argv=None) -> None:
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     torch.set_num_threads(1)
+    if args.layer_timing:
+        if not args.data:
+            p.error("--layer-timing needs --data")
+        print(layer_timing(args.data, args.repeats))
+        return
+    if not args.ckpt:
+        p.error("--ckpt is required (unless --layer-timing)")
 
     run = load_trained(args.ckpt)
     overrides = {"path": args.data} if args.data else {}
