@@ -38,6 +38,8 @@ from spec2shape.checkpoints import load_trained
 from spec2shape.evaluation.report import resolution_columns
 from spec2shape.evaluation.spectral_refinement import (
     METHODS,
+    pick_shapes,
+    recomputed_inputs,
     refinement_inputs,
     run_refinement,
     write_refinement_report,
@@ -98,6 +100,13 @@ def main(argv=None) -> None:
     p.add_argument("--latent-steps", type=int, default=50)
     p.add_argument("--latent-lr", type=float, default=1e-2)
     p.add_argument("--spectrum-order", type=int, default=3)
+    p.add_argument(
+        "--targets",
+        choices=["file", "recompute"],
+        default="file",
+        help="file: the dataset's spectra; recompute: cubic FEM of the subset's meshes",
+    )
+    p.add_argument("--k", type=int, default=30, help="eigenvalues (recompute)")
     p.add_argument("--log", default="outputs/isospectralization/records.jsonl")
     p.add_argument("--report-dir", default="docs/results/ict")
     p.add_argument("--name", default="isospectralization")
@@ -109,26 +118,34 @@ def main(argv=None) -> None:
             p.error("--layer-timing needs --data")
         print(layer_timing(args.data, args.repeats))
         return
-    if not args.ckpt:
-        p.error("--ckpt is required (unless --layer-timing)")
 
-    run = load_trained(args.ckpt)
-    overrides = {"path": args.data} if args.data else {}
-    dm = run.datamodule("test", **overrides)
-    test = np.sort(dm.split_indices("test"))
-    pick = np.unique(np.linspace(0, test.size - 1, min(args.n_shapes, test.size)).round())
-    shapes = [int(test[int(i)]) for i in pick]
-    inputs = refinement_inputs(dm, shapes)
-    columns = args.columns or resolution_columns(dm.variants)
+    run = load_trained(args.ckpt) if args.ckpt else None
+    if args.targets == "file":
+        if run is None:
+            p.error("--targets file reads the run's datamodule: pass --ckpt")
+        dm = run.datamodule("test", **({"path": args.data} if args.data else {}))
+        data_path = str(dm.path)
+        shapes = pick_shapes(dm.split_indices("test"), args.n_shapes)
+        inputs = refinement_inputs(dm, shapes)
+        variants = list(dm.variants)
+    else:
+        data_path = args.data or (str(run.data_config().path) if run else None)
+        if data_path is None:
+            p.error("--targets recompute needs --data or --ckpt")
+        inputs = recomputed_inputs(data_path, args.n_shapes, args.k)
+        shapes = inputs["shapes"]
+        variants = sorted({c for (_, c) in inputs["targets"] if c != "full"})
+    if run is None and set(args.methods) != {"iso_mean"}:
+        p.error("methods other than iso_mean need --ckpt")
+    columns = args.columns or resolution_columns(variants)
     cfg = IsospectralizationConfig(
         evals=tuple(args.evals), steps=args.steps, lr=args.lr, length_unit_m=args.length_unit_m
     )
     settings = {
-        "ckpt": str(args.ckpt),
-        "data": str(dm.path),
+        "data": data_path,
+        "targets": args.targets,
         "shapes": shapes,
         "columns": columns,
-        "methods": args.methods,
         "isospectralization": asdict(cfg),
         "latent_steps": args.latent_steps,
         "latent_lr": args.latent_lr,
@@ -136,6 +153,7 @@ def main(argv=None) -> None:
     }
     log_path = Path(args.log)
     meta = log_path.with_suffix(".settings.json")
+    # Records are keyed by (shape, column, method): methods and checkpoint may be added later.
     if meta.exists() and json.loads(meta.read_text()) != settings:
         raise SystemExit(
             f"{log_path} was written with other settings ({meta}); pass another --log to "
@@ -146,7 +164,7 @@ def main(argv=None) -> None:
 
     start = time.perf_counter()
     records = run_refinement(
-        run.model,
+        run.model if run else None,
         inputs,
         log_path,
         columns=columns,
@@ -160,7 +178,8 @@ def main(argv=None) -> None:
     header = (
         f"# Isospectralization, hybrid and latent refinement on ICT-FaceKit "
         f"(`benchmarks/bench_isospectralization.py`)\n\n"
-        f"Checkpoint `{args.ckpt}`, data `{dm.path}`; test rows {shapes}; isospectralization "
+        f"Checkpoint `{args.ckpt}`, data `{data_path}` (targets: {args.targets}); "
+        f"test rows {shapes}; isospectralization "
         f"stages {list(cfg.evals)} × {cfg.steps} steps (lr {cfg.lr}, clip {cfg.clip}, P"
         f"{cfg.order} {cfg.mass} mass), latent refinement {args.latent_steps} steps (lr "
         f"{args.latent_lr}). Machine: {platform.processor() or platform.machine()}, torch "

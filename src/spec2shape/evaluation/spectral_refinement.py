@@ -51,6 +51,8 @@ __all__ = [
     "PAPER_TABLE1",
     "ResultLog",
     "refinement_inputs",
+    "pick_shapes",
+    "recomputed_inputs",
     "run_refinement",
     "summarize",
     "write_refinement_report",
@@ -147,6 +149,53 @@ def refinement_inputs(dm, shapes: Sequence[int]) -> dict:
     }
 
 
+def recomputed_inputs(path: str | os.PathLike, n_shapes: int, k: int) -> dict:
+    """Like :func:`refinement_inputs`, from a dataset file's geometry, spectra recomputed.
+
+    Reads the shapes, splits and variant meshes (``docs/dataset_format.md``) and computes
+    the targets with :func:`~spec2shape.spectral.api.mesh_spectrum` (cubic FEM, as
+    ``data_prep/compute_spectra.py`` does), so it works while the file's own spectra are
+    still being computed. The shapes are ``n_shapes`` test rows evenly spaced over the
+    sorted test split (:func:`pick_shapes`); the result also holds them under ``shapes``.
+    """
+    import h5py
+
+    from spec2shape.data import open_dataset
+
+    with open_dataset(path) as ds:
+        shapes = pick_shapes(ds.split_indices("test"), n_shapes)
+        faces = np.asarray(ds.load_faces(), dtype=np.int64)
+        train = ds.split_indices("train")
+        mean = np.mean([np.asarray(ds.vertices(int(i)), dtype=np.float64) for i in train], axis=0)
+        truth = {s: np.asarray(ds.vertices(s), dtype=np.float64) for s in shapes}
+    targets = {}
+    for s, x in truth.items():
+        targets[(s, "full")] = mesh_spectrum(x, faces, k=k, order=3)
+    with h5py.File(path, "r") as fh:
+        for name, g in fh.get("variants", {}).items():
+            src = g["source_index"][()]
+            vo, fo = g["vertex_offsets"][()], g["face_offsets"][()]
+            for j in np.nonzero(np.isin(src, shapes))[0]:
+                v = g["vertices"][vo[j] : vo[j + 1]].astype(np.float64)
+                f = g["faces"][fo[j] : fo[j + 1]].astype(np.int64)
+                targets[(int(src[j]), name)] = mesh_spectrum(v, f, k=k, order=3)
+                log.info("target spectrum of shape %d, %s: done", int(src[j]), name)
+    return {
+        "faces": faces,
+        "mean_shape": mean,
+        "truth": truth,
+        "targets": targets,
+        "shapes": shapes,
+    }
+
+
+def pick_shapes(test_rows, n: int) -> list[int]:
+    """``n`` rows evenly spaced over the sorted ``test_rows`` (a fixed, spread subset)."""
+    test = np.sort(np.asarray(test_rows))
+    pick = np.unique(np.linspace(0, test.size - 1, min(n, test.size)).round().astype(int))
+    return [int(test[i]) for i in pick]
+
+
 def _shape_error(x: np.ndarray, truth: np.ndarray) -> float:
     return float(((x - truth) ** 2).sum(axis=1).mean())
 
@@ -180,10 +229,10 @@ def run_refinement(
 
     Parameters
     ----------
-    model : SpectralAutoencoder
-        Trained mesh model, eval mode.
+    model : SpectralAutoencoder or None
+        Trained mesh model, eval mode (None when ``methods`` is only ``iso_mean``).
     inputs : dict
-        From :func:`refinement_inputs`.
+        From :func:`refinement_inputs` or :func:`recomputed_inputs`.
     out_path : path-like
         The JSON-lines :class:`ResultLog`; existing records are kept and skipped.
     columns : iterable of str
@@ -214,6 +263,10 @@ def run_refinement(
     done = store.done()
     faces = inputs["faces"]
     mean3 = None
+    # Warm-up, so that one-off costs are not charged to the first record: the first Adam
+    # construction imports torch's compiler stack (seconds), the first solve loads CHOLMOD.
+    torch.optim.Adam([torch.zeros(1, requires_grad=True)])
+    fem_eigenvalues(torch.as_tensor(inputs["mean_shape"]), faces, 2, order=cfg.order, mass=cfg.mass)
     for s in sorted(inputs["truth"]):
         truth = inputs["truth"][s]
         for column in columns:
@@ -224,27 +277,27 @@ def run_refinement(
             todo = [m for m in methods if (s, column, m) not in done]
             if not todo:
                 continue
-            mu_t = torch.as_tensor(mu[None], dtype=model.dtype)
-            with torch.no_grad():
-                times = []
-                for _ in range(5):
-                    t0 = time.perf_counter()
-                    pred = model.shape_from_spectrum(mu_t)[0]
-                    times.append(time.perf_counter() - t0)
-            pred = pred.double().numpy()
-            t_ours = statistics.median(times)
+            needs_model = any(m != "iso_mean" for m in todo)
+            if needs_model:
+                mu_t = torch.as_tensor(mu[None], dtype=model.dtype)
+                with torch.no_grad():
+                    times = []
+                    for _ in range(5):
+                        t0 = time.perf_counter()
+                        pred = model.shape_from_spectrum(mu_t)[0]
+                        times.append(time.perf_counter() - t0)
+                pred = pred.double().numpy()
+                t_ours = statistics.median(times)
             lam3 = {}  # cubic spectra of the two possible starting shapes, computed once
             t_p3 = 0.0  # charged to the methods that start from D(π(μ)) when they use it
-            if correct_discretisation or spectrum_order == 3:
+            if needs_model and (correct_discretisation or spectrum_order == 3):
                 t0 = time.perf_counter()
                 lam3["ours"] = mesh_spectrum(pred, faces, k=mu.size, order=3)
                 t_p3 = (time.perf_counter() - t0) if correct_discretisation else 0.0
-                if "iso_mean" in todo:
-                    lam3["mean"] = mean3 = (
-                        mean3
-                        if mean3 is not None
-                        else mesh_spectrum(inputs["mean_shape"], faces, k=mu.size, order=3)
-                    )
+            if "iso_mean" in todo and (correct_discretisation or spectrum_order == 3):
+                if mean3 is None:
+                    mean3 = mesh_spectrum(inputs["mean_shape"], faces, k=mu.size, order=3)
+                lam3["mean"] = mean3
             for method in todo:
                 extra = {}
                 if method == "ours":
