@@ -153,8 +153,13 @@ def main(argv=None) -> None:
     }
     log_path = Path(args.log)
     meta = log_path.with_suffix(".settings.json")
-    # Records are keyed by (shape, column, method): methods and checkpoint may be added later.
-    if meta.exists() and json.loads(meta.read_text()) != settings:
+    # Records are keyed by (shape, column, method): shapes, methods and the checkpoint may
+    # change between invocations, every other setting must not.
+    same = {k: v for k, v in settings.items() if k != "shapes"}
+    if (
+        meta.exists()
+        and {k: v for k, v in json.loads(meta.read_text()).items() if k != "shapes"} != same
+    ):
         raise SystemExit(
             f"{log_path} was written with other settings ({meta}); pass another --log to "
             "start a new run, or the same arguments to resume it."
