@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import pickle
 import platform
 import time
 from dataclasses import asdict
@@ -132,7 +133,14 @@ def main(argv=None) -> None:
         data_path = args.data or (str(run.data_config().path) if run else None)
         if data_path is None:
             p.error("--targets recompute needs --data or --ckpt")
-        inputs = recomputed_inputs(data_path, args.n_shapes, args.k)
+        # The recomputed cubic targets are cached next to the log (minutes under load).
+        cache = Path(args.log).with_suffix(f".inputs-{args.n_shapes}-k{args.k}.pkl")
+        if cache.exists():
+            inputs = pickle.loads(cache.read_bytes())
+        else:
+            inputs = recomputed_inputs(data_path, args.n_shapes, args.k)
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            cache.write_bytes(pickle.dumps(inputs))
         shapes = inputs["shapes"]
         variants = sorted({c for (_, c) in inputs["targets"] if c != "full"})
     if run is None and set(args.methods) != {"iso_mean"}:
@@ -155,6 +163,7 @@ def main(argv=None) -> None:
     meta = log_path.with_suffix(".settings.json")
     # Records are keyed by (shape, column, method): shapes, methods and the checkpoint may
     # change between invocations, every other setting must not.
+    settings = json.loads(json.dumps(settings))  # tuples → lists, as read back
     same = {k: v for k, v in settings.items() if k != "shapes"}
     if (
         meta.exists()
