@@ -39,6 +39,7 @@ from spec2shape.checkpoints import load_trained
 from spec2shape.evaluation.report import resolution_columns
 from spec2shape.evaluation.spectral_refinement import (
     METHODS,
+    ResultLog,
     pick_shapes,
     recomputed_inputs,
     refinement_inputs,
@@ -92,6 +93,9 @@ def main(argv=None) -> None:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--data", default=None, help="dataset path (default: the run's)")
     p.add_argument("--n-shapes", type=int, default=6)
+    p.add_argument(
+        "--only-rows", type=int, nargs="*", default=None, help="run only these rows of the subset"
+    )
     p.add_argument("--columns", nargs="*", default=None, help="default: full + all variants")
     p.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS)
     p.add_argument("--steps", type=int, default=2000, help="isospectralization steps per stage")
@@ -110,6 +114,9 @@ def main(argv=None) -> None:
     p.add_argument("--k", type=int, default=30, help="eigenvalues (recompute)")
     p.add_argument("--log", default="outputs/isospectralization/records.jsonl")
     p.add_argument("--report-dir", default="docs/results/ict")
+    p.add_argument(
+        "--extra-logs", nargs="*", default=[], help="more logs (other methods) for the report"
+    )
     p.add_argument("--name", default="isospectralization")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
@@ -143,6 +150,8 @@ def main(argv=None) -> None:
             cache.write_bytes(pickle.dumps(inputs))
         shapes = inputs["shapes"]
         variants = sorted({c for (_, c) in inputs["targets"] if c != "full"})
+    if args.only_rows is not None:
+        inputs["truth"] = {r: x for r, x in inputs["truth"].items() if r in args.only_rows}
     if run is None and set(args.methods) != {"iso_mean"}:
         p.error("methods other than iso_mean need --ckpt")
     columns = args.columns or resolution_columns(variants)
@@ -189,6 +198,8 @@ def main(argv=None) -> None:
         spectrum_order=args.spectrum_order,
     )
     elapsed = time.perf_counter() - start
+    for extra in args.extra_logs:
+        records = records + ResultLog(extra).records
     header = (
         f"# Isospectralization, hybrid and latent refinement on ICT-FaceKit "
         f"(`benchmarks/bench_isospectralization.py`)\n\n"
