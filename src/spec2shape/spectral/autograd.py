@@ -199,7 +199,9 @@ def fem_eigenvalues(
     tol : float
         Residual tolerance of the eigensolver (see :func:`smallest_eigenpairs`; 0: machine
         precision). Eigenvalue errors are of the order of ``tol²`` relative, so 1e-6 loses
-        nothing visible in an optimisation and saves Krylov iterations.
+        nothing visible in an optimisation and saves ARPACK iterations (P1 meshes). Keep 0
+        for pencils of ≥ ``BLOCK_MIN_DOFS`` (e.g. P3 faces): the block method's final check
+        then rejects its result and falls back to ARPACK (measured: 12 s instead of ~3 s).
 
     Returns
     -------
