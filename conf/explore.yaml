@@ -1,0 +1,23 @@
+# Explorer: python src/explore.py ckpt_path=<run>/checkpoints/<name>.ckpt [explore.port=8080]
+# The model comes from the checkpoint, the dataset from the training run's .hydra/config.yaml;
+# data.<key>=... overrides it (e.g. data.path=<file>.h5). Saved shapes go to the run directory.
+defaults:
+  - paths: default
+  - hydra: default
+  - _self_
+
+task_name: explore
+ckpt_path: ???
+data: {}
+
+explore:
+  host: 127.0.0.1          # this machine only; 0.0.0.0 serves the local network
+  port: 8080               # viser moves to the next free port if taken (the log says which)
+  split: test              # the selectable input shapes
+  max_shapes: 100
+  order: sort              # edits that break λ's ordering: sort | keep | error
+  gain_range: [0.5, 1.5]   # every gain slider
+  color_scale: 0.05        # displacement at the top of the colour map / input bbox diagonal
+  up: "+y"                 # the shapes' up axis: +y | +z
+  save_dir: ${paths.output_dir}/saved
+  actions: {}              # extra buttons: name -> {_target_: fn(session), ...}

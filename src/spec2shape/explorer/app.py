@@ -1,0 +1,347 @@
+"""The explorer's web page: an :class:`ExplorerSession` on a viser server.
+
+viser serves its browser client from the wheel (no CDN, works offline) and keeps every
+control on the server: a slider move arrives as a callback, :meth:`ExplorerApp.refresh`
+decodes D(π(μ)) (one forward pass) and pushes the new mesh, its per-vertex displacement
+colours, the eigenvalue plot and a status line to every connected page. Updates are
+serialised by a lock (viser runs callbacks in a thread pool).
+
+The page. *Input*: a shape of the run's dataset split, a file path on the server or an
+uploaded file. *Bands*: the paper's low-pass (λ1..λ12) and band-pass (λ(k−11)..λk) gains
+(Fig. 8) and a free band (index range and gain). *Per eigenvalue*: one gain each.
+*Interpolation*: towards a second shape, in latent or eigenvalue space. *Actions*: reset,
+save (PLY + μ as ``.npy`` into ``save_dir``) and any extra actions passed in ``actions``
+(name → ``fn(session)``; e.g. the applications' style transfer), each a button. The scene
+shows the input (grey, left) and D(π(μ)) (right) coloured by displacement from the input,
+0 → ``color_scale`` × the input's bounding-box diagonal (viridis); the plot shows λ, μ and
+ρ(E(D(π(μ)))).
+
+Errors in a callback (a missing file, a mesh of the wrong kind) are logged and shown on the
+page as a notification; the server keeps running.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import re
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+import numpy as np
+import trimesh
+import viser
+from matplotlib import colormaps
+
+from spec2shape.explorer.session import SPACES, Decoded, ExplorerSession, as_3d
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ExplorerApp", "displacement_colors"]
+
+NONE = "(none)"
+# Camera direction per up axis, in units of the input's largest extent.
+_CAMERA = {"+y": (0.0, 0.3, 1.6), "+z": (0.0, -1.6, 0.3)}
+
+
+def displacement_colors(displacement: np.ndarray, vmax: float) -> np.ndarray:
+    """(n, 3) uint8 viridis colours of ``displacement / vmax`` clipped to [0, 1]."""
+    t = np.clip(np.asarray(displacement, np.float64) / max(vmax, 1e-30), 0.0, 1.0)
+    return (colormaps["viridis"](t)[:, :3] * 255).round().astype(np.uint8)
+
+
+class ExplorerApp:
+    """The explorer page for ``session``, served at ``http://host:port``.
+
+    Parameters
+    ----------
+    session : ExplorerSession
+    host, port :
+        Where to listen; ``127.0.0.1`` (this machine only) by default. viser moves to the
+        next free port when ``port`` is taken: :attr:`url` is the one in use.
+    save_dir : path-like
+        Where "save" writes ``<shape>_<n>.ply`` and ``<shape>_<n>_mu.npy``.
+    gain_range : (float, float)
+        Range of every gain slider.
+    color_scale : float
+        Displacement shown at the top of the colour map, as a fraction of the input's
+        bounding-box diagonal.
+    up : {"+y", "+z"}
+        The shapes' up axis (camera placement).
+    actions : mapping of str to callable, optional
+        Extra buttons in *Actions*: ``fn(session)`` may edit ``session.edit`` or add and
+        select inputs (``session.add_shape``); the page is refreshed afterwards.
+    """
+
+    def __init__(
+        self,
+        session: ExplorerSession,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        save_dir: str | Path = ".",
+        gain_range: tuple[float, float] = (0.5, 1.5),
+        color_scale: float = 0.05,
+        up: str = "+y",
+        actions: Mapping[str, Callable[[ExplorerSession], None]] | None = None,
+    ):
+        if up not in _CAMERA:
+            raise ValueError(f"explore.up must be one of {sorted(_CAMERA)}, got {up!r}.")
+        self.session = session
+        self.save_dir = Path(save_dir)
+        self.gain_range = tuple(float(g) for g in gain_range)
+        self.color_scale = float(color_scale)
+        self.up = up
+        self.actions = dict(actions or {})
+        self.updates = 0  # decodes pushed to the page
+        self.last_decoded: Decoded | None = None
+        self.last_ms = float("nan")
+        self._lock = threading.RLock()
+        self._quiet = False  # set while controls are reset programmatically
+        self._mesh = None
+        self._upload_dir = tempfile.TemporaryDirectory(prefix="spec2shape-explorer-")
+
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.server.gui.configure_theme(control_width="large")
+        self.server.scene.set_up_direction(up)
+        self._build_gui()
+        self._show_input()
+        self.refresh()
+
+    @property
+    def url(self) -> str:
+        return f"http://{self.server.get_host()}:{self.server.get_port()}"
+
+    def stop(self) -> None:
+        """Stop the server and remove uploaded files."""
+        self.server.stop()
+        self._upload_dir.cleanup()
+
+    # -- GUI ---------------------------------------------------------------------------------
+    def _build_gui(self) -> None:
+        gui, s, k = self.server.gui, self.session, self.session.k
+        lo, hi = self.gain_range
+        names = list(s.shapes)
+
+        def gain(label: str, hint: str | None = None):
+            return gui.add_slider(label, lo, hi, step=0.01, initial_value=1.0, hint=hint)
+
+        with gui.add_folder("Input"):
+            self.shape = gui.add_dropdown("shape", names, initial_value=s.current.name)
+            self.file = gui.add_text("file", "", hint="path of a mesh / point cloud on the server")
+            self.load = gui.add_button("load file")
+            self.upload = gui.add_upload_button("upload file", hint="mesh or point-cloud file")
+        with gui.add_folder("Bands (Fig. 8)"):
+            n_lo, n_hi = min(12, k), max(1, k - 11)
+            self.low = gain("low-pass gain", f"multiplies λ1..λ{n_lo}")
+            self.high = gain("band-pass gain", f"multiplies λ{n_hi}..λ{k}")
+            self.start = gui.add_slider("band start", 1, k, step=1, initial_value=1)
+            self.stop_ = gui.add_slider("band stop", 1, k, step=1, initial_value=k)
+            self.band_gain = gain("band gain", "multiplies λ(start)..λ(stop)")
+        with gui.add_folder("Per eigenvalue", expand_by_default=False):
+            self.gains = [gain(f"λ{i + 1} gain") for i in range(k)]
+        with gui.add_folder("Interpolation"):
+            self.other = gui.add_dropdown("to shape", [NONE, *names], initial_value=NONE)
+            self.space = gui.add_dropdown("space", SPACES, initial_value="latent")
+            self.t = gui.add_slider("t", 0.0, 1.0, step=0.01, initial_value=0.0)
+        with gui.add_folder("Actions"):
+            self.reset_button = gui.add_button("reset")
+            self.save_button = gui.add_button("save")
+            # Further applications (e.g. style transfer) register here as buttons.
+            self.action_buttons = {name: gui.add_button(name) for name in self.actions}
+        with gui.add_folder("View"):
+            self.color = gui.add_slider(
+                "colour max",
+                0.005,
+                0.5,
+                step=0.005,
+                initial_value=self.color_scale,
+                hint="displacement at the top of the colour map / input bbox diagonal",
+            )
+        self.status = gui.add_markdown("")
+        x = np.arange(1, k + 1, dtype=np.float64)
+        self.plot = gui.add_uplot(
+            (x, s.current.evals, s.current.evals, s.current.evals),
+            (
+                viser.uplot.Series(label="index"),
+                viser.uplot.Series(label="λ input", stroke="gray", width=2),
+                viser.uplot.Series(label="μ edited", stroke="#1f77b4", width=2),
+                viser.uplot.Series(label="ρ(decoded)", stroke="#d62728", width=1, dash=[4, 4]),
+            ),
+            title="eigenvalues",
+            aspect=1.4,
+        )
+
+        edits = [self.low, self.high, self.start, self.stop_, self.band_gain, *self.gains]
+        for control in [*edits, self.space, self.t, self.other]:
+            control.on_update(self._guard(self._on_edit))
+        self.shape.on_update(self._guard(self._on_shape))
+        self.color.on_update(self._guard(self._on_color))
+        self.load.on_click(self._guard(lambda _e: self._load(self.file.value)))
+        self.upload.on_upload(self._guard(self._on_upload))
+        self.reset_button.on_click(self._guard(lambda _e: self.reset()))
+        self.save_button.on_click(self._guard(self._on_save))
+        for name, button in self.action_buttons.items():
+            button.on_click(self._guard(lambda _e, fn=self.actions[name]: self._run_action(fn)))
+
+    def _guard(self, callback):
+        """Run ``callback(event)``; log an error and show it on the page instead of raising."""
+
+        def wrapped(event):
+            if self._quiet:
+                return
+            try:
+                callback(event)
+            except Exception as err:  # a GUI callback must not kill the server
+                log.warning("explorer: %s: %s", type(err).__name__, err)
+                if event.client is not None:
+                    event.client.add_notification(
+                        type(err).__name__, str(err), color="red", auto_close_seconds=15.0
+                    )
+
+        return wrapped
+
+    # -- callbacks ---------------------------------------------------------------------------
+    def _on_edit(self, _event) -> None:
+        start, stop = sorted((int(self.start.value), int(self.stop_.value)))
+        e = self.session.edit
+        e.low_pass, e.band_pass = float(self.low.value), float(self.high.value)
+        e.band = (start, stop, float(self.band_gain.value))
+        e.gains = np.array([float(g.value) for g in self.gains])
+        e.other = None if self.other.value == NONE else self.other.value
+        e.space, e.t = self.space.value, float(self.t.value)
+        self.refresh()
+
+    def _on_color(self, _event) -> None:
+        self.color_scale = float(self.color.value)
+        self.refresh()
+
+    def _on_shape(self, _event) -> None:
+        self.session.select(self.shape.value)
+        self._show_input()
+        self.refresh()
+
+    def _load(self, path: str, name: str | None = None) -> None:
+        if not path.strip():
+            raise ValueError("type the path of a mesh or point-cloud file on the server first.")
+        self.session.load_file(path.strip(), name=name)
+        self._sync_inputs()
+
+    def _on_upload(self, _event) -> None:
+        upload = self.upload.value
+        path = Path(self._upload_dir.name) / Path(upload.name).name
+        path.write_bytes(upload.content)
+        self._load(str(path), name=f"upload {upload.name}")
+
+    def _run_action(self, fn: Callable[[ExplorerSession], None]) -> None:
+        with self._lock:
+            fn(self.session)
+        self._sync_inputs()
+
+    def _on_save(self, event) -> None:
+        stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", self.session.current.name)
+        paths = self.session.save(self.last_decoded, self.save_dir, f"{stem}_{self.updates:04d}")
+        if event.client is not None:
+            event.client.add_notification(
+                "saved", ", ".join(str(p) for p in paths), auto_close_seconds=10.0
+            )
+
+    def _sync_inputs(self) -> None:
+        """Show the session's inputs in the dropdowns and its current input on the page."""
+        names = list(self.session.shapes)
+        with self._controls_quiet():
+            self.shape.options = names
+            self.other.options = [NONE, *names]
+            self.shape.value = self.session.current.name
+        self._show_input()
+        self.refresh()
+
+    def reset(self) -> None:
+        """Every control back to its initial value, the edit undone, one refresh."""
+        with self._controls_quiet():
+            for control in [self.low, self.high, self.band_gain, *self.gains]:
+                control.value = 1.0
+            self.start.value, self.stop_.value = 1, self.session.k
+            self.other.value, self.space.value, self.t.value = NONE, "latent", 0.0
+        self.session.reset()
+        self.refresh()
+
+    @contextlib.contextmanager
+    def _controls_quiet(self):
+        """Set controls from Python without each one triggering a refresh."""
+        self._quiet = True
+        try:
+            yield
+        finally:
+            self._quiet = False
+
+    # -- scene -------------------------------------------------------------------------------
+    def _show_input(self) -> None:
+        """Draw the current input (grey, left) and aim the camera at both shapes."""
+        shape = self.session.current
+        v = as_3d(shape.vertices)
+        self._centre = v.mean(axis=0)
+        v = v - self._centre
+        extent = float(np.ptp(v, axis=0).max())
+        self._diagonal = float(np.linalg.norm(np.ptp(v, axis=0)))
+        self._offset = np.array([0.6 * extent, 0.0, 0.0])
+        scene = self.server.scene
+        if shape.faces is not None:
+            scene.add_mesh_simple(
+                "/input", v, shape.faces, color=(180, 180, 180), position=-self._offset
+            )
+        else:
+            scene.add_point_cloud(
+                "/input", v, (150, 150, 150), point_size=0.01 * extent, position=-self._offset
+            )
+        if self._mesh is not None:
+            self._mesh.position = self._offset
+        camera = self.server.initial_camera
+        camera.look_at = (0.0, 0.0, 0.0)
+        camera.position = tuple(extent * np.asarray(_CAMERA[self.up]))
+        for client in self.server.get_clients().values():
+            client.camera.look_at = camera.look_at
+            client.camera.position = camera.position
+
+    def refresh(self) -> Decoded:
+        """Decode the current edit and push mesh, colours, plot and status to the page."""
+        with self._lock:
+            start = time.perf_counter()
+            decoded = self.session.decode()
+            self._push(decoded)
+            self.last_ms = 1e3 * (time.perf_counter() - start)
+            self.last_decoded = decoded
+            self.updates += 1
+            d = decoded.displacement
+            self.status.content = (
+                f"**update {self.updates}** · {self.last_ms:.1f} ms · input "
+                f"`{self.session.current.name}` · displacement max {d.max():.3g}, mean "
+                f"{d.mean():.3g} (colour 0 → {self.color_scale * self._diagonal:.3g})"
+            )
+            log.debug("update %d decoded in %.1f ms", self.updates, self.last_ms)
+            return decoded
+
+    def _push(self, decoded: Decoded) -> None:
+        v = as_3d(decoded.vertices) - self._centre
+        colors = displacement_colors(decoded.displacement, self.color_scale * self._diagonal)
+        scene = self.server.scene
+        if decoded.faces is not None:
+            mesh = trimesh.Trimesh(v, decoded.faces, vertex_colors=colors, process=False)
+            glb = mesh.export(file_type="glb", include_normals=True)
+            if self._mesh is None:
+                self._mesh = scene.add_glb("/decoded", glb, position=self._offset)
+            else:
+                self._mesh.glb_data = glb
+        elif self._mesh is None:
+            size = 0.01 * float(np.ptp(v, axis=0).max())
+            self._mesh = scene.add_point_cloud(
+                "/decoded", v, colors, point_size=size, position=self._offset
+            )
+        else:
+            self._mesh.points, self._mesh.colors = v.astype(np.float16), colors
+        rho = decoded.rho if decoded.rho is not None else np.full(self.session.k, np.nan)
+        x = np.arange(1, self.session.k + 1, dtype=np.float64)
+        self.plot.data = (x, self.session.current.evals, decoded.mu, rho)

@@ -1,0 +1,86 @@
+"""Drive the explorer page in a headless Chromium (tests, screenshots, latency benchmark).
+
+The browser is the system's Chromium (Debian's ``chromium`` package, installed by
+``.ci/run`` when missing), driven by Playwright for Python — never a browser that Playwright
+downloads. It runs without a display or GPU: WebGL falls back to SwiftShader (software
+rendering; ``--enable-unsafe-swiftshader`` allows it in Chromium ≥ 139), every network
+feature that would reach outside is off, and each session uses a fresh profile directory.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import shutil
+import tempfile
+from collections.abc import Iterator
+
+__all__ = ["CHROMIUM_FLAGS", "find_chromium", "headless_page", "slider", "status_update"]
+
+CHROMIUM_FLAGS = (
+    "--no-sandbox",
+    "--disable-gpu",
+    "--enable-unsafe-swiftshader",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+)
+
+
+def find_chromium() -> str | None:
+    """Path of the system Chromium (``chromium``/``chromium-browser`` on PATH), or None."""
+    for name in ("chromium", "chromium-browser"):
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+@contextlib.contextmanager
+def headless_page(url: str, width: int = 1400, height: int = 900) -> Iterator:
+    """A Playwright page of the system Chromium showing ``url`` once its status is up.
+
+    Raises
+    ------
+    FileNotFoundError
+        Chromium is not installed (``apt-get install -y chromium``).
+    """
+    from playwright.sync_api import sync_playwright
+
+    executable = find_chromium()
+    if executable is None:
+        raise FileNotFoundError(
+            "no chromium on PATH: install Debian's package (apt-get install -y chromium)."
+        )
+    with tempfile.TemporaryDirectory(prefix="spec2shape-chromium-") as profile:
+        with sync_playwright() as pw:
+            context = pw.chromium.launch_persistent_context(
+                profile,
+                executable_path=executable,
+                headless=True,
+                args=list(CHROMIUM_FLAGS),
+                viewport={"width": width, "height": height},
+            )
+            try:
+                page = context.pages[0] if context.pages else context.new_page()
+                page.goto(url)
+                page.get_by_text(re.compile(r"update \d+")).first.wait_for(timeout=60_000)
+                yield page
+            finally:
+                context.close()
+
+
+def slider(page, label: str):
+    """The thumb (``role=slider``, keyboard-operable) of the viser slider labelled ``label``."""
+    target = page.locator("label", has_text=label).first.get_attribute("for")
+    return page.locator(f"[id='{target}'] [role=slider]")
+
+
+def status_update(page) -> int:
+    """The update counter of the explorer's status line (``update <n>``)."""
+    match = re.search(r"update (\d+)", page.inner_text("body"))
+    if match is None:
+        raise RuntimeError("the explorer's status line is not on the page")
+    return int(match.group(1))

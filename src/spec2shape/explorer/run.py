@@ -1,0 +1,74 @@
+"""``python src/explore.py ckpt_path=…``: load a trained run and serve its explorer page.
+
+The run comes from :func:`spec2shape.checkpoints.load_trained` (errors name a missing or
+foreign checkpoint), its dataset from the run's saved config (``data.<key>=…`` overrides,
+e.g. ``data.path=<file>.h5`` when the file moved; a missing file fails with the command
+that creates it). Extra page actions are Hydra objects under ``explore.actions``
+(name → ``_target_`` of a callable ``fn(session)``, ``_partial_: true`` for functions with
+options). Serves until interrupted (Ctrl-C or SIGTERM), then stops the server.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import threading
+from pathlib import Path
+
+import hydra.utils
+from omegaconf import DictConfig, OmegaConf
+
+from spec2shape.checkpoints import load_trained
+from spec2shape.explorer.app import ExplorerApp
+from spec2shape.explorer.session import ExplorerSession
+
+log = logging.getLogger(__name__)
+
+__all__ = ["build_app", "serve"]
+
+
+def build_app(cfg: DictConfig) -> ExplorerApp:
+    """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking."""
+    if not str(cfg.get("ckpt_path") or ""):
+        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+    ex = cfg.explore
+    run = load_trained(cfg.ckpt_path)
+    data = cfg.get("data")
+    overrides = OmegaConf.to_container(data, resolve=True) if data else {}
+    session = ExplorerSession.from_run(
+        run, split=ex.split, max_shapes=int(ex.max_shapes), order=ex.order, data=overrides
+    )
+    actions = {
+        name: hydra.utils.instantiate(spec) for name, spec in (ex.get("actions") or {}).items()
+    }
+    return ExplorerApp(
+        session,
+        host=ex.host,
+        port=int(ex.port),
+        save_dir=Path(ex.save_dir),
+        gain_range=tuple(ex.gain_range),
+        color_scale=float(ex.color_scale),
+        up=ex.up,
+        actions=actions,
+    )
+
+
+def serve(cfg: DictConfig) -> None:
+    """Build the explorer, log its URL and serve until Ctrl-C or SIGTERM."""
+    app = build_app(cfg)
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    log.info(
+        "explorer of %s (%d %s shapes) at %s — Ctrl-C to stop",
+        cfg.ckpt_path,
+        len(app.session.shapes),
+        cfg.explore.split,
+        app.url,
+    )
+    try:
+        done.wait()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.stop()
+        log.info("explorer stopped")

@@ -1,0 +1,408 @@
+"""The explorer's state without a GUI: an input shape, an edit of its spectrum, D(π(μ)).
+
+One *update* of the explorer is
+
+    μ      = edit(λ)                  band gains (``apps.editing``) and per-eigenvalue gains
+    z      = π(μ)                     or, interpolating towards a second shape B at t ∈ [0, 1],
+             π((1−t) μ + t λ_B)       in eigenvalue space, or (1−t) π(μ) + t π(λ_B) in latent space
+    X̂      = D(z)                     the decoded shape (template vertices or a point cloud)
+    ρ(X̂)   = ρ(E(X̂))                  the spectrum the model reads back from X̂ (models with ρ)
+    d_i    = ‖X̂_i − X_i‖              displacement from the input X, per vertex
+
+The displacement is per vertex only when the input is in the decoder's vertex correspondence
+(a shape of the run's dataset in mesh mode, or a loaded mesh with the template's vertices
+and faces); otherwise (point clouds, other meshes) it is the distance from each decoded
+vertex to the nearest input vertex.
+
+Inputs: the run's dataset split (``TrainedRun.datamodule``) or a file. A loaded mesh gets
+its spectrum exactly as the dataset's were computed (``mesh_spectrum`` with the FEM order
+and normalisation recorded in the dataset's ``evals`` attributes); a loaded point cloud gets
+ρ(E(P)) from a point-cloud model (the paper's spectrum from a point cloud) or the Belkin et
+al. point-cloud Laplacian (``point_cloud_spectrum``) for a mesh model. Units must match the
+training data (a mesh in millimetres for a model trained in centimetres gives eigenvalues
+100× too small); the explorer warns when λ1 lies outside the training range.
+
+Everything here is plain numpy/torch so it is tested and benchmarked without a browser;
+:mod:`spec2shape.explorer.app` puts it on a page.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from spec2shape.apps.editing import Band, band_pass, edit_spectrum, low_pass
+from spec2shape.geometry.io import load_mesh, load_points, save_mesh
+
+log = logging.getLogger(__name__)
+
+__all__ = ["Decoded", "Edit", "ExplorerSession", "Shape", "load_shape_file"]
+
+SPACES = ("latent", "eigenvalue")
+POINT_EXTENSIONS = (".xyz", ".npy", ".xyz.gz")
+MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl")
+
+
+@dataclass(frozen=True)
+class Shape:
+    """An input of the explorer.
+
+    Attributes
+    ----------
+    name : str
+    vertices : (n, d) float64
+        Vertices, or points when ``faces`` is None.
+    faces : (m, 3) int64 or None
+    evals : (k,) float64
+        Its spectrum λ1..λk.
+    in_template : bool
+        Vertices correspond one-to-one to the decoder's output vertices.
+    """
+
+    name: str
+    vertices: np.ndarray
+    faces: np.ndarray | None
+    evals: np.ndarray
+    in_template: bool = False
+
+
+@dataclass
+class Edit:
+    """The edit of the input's spectrum and the interpolation towards a second shape.
+
+    ``low_pass`` and ``band_pass`` are the gains of the paper's two named edits (λ1..λ12,
+    λ(k−11)..λk, Fig. 8); ``band`` a free band (start, stop, gain) over 1-based indices;
+    ``gains`` one gain per eigenvalue (all applied in this order, so they multiply).
+    """
+
+    k: int
+    low_pass: float = 1.0
+    band_pass: float = 1.0
+    band: tuple[int, int, float] = (1, 1, 1.0)
+    gains: np.ndarray = field(default=None)  # type: ignore[assignment]
+    other: str | None = None
+    t: float = 0.0
+    space: str = "latent"
+
+    def __post_init__(self) -> None:
+        if self.gains is None:
+            self.gains = np.ones(self.k)
+        if self.band == (1, 1, 1.0):
+            self.band = (1, self.k, 1.0)
+
+    def bands(self) -> list[Band]:
+        """The edit as bands for :func:`~spec2shape.apps.editing.edit_spectrum`."""
+        out = [low_pass(self.k, gain=self.low_pass), band_pass(self.k, gain=self.band_pass)]
+        out.append(Band(*self.band))
+        out += [Band(i + 1, i + 1, float(g)) for i, g in enumerate(self.gains) if g != 1.0]
+        return out
+
+
+@dataclass(frozen=True)
+class Decoded:
+    """One update: the edited spectrum, the latent code and the decoded shape.
+
+    Attributes
+    ----------
+    mu : (k,) float64
+        The spectrum that was decoded (the edit, interpolated towards ``Edit.other``).
+    latent : (latent_dim,) float32
+    vertices : (n, d) float32
+        D(z).
+    faces : (m, 3) int64 or None
+        The template's faces (mesh models), None for point clouds.
+    rho : (k,) float64 or None
+        ρ(E(D(z))), None for models without ρ.
+    displacement : (n,) float64
+        Distance of each decoded vertex from the input (module docstring).
+    """
+
+    mu: np.ndarray
+    latent: np.ndarray
+    vertices: np.ndarray
+    faces: np.ndarray | None
+    rho: np.ndarray | None
+    displacement: np.ndarray
+
+
+def load_shape_file(
+    path: str | os.PathLike, k: int, *, fem_order: int = 3, normalize: str = "none", model=None
+) -> Shape:
+    """A mesh or point-cloud file as an explorer input, with its spectrum.
+
+    Parameters
+    ----------
+    path : path-like
+        ``.obj/.ply/.off/.stl`` (optionally ``.gz``) meshes; ``.xyz``, ``.npy`` or a PLY
+        without faces as point clouds.
+    k : int
+        Eigenvalues to compute.
+    fem_order, normalize :
+        As the run's dataset spectra were computed (``mesh_spectrum``).
+    model : SpectralAutoencoder, optional
+        A point-cloud model: its ρ(E(P)) is the spectrum of a loaded point cloud.
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist.
+    ValueError
+        Unsupported extension, unreadable file, or a mesh whose spectrum cannot be computed
+        (disconnected, degenerate), each naming the file.
+    """
+    from spec2shape.spectral import mesh_spectrum, point_cloud_spectrum
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} does not exist (load a mesh or point-cloud file).")
+    name = path.name.lower().removesuffix(".gz")
+    faces = None
+    if name.endswith(MESH_EXTENSIONS):
+        try:
+            vertices, faces = load_mesh(path)
+        except ValueError as err:
+            if not (name.endswith(".ply") and "face" in str(err).lower()):
+                raise
+            vertices = load_points(path)  # a PLY point cloud
+    elif name.endswith(POINT_EXTENSIONS):
+        vertices = load_points(path)
+    else:
+        raise ValueError(
+            f"{path}: unsupported file type; load a mesh ({', '.join(MESH_EXTENSIONS)}) or a "
+            f"point cloud ({', '.join(POINT_EXTENSIONS)}, or a PLY without faces)."
+        )
+    try:
+        if faces is not None:
+            evals = mesh_spectrum(vertices, faces, k=k, order=fem_order, normalize=normalize)
+        elif model is not None and model.hparams.recon == "chamfer" and model.rho is not None:
+            evals = _rho_of_points(model, vertices)
+        else:
+            evals = point_cloud_spectrum(vertices, k=k)
+    except ValueError as err:
+        raise ValueError(f"{path}: cannot compute its spectrum: {err}") from err
+    return Shape(path.name, np.asarray(vertices, np.float64), faces, np.asarray(evals, np.float64))
+
+
+def _rho_of_points(model, points: np.ndarray) -> np.ndarray:
+    """ρ(E(P)) with P subsampled (seeded) to the model's points per cloud."""
+    n = model.hparams.n_vertices
+    if n is not None and len(points) > n:
+        points = points[np.random.default_rng(0).choice(len(points), n, replace=False)]
+    with torch.no_grad():
+        x = torch.as_tensor(points, dtype=torch.float32)[None]
+        return model.spectrum_from_shape(x)[0].double().numpy()
+
+
+class ExplorerSession:
+    """Spectrum exploration over a trained model (see the module docstring).
+
+    Parameters
+    ----------
+    model : SpectralAutoencoder
+        In eval mode.
+    shapes : sequence of Shape
+        The selectable inputs (e.g. the run's test split); the first is the initial input.
+    faces : (m, 3) int array or None
+        The decoder's template faces (mesh models), None for point-cloud models.
+    order : {"sort", "keep", "error"}
+        What ``edit_spectrum`` does with an edit that breaks the ordering of μ.
+    fem_order, normalize :
+        How the dataset's spectra were computed (used for loaded meshes).
+    train_range : (2,) float, optional
+        (min, max) of the training λ1, for the out-of-range warning of loaded files.
+    """
+
+    def __init__(
+        self,
+        model,
+        shapes,
+        faces: np.ndarray | None,
+        *,
+        order: str = "sort",
+        fem_order: int = 3,
+        normalize: str = "none",
+        train_range: tuple[float, float] | None = None,
+    ):
+        self.model = model
+        self.k = int(model.hparams.k)
+        self.faces = None if faces is None else np.asarray(faces, dtype=np.int64)
+        self.shapes = {s.name: s for s in shapes}
+        if not self.shapes:
+            raise ValueError("the explorer needs at least one input shape.")
+        for s in self.shapes.values():
+            self._check_spectrum(s)
+        self.order = order
+        self.fem_order = fem_order
+        self.normalize = normalize
+        self.train_range = train_range
+        self.current = next(iter(self.shapes.values()))
+        self.edit = Edit(self.k)
+
+    @classmethod
+    def from_run(
+        cls, run, split: str = "test", max_shapes: int = 100, data: dict | None = None, **kwargs
+    ):
+        """The explorer over ``split`` of a trained run's dataset (``load_trained`` result).
+
+        ``data`` overrides the run's data config (e.g. ``{"path": …}``); ``kwargs`` go to the
+        constructor (``order``).
+
+        Raises
+        ------
+        FileNotFoundError, ValueError
+            From the datamodule: a missing dataset file (with the command that creates it),
+            a malformed one, or a missing split.
+        """
+        from spec2shape.data.store import open_dataset
+
+        dm = run.datamodule(split, **(data or {}))
+        rows = dm.split_indices(split)[:max_shapes]
+        loaders = {"train": dm.train_dataloader, "val": dm.val_dataloader}
+        dataset = loaders.get(split, dm.test_dataloader)().dataset
+        key = "vertices" if run.mode == "mesh" else "points"
+        shapes = []
+        for i in range(len(rows)):
+            item = dataset[i]
+            shapes.append(
+                Shape(
+                    f"{split} {int(item['index'])}",
+                    item[key].double().numpy(),
+                    dm.faces if run.mode == "mesh" else None,
+                    item["evals"].double().numpy(),
+                    in_template=run.mode == "mesh",
+                )
+            )
+        with open_dataset(dm.path) as ds:
+            attrs = ds.evals_attrs
+        first = dm.train_evals()[:, 0]
+        return cls(
+            run.model,
+            shapes,
+            dm.faces if run.mode == "mesh" else None,
+            fem_order=int(attrs.get("order", 3)),
+            normalize=str(attrs.get("normalize", "none")),
+            train_range=(float(first.min()), float(first.max())),
+            **kwargs,
+        )
+
+    # -- inputs ------------------------------------------------------------------------------
+    def _check_spectrum(self, shape: Shape) -> None:
+        if shape.evals.shape != (self.k,):
+            raise ValueError(
+                f"{shape.name}: spectrum has shape {shape.evals.shape}, the model maps k={self.k} "
+                "eigenvalues; use a dataset / file prepared with at least k eigenvalues."
+            )
+
+    def select(self, name: str) -> Shape:
+        """Make the input named ``name`` (one of :attr:`shapes`) the current one."""
+        if name not in self.shapes:
+            raise KeyError(f"no input shape {name!r}; choose one of {sorted(self.shapes)[:5]}…")
+        self.current = self.shapes[name]
+        return self.current
+
+    def add_shape(self, shape: Shape, select: bool = True) -> Shape:
+        """Add an input (an action's result, a loaded file) and optionally select it."""
+        self._check_spectrum(shape)
+        self.shapes[shape.name] = shape
+        if select:
+            self.current = shape
+        return shape
+
+    def load_file(self, path: str | os.PathLike, name: str | None = None) -> Shape:
+        """Load a mesh / point-cloud file (:func:`load_shape_file`) and select it."""
+        shape = load_shape_file(
+            path, self.k, fem_order=self.fem_order, normalize=self.normalize, model=self.model
+        )
+        if name:
+            shape = replace(shape, name=name)
+        if (
+            self.faces is not None
+            and shape.faces is not None
+            and shape.vertices.shape[0] == self.model.hparams.n_vertices
+            and np.array_equal(shape.faces, self.faces)
+        ):
+            shape = replace(shape, in_template=True)
+        if self.train_range is not None:
+            lo, hi = self.train_range
+            if not lo / 2 <= shape.evals[0] <= 2 * hi:
+                log.warning(
+                    "%s: λ1 = %.4g is far outside the training range [%.4g, %.4g]: is the file "
+                    "in the training data's length units?",
+                    shape.name,
+                    shape.evals[0],
+                    lo,
+                    hi,
+                )
+        return self.add_shape(shape)
+
+    # -- updates -----------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Undo every edit and the interpolation (the input stays)."""
+        self.edit = Edit(self.k)
+
+    def spectrum(self) -> np.ndarray:
+        """μ = the edit of the current input's λ, (k,) float64."""
+        return edit_spectrum(self.current.evals, self.edit.bands(), order=self.order)
+
+    def decode(self) -> Decoded:
+        """Run one update (module docstring) for the current input and edit."""
+        edit = self.edit
+        if edit.space not in SPACES:
+            raise ValueError(f"interpolation space must be one of {SPACES}, got {edit.space!r}.")
+        mu = self.spectrum()
+        other = self.shapes.get(edit.other) if edit.other else None
+        t = float(np.clip(edit.t, 0.0, 1.0)) if other is not None else 0.0
+        if t and edit.space == "eigenvalue":
+            mu = (1 - t) * mu + t * other.evals
+        model = self.model
+        with torch.no_grad():
+            batch = torch.as_tensor(np.stack([mu, other.evals]) if t else mu[None]).float()
+            z = model.spectrum_to_latent(batch)
+            z = (1 - t) * z[:1] + t * z[1:] if t and edit.space == "latent" else z[:1]
+            x = model.decode(z)
+            rho = model.spectrum_from_shape(x)[0].double().numpy() if model.rho else None
+        vertices = x[0].numpy()
+        return Decoded(
+            mu=mu,
+            latent=z[0].numpy(),
+            vertices=vertices,
+            faces=self.faces,
+            rho=rho,
+            displacement=self.displacement(vertices),
+        )
+
+    def displacement(self, vertices: np.ndarray) -> np.ndarray:
+        """(n,) distance of each decoded vertex from the current input (module docstring)."""
+        ref = self.current.vertices
+        if self.current.in_template and ref.shape == vertices.shape:
+            return np.linalg.norm(vertices - ref, axis=1)
+        return cKDTree(ref).query(vertices)[0]
+
+    def save(self, decoded: Decoded, directory: str | os.PathLike, stem: str) -> list[Path]:
+        """Write the decoded shape (``<stem>.ply``: mesh, or vertices only for point clouds)
+        and the decoded spectrum μ (``<stem>_mu.npy``, (k,) float64) into ``directory``."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        ply, npy = directory / f"{stem}.ply", directory / f"{stem}_mu.npy"
+        vertices = as_3d(decoded.vertices)
+        if decoded.faces is not None:
+            save_mesh(ply, vertices, decoded.faces)
+        else:
+            import trimesh
+
+            trimesh.PointCloud(vertices).export(ply)
+        np.save(npy, decoded.mu)
+        log.info("saved %s and %s", ply, npy)
+        return [ply, npy]
+
+
+def as_3d(vertices: np.ndarray) -> np.ndarray:
+    """(n, 2) planar shapes padded with z = 0, (n, 3) unchanged (float64)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    return np.pad(v, ((0, 0), (0, 3 - v.shape[1]))) if v.shape[1] < 3 else v

@@ -1,0 +1,330 @@
+"""The spectrum explorer: one update against the model, inputs, saving, errors.
+
+A tiny run (ellipsoids with their cubic-FEM spectra, a mesh MLP trained for a few hundred
+steps) is built once per module in a temporary directory, laid out as ``src/train.py``
+leaves it. The browser test drives ``src/explore.py`` in Debian's Chromium through Playwright.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from omegaconf import OmegaConf
+from PIL import Image
+
+from spec2shape.apps.editing import Band, edit_spectrum, low_pass
+from spec2shape.checkpoints import load_trained
+from spec2shape.explorer import ExplorerSession, load_shape_file
+from spec2shape.explorer.app import ExplorerApp, displacement_colors
+from spec2shape.explorer.browser import find_chromium, headless_page, slider, status_update
+from spec2shape.geometry.io import load_mesh, save_mesh
+from spec2shape.spectral import mesh_spectrum, point_cloud_spectrum
+
+ROOT = Path(__file__).resolve().parents[1]
+
+MLP = "spec2shape.models.components.mlp."
+K, LATENT = 8, 4
+
+
+def make_tiny_run(root):
+    """Ellipsoids (axes in [0.6, 1.4]) with their cubic-FEM λ1..λ8, 24 train / 4 test, and a
+    mesh MLP trained on them: ``root/checkpoints/last.ckpt`` + ``root/.hydra/config.yaml``."""
+    import pytorch_lightning as pl
+    import trimesh
+
+    from spec2shape.data.datamodules import SpectralDataModule
+    from spec2shape.data.store import write_dataset
+    from spec2shape.models import SpectralAutoencoder
+
+    ico = trimesh.creation.icosphere(subdivisions=2)
+    axes = np.random.default_rng(0).uniform(0.6, 1.4, size=(28, 3))
+    vertices = axes[:, None, :] * ico.vertices[None]
+    evals = np.stack([mesh_spectrum(v, ico.faces, k=K) for v in vertices])
+    write_dataset(
+        root / "ellipsoids.h5",
+        vertices=vertices,
+        faces=ico.faces,
+        K=K,
+        split=["train"] * 24 + ["test"] * 4,
+        evals=evals,
+        evals_meta={"order": 3, "normalize": "none"},
+    )
+    n = len(ico.vertices)
+    mesh = {"n_vertices": n, "dim": 3, "latent_dim": LATENT}
+    spectral = {"_target_": MLP + "SpectralMLP", "hidden": [32, 32]}
+    torch.manual_seed(0)
+    model = SpectralAutoencoder(
+        encoder={"_target_": MLP + "MeshEncoder", "hidden": [64], **mesh},
+        decoder={"_target_": MLP + "MeshDecoder", "hidden": [64], **mesh},
+        pi={**spectral, "in_features": K, "out_features": LATENT},
+        rho={**spectral, "in_features": LATENT, "out_features": K},
+        optimizer={"_target_": "torch.optim.Adam", "lr": 3e-3, "_partial_": True},
+        k=K,
+        latent_dim=LATENT,
+        n_vertices=n,
+        shape_normalization="vertex",
+        alpha=1.0,
+    )
+    dm = SpectralDataModule(root / "ellipsoids.h5", k=K, batch_size=8)
+    trainer = pl.Trainer(
+        max_steps=300,
+        logger=False,
+        enable_checkpointing=False,
+        enable_progress_bar=False,
+        enable_model_summary=False,
+        num_sanity_val_steps=0,
+    )
+    trainer.fit(model, datamodule=dm)
+    (root / "checkpoints").mkdir()
+    trainer.save_checkpoint(root / "checkpoints" / "last.ckpt")
+    cfg = {
+        "paths": {"data_dir": str(root)},
+        "model": {"_target_": "spec2shape.models.spectral_ae.SpectralAutoencoder", "k": K},
+        "data": {
+            "_target_": "spec2shape.data.datamodules.SpectralDataModule",
+            "path": "${paths.data_dir}/ellipsoids.h5",
+            "k": "${model.k}",
+        },
+    }
+    (root / ".hydra").mkdir()
+    OmegaConf.save(OmegaConf.create(cfg), root / ".hydra" / "config.yaml")
+    return root
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    return make_tiny_run(tmp_path_factory.mktemp("explorer_run"))
+
+
+@pytest.fixture()
+def session(run_dir):
+    return ExplorerSession.from_run(load_trained(run_dir / "checkpoints" / "last.ckpt"))
+
+
+def test_update_is_the_models_forward_pass(session):
+    lam = session.current.evals
+    session.edit.low_pass, session.edit.gains[K - 1] = 0.7, 1.3
+    mu = edit_spectrum(lam, [low_pass(K, gain=0.7), Band(K, K, 1.3)])
+    # Independent: λ1..λ12 (all of k=8) × 0.7, then λ8 × 1.3; the order is kept.
+    np.testing.assert_allclose(mu, lam * np.r_[[0.7] * (K - 1), 0.7 * 1.3])
+    decoded = session.decode()
+    np.testing.assert_allclose(decoded.mu, mu)
+    with torch.no_grad():
+        x = session.model.shape_from_spectrum(torch.tensor(mu[None], dtype=torch.float32))[0]
+        rho = session.model.spectrum_from_shape(x[None])[0]
+    np.testing.assert_allclose(decoded.vertices, x.numpy(), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(decoded.rho, rho.numpy(), rtol=1e-5)
+    ref = session.current.vertices
+    np.testing.assert_allclose(decoded.displacement, np.linalg.norm(x.numpy() - ref, axis=1))
+    # The trained model follows the spectrum: lowering all eigenvalues grows the shape.
+    session.reset()
+    base = session.decode()
+    assert np.ptp(decoded.vertices, axis=0).prod() > np.ptp(base.vertices, axis=0).prod()
+
+
+def test_interpolation_ends_and_midpoint(session):
+    names = list(session.shapes)
+    a, b = session.shapes[names[0]], session.shapes[names[1]]
+    model = session.model
+    with torch.no_grad():
+        z = model.spectrum_to_latent(torch.tensor(np.stack([a.evals, b.evals])).float())
+        mid_latent = model.decode(z.mean(0, keepdim=True))[0].numpy()
+        at_b = model.decode(z[1:])[0].numpy()
+        mid_evals = model.shape_from_spectrum(torch.tensor((a.evals + b.evals)[None] / 2).float())[
+            0
+        ].numpy()
+    session.edit.other = b.name
+    for space, t, want in [("latent", 0.5, mid_latent), ("latent", 1.0, at_b)]:
+        session.edit.space, session.edit.t = space, t
+        np.testing.assert_allclose(session.decode().vertices, want, atol=1e-5)
+    session.edit.space, session.edit.t = "eigenvalue", 0.5
+    out = session.decode()
+    np.testing.assert_allclose(out.mu, (a.evals + b.evals) / 2)
+    np.testing.assert_allclose(out.vertices, mid_evals, atol=1e-5)
+
+
+def test_loaded_mesh_gets_the_datasets_spectrum(session, tmp_path):
+    shape = session.current
+    path = tmp_path / "face.ply"
+    save_mesh(path, shape.vertices, shape.faces)
+    loaded = session.load_file(path)
+    assert session.current is loaded and loaded.in_template
+    # Recomputed from the file with the dataset's FEM settings: the stored λ.
+    np.testing.assert_allclose(loaded.evals, shape.evals, rtol=1e-5)  # file λ are float32
+    # A mesh off the template: displacement to the nearest input vertex.
+    other = tmp_path / "coarse.off"
+    save_mesh(other, shape.vertices[:, [1, 0, 2]], shape.faces[:, ::-1])
+    moved = session.load_file(other)
+    assert not moved.in_template
+    np.testing.assert_allclose(
+        moved.evals, mesh_spectrum(moved.vertices, moved.faces, k=K), rtol=1e-8
+    )
+    decoded = session.decode()
+    nearest = np.linalg.norm(decoded.vertices[:, None] - moved.vertices[None], axis=2).min(1)
+    np.testing.assert_allclose(decoded.displacement, nearest, rtol=1e-6)
+
+
+def test_point_cloud_file_and_bad_files(session, tmp_path):
+    pts = session.current.vertices
+    np.save(tmp_path / "cloud.npy", pts)
+    cloud = load_shape_file(tmp_path / "cloud.npy", K, model=session.model)
+    np.testing.assert_allclose(cloud.evals, point_cloud_spectrum(pts, k=K))
+    assert cloud.faces is None
+    with pytest.raises(FileNotFoundError, match="missing.ply"):
+        session.load_file(tmp_path / "missing.ply")
+    (tmp_path / "notes.txt").write_text("not a mesh")
+    with pytest.raises(ValueError, match=r"notes\.txt: unsupported file type"):
+        session.load_file(tmp_path / "notes.txt")
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nv 5 5 5\nv 6 5 5\n")
+    with pytest.raises(ValueError, match="broken.obj"):
+        session.load_file(tmp_path / "broken.obj")
+
+
+def test_save_writes_the_decoded_mesh_and_spectrum(session, tmp_path):
+    session.edit.band = (2, 5, 1.25)
+    decoded = session.decode()
+    ply, npy = session.save(decoded, tmp_path / "out", "shape")
+    v, f = load_mesh(ply)
+    np.testing.assert_allclose(v, decoded.vertices, rtol=1e-6)
+    np.testing.assert_array_equal(f, session.faces)
+    np.testing.assert_array_equal(np.load(npy), decoded.mu)
+    lam = session.current.evals
+    np.testing.assert_allclose(np.load(npy), np.sort(lam * np.r_[1, [1.25] * 4, 1, 1, 1]))
+
+
+def test_app_refresh_and_reset(session, tmp_path):
+    app = ExplorerApp(session, port=_free_port(), save_dir=tmp_path)
+    try:
+        assert app.url.startswith("http://127.0.0.1:") and app.updates == 1
+        app.low.value = 0.8  # as a page would set it: the callback decodes once
+        assert app.updates == 2 and session.edit.low_pass == pytest.approx(0.8)
+        np.testing.assert_allclose(app.last_decoded.mu, session.current.evals * 0.8)
+        app.reset()
+        assert app.updates == 3 and app.low.value == 1.0 and session.edit.low_pass == 1.0
+    finally:
+        app.stop()
+
+
+def test_displacement_colors_span_the_colormap():
+    c = displacement_colors(np.array([0.0, 0.5, 1.0, 7.0]), vmax=1.0)
+    assert c.dtype == np.uint8 and c.shape == (4, 3)
+    np.testing.assert_array_equal(c[2], c[3])  # clipped at vmax
+    assert c[0].tolist() == [68, 1, 84]  # viridis(0)
+
+
+def test_missing_checkpoint_and_dataset_errors(run_dir, tmp_path):
+    from spec2shape.explorer.run import build_app
+
+    cfg = OmegaConf.load("conf/explore.yaml")
+    cfg.explore.save_dir = str(tmp_path)
+    cfg.ckpt_path = str(tmp_path / "nope.ckpt")
+    with pytest.raises(FileNotFoundError, match="nope.ckpt"):
+        build_app(cfg)
+    (tmp_path / "junk.ckpt").write_bytes(b"not a checkpoint")
+    cfg.ckpt_path = str(tmp_path / "junk.ckpt")
+    with pytest.raises(ValueError, match="junk.ckpt"):
+        build_app(cfg)
+    cfg.ckpt_path = str(run_dir / "checkpoints" / "last.ckpt")
+    cfg.data = {"path": str(tmp_path / "moved.h5")}
+    with pytest.raises(FileNotFoundError, match="moved.h5"):
+        build_app(cfg)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _scene(page) -> np.ndarray:
+    """Screenshot with the control panel painted white: only the 3D scene's pixels."""
+    panel = page.locator("label", has_text="low-pass gain").locator(
+        "xpath=ancestor::div[contains(., 'Connected')][1]"
+    )
+    png = page.screenshot(mask=[panel], mask_color="#ffffff")
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+
+
+def _settled(page, timeout: float = 60.0) -> np.ndarray:
+    """The scene once the coloured (decoded) mesh is drawn and two shots 1 s apart agree."""
+    last, deadline = None, time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        shot = _scene(page)
+        coloured = (shot.max(axis=2) - shot.min(axis=2) > 60).mean()
+        if last is not None and coloured > 1e-3 and (np.abs(shot - last).max(2) > 8).mean() < 1e-4:
+            return shot
+        last = shot
+        time.sleep(1.0)
+    raise AssertionError("the decoded mesh did not appear / settle on the page")
+
+
+def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
+    if find_chromium() is None:
+        pytest.skip(
+            "Debian's chromium is not installed (apt-get install -y chromium; .ci/run does)"
+        )
+    port, saved = _free_port(), tmp_path / "saved"
+    ckpt = run_dir / "checkpoints" / "last.ckpt"
+    log_path = tmp_path / "explore.log"
+    command = [
+        sys.executable,
+        "src/explore.py",
+        f"ckpt_path={ckpt}",
+        f"explore.port={port}",
+        f"explore.save_dir={saved}",
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+    ]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    with open(log_path, "w") as log_file:
+        server = subprocess.Popen(
+            command, cwd=ROOT, stdout=log_file, stderr=subprocess.STDOUT, env=env
+        )
+    try:
+        url, deadline = None, time.monotonic() + 120
+        while url is None and time.monotonic() < deadline and server.poll() is None:
+            time.sleep(0.5)
+            url = re.search(r" at (http://127\.0\.0\.1:\d+)", log_path.read_text())
+        assert url, f"the explorer did not start (exit {server.poll()}):\n{log_path.read_text()}"
+        with headless_page(url.group(1), 1200, 800) as page:
+            before = _settled(page)
+            Image.fromarray(before.astype(np.uint8)).save(tmp_path / "before.png")
+            n = status_update(page)
+            slider(page, "low-pass gain").press("Home")  # gain 1 → 0.5 on λ1..λ8 (all of k=8)
+            page.get_by_text(f"update {n + 1}").first.wait_for(timeout=30_000)
+            after = _settled(page)
+            Image.fromarray(after.astype(np.uint8)).save(tmp_path / "after.png")
+            page.get_by_role("button", name="save").click()
+            deadline = time.monotonic() + 30
+            while len(list(saved.glob("*"))) < 2 and time.monotonic() < deadline:
+                time.sleep(0.2)
+        changed = (np.abs(after - before).max(axis=2) > 30).mean()
+        assert changed > 2e-3, f"the rendered scene did not change ({changed:.2%} of pixels)"
+        # The server decoded D(π(μ)) for the slider's μ = 0.5 λ: check against the model.
+        (ply,), (npy,) = saved.glob("*.ply"), saved.glob("*_mu.npy")
+        run = load_trained(ckpt)
+        lam = run.datamodule("test").test_dataloader().dataset[0]["evals"].double().numpy()
+        mu = np.load(npy)
+        np.testing.assert_allclose(mu, 0.5 * lam)
+        with torch.no_grad():
+            want = run.model.shape_from_spectrum(torch.tensor(mu[None]).float())[0].numpy()
+        np.testing.assert_allclose(load_mesh(ply)[0], want, rtol=1e-5, atol=1e-6)
+    finally:
+        server.send_signal(signal.SIGTERM)
+        try:
+            code = server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            raise
+    assert code == 0 and "explorer stopped" in log_path.read_text(), log_path.read_text()
