@@ -19,5 +19,6 @@ explore:
   gain_range: [0.5, 1.5]   # every gain slider
   color_scale: 0.05        # displacement at the top of the colour map / input bbox diagonal
   up: "+y"                 # the shapes' up axis: +y | +z
+  environment_map: true    # image-based lighting; false is lighter for software WebGL
   save_dir: ${paths.output_dir}/saved
   actions: {}              # extra buttons: name -> {_target_: fn(session), ...}

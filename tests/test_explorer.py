@@ -248,16 +248,24 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+# The control panel's box: the ancestor of a slider label that also holds the status badge.
+_PANEL_BOX = """() => {
+  let e = [...document.querySelectorAll('label')].find(l => l.textContent.includes('low-pass'));
+  while (e && !e.textContent.includes('Connected')) e = e.parentElement;
+  const r = e.getBoundingClientRect();
+  return [r.left, r.top, r.right, r.bottom].map(Math.round);
+}"""
+
+
 def _scene(page) -> np.ndarray:
     """Screenshot with the control panel painted white: only the 3D scene's pixels."""
-    panel = page.locator("label", has_text="low-pass gain").locator(
-        "xpath=ancestor::div[contains(., 'Connected')][1]"
-    )
-    png = page.screenshot(mask=[panel], mask_color="#ffffff")
-    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int16)
+    x0, y0, x1, y1 = page.evaluate(_PANEL_BOX)
+    shot = np.array(Image.open(io.BytesIO(page.screenshot())).convert("RGB"), dtype=np.int16)
+    shot[max(y0, 0) : y1 + 1, max(x0, 0) : x1 + 1] = 255
+    return shot
 
 
-def _settled(page, timeout: float = 60.0) -> np.ndarray:
+def _settled(page, timeout: float = 300.0) -> np.ndarray:
     """The scene once the coloured (decoded) mesh is drawn and two shots 1 s apart agree."""
     last, deadline = None, time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -292,7 +300,7 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
             command, cwd=ROOT, stdout=log_file, stderr=subprocess.STDOUT, env=env
         )
     try:
-        url, deadline = None, time.monotonic() + 120
+        url, deadline = None, time.monotonic() + 300
         while url is None and time.monotonic() < deadline and server.poll() is None:
             time.sleep(0.5)
             url = re.search(r" at (http://127\.0\.0\.1:\d+)", log_path.read_text())
@@ -302,7 +310,7 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
             Image.fromarray(before.astype(np.uint8)).save(tmp_path / "before.png")
             n = status_update(page)
             slider(page, "low-pass gain").press("Home")  # gain 1 → 0.5 on λ1..λ8 (all of k=8)
-            page.get_by_text(f"update {n + 1}").first.wait_for(timeout=30_000)
+            page.get_by_text(f"update {n + 1}").first.wait_for()
             after = _settled(page)
             Image.fromarray(after.astype(np.uint8)).save(tmp_path / "after.png")
             page.get_by_role("button", name="save").click()

@@ -71,6 +71,9 @@ class ExplorerApp:
         bounding-box diagonal.
     up : {"+y", "+z"}
         The shapes' up axis (camera placement).
+    environment_map : bool
+        Image-based lighting (nicer, but costly where WebGL runs in software); the default
+        lights never cast shadows (a second render pass).
     actions : mapping of str to callable, optional
         Extra buttons in *Actions*: ``fn(session)`` may edit ``session.edit`` or add and
         select inputs (``session.add_shape``); the page is refreshed afterwards.
@@ -86,6 +89,7 @@ class ExplorerApp:
         gain_range: tuple[float, float] = (0.5, 1.5),
         color_scale: float = 0.05,
         up: str = "+y",
+        environment_map: bool = True,
         actions: Mapping[str, Callable[[ExplorerSession], None]] | None = None,
     ):
         if up not in _CAMERA:
@@ -107,6 +111,9 @@ class ExplorerApp:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.gui.configure_theme(control_width="large")
         self.server.scene.set_up_direction(up)
+        self.server.scene.configure_default_lights(cast_shadow=False)
+        if not environment_map:
+            self.server.scene.configure_environment_map(hdri=None)
         self._build_gui()
         self._show_input()
         self.refresh()
@@ -291,7 +298,13 @@ class ExplorerApp:
         scene = self.server.scene
         if shape.faces is not None:
             scene.add_mesh_simple(
-                "/input", v, shape.faces, color=(180, 180, 180), position=-self._offset
+                "/input",
+                v,
+                shape.faces,
+                color=(180, 180, 180),
+                position=-self._offset,
+                cast_shadow=False,
+                receive_shadow=False,
             )
         else:
             scene.add_point_cloud(
@@ -332,7 +345,9 @@ class ExplorerApp:
             mesh = trimesh.Trimesh(v, decoded.faces, vertex_colors=colors, process=False)
             glb = mesh.export(file_type="glb", include_normals=True)
             if self._mesh is None:
-                self._mesh = scene.add_glb("/decoded", glb, position=self._offset)
+                self._mesh = scene.add_glb(
+                    "/decoded", glb, position=self._offset, cast_shadow=False, receive_shadow=False
+                )
             else:
                 self._mesh.glb_data = glb
         elif self._mesh is None:

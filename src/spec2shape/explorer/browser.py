@@ -39,8 +39,13 @@ def find_chromium() -> str | None:
 
 
 @contextlib.contextmanager
-def headless_page(url: str, width: int = 1400, height: int = 900) -> Iterator:
+def headless_page(
+    url: str, width: int = 1400, height: int = 900, timeout_s: float = 300.0
+) -> Iterator:
     """A Playwright page of the system Chromium showing ``url`` once its status is up.
+
+    ``timeout_s`` bounds every page operation (software WebGL on a loaded 2-core machine
+    takes tens of seconds for the first frame).
 
     Raises
     ------
@@ -65,8 +70,9 @@ def headless_page(url: str, width: int = 1400, height: int = 900) -> Iterator:
             )
             try:
                 page = context.pages[0] if context.pages else context.new_page()
+                page.set_default_timeout(1e3 * timeout_s)
                 page.goto(url)
-                page.get_by_text(re.compile(r"update \d+")).first.wait_for(timeout=60_000)
+                page.get_by_text(re.compile(r"update \d+")).first.wait_for()
                 yield page
             finally:
                 context.close()

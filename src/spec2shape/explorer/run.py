@@ -49,6 +49,7 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
         gain_range=tuple(ex.gain_range),
         color_scale=float(ex.color_scale),
         up=ex.up,
+        environment_map=bool(ex.environment_map),
         actions=actions,
     )
 
