@@ -293,6 +293,7 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
         f"explore.port={port}",
         f"explore.save_dir={saved}",
         f"hydra.run.dir={tmp_path / 'hydra'}",
+        "explore.environment_map=false",  # lighter for software WebGL
     ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     with open(log_path, "w") as log_file:
@@ -331,7 +332,7 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
     finally:
         server.send_signal(signal.SIGTERM)
         try:
-            code = server.wait(timeout=30)
+            code = server.wait(timeout=180)  # interpreter teardown is slow on a loaded machine
         except subprocess.TimeoutExpired:
             server.kill()
             raise

@@ -313,8 +313,10 @@ class ExplorerApp:
         if self._mesh is not None:
             self._mesh.position = self._offset
         camera = self.server.initial_camera
-        camera.look_at = (0.0, 0.0, 0.0)
-        camera.position = tuple(extent * np.asarray(_CAMERA[self.up]))
+        # Aim right of the pair so that both shapes sit left of the control panel.
+        target = np.array([0.45 * extent, 0.0, 0.0])
+        camera.look_at = tuple(target)
+        camera.position = tuple(target + 1.25 * extent * np.asarray(_CAMERA[self.up]))
         for client in self.server.get_clients().values():
             client.camera.look_at = camera.look_at
             client.camera.position = camera.position

@@ -15,7 +15,14 @@ import shutil
 import tempfile
 from collections.abc import Iterator
 
-__all__ = ["CHROMIUM_FLAGS", "find_chromium", "headless_page", "slider", "status_update"]
+__all__ = [
+    "CHROMIUM_FLAGS",
+    "find_chromium",
+    "headless_page",
+    "screenshot",
+    "slider",
+    "status_update",
+]
 
 CHROMIUM_FLAGS = (
     "--no-sandbox",
@@ -90,3 +97,33 @@ def status_update(page) -> int:
     if match is None:
         raise RuntimeError("the explorer's status line is not on the page")
     return int(match.group(1))
+
+
+def screenshot(url: str, path: str, low_pass: float = 1.0, width: int = 1400, height: int = 900):
+    """Save a screenshot of the explorer at ``url`` after setting the low-pass gain (slider
+    steps of 0.01 through the keyboard, as a user would) and letting the page settle."""
+    import time
+
+    with headless_page(url, width, height) as page:
+        for close in page.locator("button.mantine-Notification-closeButton").all():
+            close.click()  # the "software WebGL" notice
+        steps = round((1.0 - low_pass) / 0.01)
+        n = status_update(page)
+        thumb = slider(page, "low-pass gain")
+        for _ in range(abs(steps)):
+            thumb.press("ArrowLeft" if steps > 0 else "ArrowRight")
+        if steps:
+            page.get_by_text(f"update {n + abs(steps)}").first.wait_for()
+        time.sleep(5.0)
+        page.screenshot(path=path)
+
+
+if __name__ == "__main__":
+    import argparse
+
+    parser = argparse.ArgumentParser(description="Screenshot of a running explorer page.")
+    parser.add_argument("url")
+    parser.add_argument("out", help="PNG path")
+    parser.add_argument("--low-pass", type=float, default=1.0, help="low-pass gain to set")
+    args = parser.parse_args()
+    screenshot(args.url, args.out, args.low_pass)
