@@ -12,7 +12,9 @@ in [0.8, 1.2] after ``--warmup`` updates. Also timed alone: ``ExplorerSession.de
 every update is also serialised and sent to a live page while timing (sending runs on
 viser's event-loop thread, in parallel with the next callback).
 
-Prints a Markdown table (median and p95 in ms) with the machine's load average.
+Prints a Markdown table (median and p95 in ms) with the machine's load average: wall time,
+and the process's CPU time over the same interval (all its threads), which on a shared,
+loaded machine approximates the wall time the update would take on an idle core.
 """
 
 from __future__ import annotations
@@ -68,17 +70,17 @@ def main() -> None:
         try:
             with page:
                 gains = np.linspace(0.8, 1.2, args.updates + args.warmup)
-                updates, decodes = [], []
+                samples = {key: [] for key in ("update", "update_cpu", "decode", "decode_cpu")}
                 for i, g in enumerate(gains):
-                    start = time.perf_counter()
+                    wall, cpu = time.perf_counter(), time.process_time()
                     app.low.value = float(g)  # the slider callback: decode + push
-                    elapsed = time.perf_counter() - start
-                    start = time.perf_counter()
+                    update = (time.perf_counter() - wall, time.process_time() - cpu)
+                    wall, cpu = time.perf_counter(), time.process_time()
                     session.decode()
-                    decode = time.perf_counter() - start
+                    decode = (time.perf_counter() - wall, time.process_time() - cpu)
                     if i >= args.warmup:
-                        updates.append(elapsed)
-                        decodes.append(decode)
+                        for key, value in zip(samples, (*update, *decode), strict=True):
+                            samples[key].append(value)
                 n_pushed = app.updates
         finally:
             app.stop()
@@ -95,18 +97,21 @@ def main() -> None:
     )
     print(
         f"load average (1 min) before / after: {load_before[0]:.1f} / {load_after[0]:.1f}; "
-        f"{len(updates)} updates after {args.warmup} warm-up"
+        f"{len(samples['update'])} updates after {args.warmup} warm-up"
     )
     print()
-    print("| step | median (ms) | p95 (ms) |")
-    print("|---|---:|---:|")
-    for name, samples in [
-        ("decode: μ, D(π(μ)), ρ(E(·)), displacement", decodes),
-        ("full update (slider callback → messages queued)", updates),
+    print("| step | wall median (ms) | wall p95 (ms) | CPU median (ms) | CPU p95 (ms) |")
+    print("|---|---:|---:|---:|---:|")
+    for name, key in [
+        ("decode: μ, D(π(μ)), ρ(E(·)), displacement", "decode"),
+        ("full update (slider callback → messages queued)", "update"),
     ]:
-        median, p95 = _stats(samples)
-        print(f"| {name} | {median:.2f} | {p95:.2f} |")
-    print(f"\n(mean full update {1e3 * statistics.fmean(updates):.2f} ms)")
+        (wall_median, wall_p95), (cpu_median, cpu_p95) = (
+            _stats(samples[key]),
+            _stats(samples[key + "_cpu"]),
+        )
+        print(f"| {name} | {wall_median:.2f} | {wall_p95:.2f} | {cpu_median:.2f} | {cpu_p95:.2f} |")
+    print(f"\n(mean full update {1e3 * statistics.fmean(samples['update']):.2f} ms wall)")
 
 
 if __name__ == "__main__":

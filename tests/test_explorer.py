@@ -223,10 +223,13 @@ def test_displacement_colors_span_the_colormap():
 
 
 def test_missing_checkpoint_and_dataset_errors(run_dir, tmp_path):
+    from hydra import compose, initialize_config_dir
+
     from spec2shape.explorer.run import build_app
 
-    cfg = OmegaConf.load("conf/explore.yaml")
-    cfg.explore.save_dir = str(tmp_path)
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose("explore", overrides=[f"explore.save_dir={tmp_path}", "ckpt_path=x"])
+    assert cfg.explore.host == "127.0.0.1"  # localhost unless asked otherwise
     cfg.ckpt_path = str(tmp_path / "nope.ckpt")
     with pytest.raises(FileNotFoundError, match="nope.ckpt"):
         build_app(cfg)
