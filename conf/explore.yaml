@@ -21,4 +21,7 @@ explore:
   up: "+y"                 # the shapes' up axis: +y | +z
   environment_map: true    # image-based lighting; false is lighter for software WebGL
   save_dir: ${paths.output_dir}/saved
-  actions: {}              # extra buttons: name -> {_target_: fn(session), ...}
+  # Extra buttons in the page's Actions folder: name -> Hydra object of a callable
+  # fn(session) (ExplorerSession: edit session.edit, add/select inputs with add_shape), e.g.
+  #   actions: {style transfer: {_target_: <module>.<function>, _partial_: true, ...}}
+  actions: {}
