@@ -1,9 +1,8 @@
 """The spectral autoencoder of Marin et al. (3DV 2020) as a LightningModule.
 
-An autoencoder ``X ≈ D(E(X))`` whose latent space is tied to the Laplace–Beltrami spectrum
-``λ = (λ1..λk)`` by two learnt maps, π (spectrum → latent) and ρ (latent → spectrum),
-trained jointly with ℓ = ℓ_X + α (ℓ_π + ℓ_ρ). At test time shape-from-spectrum is
-``D(π(λ))`` and spectrum-from-shape is ``ρ(E(X))``.
+An autoencoder ``X ≈ D(E(X))`` whose latent space is tied to the spectrum λ1..λk by two
+learnt maps, π (spectrum → latent) and ρ (latent → spectrum), trained jointly with
+ℓ = ℓ_X + α (ℓ_π + ℓ_ρ); shape from spectrum is ``D(π(λ))``, spectrum from shape ``ρ(E(X))``.
 
 Reduction (``loss_reduction``), per shape, then the mean over the batch:
 
@@ -13,8 +12,8 @@ Reduction (``loss_reduction``), per shape, then the mean over the batch:
     "mean" (the printed Eqs. 3–5):
         ℓ_X = (1/n) Σ_v ‖x̂_v − x_v‖²,   ℓ_π + ℓ_ρ = (1/k) (‖π(λ) − E(X)‖² + ‖ρ(E(X)) − λ‖²)
 
-with n vertices, d coordinates, m = latent_dim. "authors" weighs ℓ_X n/d times more than
-"mean" (n = 2,020 faces: ×673), so the same α = 1e-4 means different balances. For point
+with n vertices, d coordinates, m = latent_dim: "authors" weighs ℓ_X n/d times more than
+"mean", so the same α = 1e-4 means different balances. For point
 clouds (``recon="chamfer"``) ℓ_X is the symmetric Chamfer distance with *unsquared*
 nearest-neighbour distances (the authors'; ``chamfer_squared=True`` squares them), and under
 "authors" the spectral terms are summed over the batch while the Chamfer term is averaged
@@ -24,28 +23,25 @@ Units. Every dataset file declares its length unit (``length_unit``); the object
 computed in ``objective_unit`` (metres by default, as the authors' COMA training), whatever
 the storage unit: with c = metres per data unit / metres per objective unit, ℓ_X is scaled
 by c² (c for unsquared Chamfer), ρ's residual and π's input by 1/c² (eigenvalues are
-1/length²; π's input batch norm has an eps that is not scale-free). So α
-means the paper's α on every dataset, and the same shapes stored in cm or in m give the same
-parameter updates. ``objective_unit=None`` keeps the data's own unit (the old behaviour).
-Logged metrics (``sfs_error``, ``spectrum_error``) stay in the data's units.
+1/length²; π's input batch norm has an eps that is not scale-free). So α means the paper's
+α on every dataset and cm or m storage give the same updates (``objective_unit=None``: the
+data's own unit). Logged metrics (``sfs_error``, ``spectrum_error``) stay in data units.
 
 Gradient flow. Both spectral terms also reach the encoder through ``E(X)`` (as in the
 authors' code, which differentiates the sum of all terms w.r.t. all weights): the latent
 space is shaped by the spectrum, not only by the reconstruction. ``detach_latent=True``
 stops that gradient (an ablation). With Adam, α matters only for the encoder: π, ρ and D
-each receive gradients from one term only. Every ``grad_norm_every`` steps the model logs
-the norm of the gradient each weighted term sends into the encoder,
-``train/grad_encoder/{recon,pi,rho}`` (and ``…/rho_over_recon``, ``…/pi_over_recon``), so
-TensorBoard shows whether the spectrum shapes the latent space.
+each receive gradients from one term only. Every ``grad_norm_every`` steps the norm of the
+gradient each weighted term sends into the encoder is logged,
+``train/grad_encoder/{recon,pi,rho,rho_over_recon,pi_over_recon}``.
 
 Spectrum and shape standardisation (reparametrisations; the loss stays the one above).
 ρ's last layer predicts standardised eigenvalues; ``latent_to_spectrum`` returns
 ``mean + std ⊙ ρ_net(z)`` with per-eigenvalue training statistics (buffers;
 ``standardize_spectrum=False`` is the authors' raw output). ``E`` encodes
-``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)``, with ``offset`` the
-training mean shape (``shape_normalization="vertex"``) or mean point (``"global"``) and
-``scale`` the RMS deviation from it; without it the first tanh layer saturates for data in
-centimetres and the autoencoder collapses to the mean shape.
+``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)`` (``offset``: training
+mean shape, ``"vertex"``, or mean point, ``"global"``; ``scale``: RMS deviation from it), so
+the first tanh layer does not saturate for data in centimetres.
 """
 
 from __future__ import annotations
