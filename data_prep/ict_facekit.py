@@ -18,6 +18,19 @@ carried onto a decimated template by barycentric coordinates. Identities are spl
 80/10/10 (test identities unseen in training); test shapes also get 1000/500/200-vertex
 re-meshed copies and non-uniformly resampled point clouds. Deterministic from --seed and
 resumable (re-running continues the spectra). See docs/datasets.md.
+
+Out-of-distribution test sets (extra splits after the in-distribution rows; used by the
+DistributionShiftTable evaluation, docs/results/parametric/):
+  --ood-identities N            N identities drawn with a larger spread,
+                                N(0, --ood-identity-scale²) (default 2.0; training: 1.0),
+                                showing the training expressions     -> split ood_identity
+  --ood-expression-identities N N identities drawn as in training, showing
+                                --ood-expression-types new expression combinations (no
+                                training prototype uses the same blendshapes; up to
+                                --ood-max-active blendshapes each)   -> split ood_expression
+The file also stores the face model on the template (linear_model/: neutral, identity and
+expression modes) whose coefficients are factors/identity_weights and
+factors/expression_weights: the latent of model=ict_basis.
 """
 
 from __future__ import annotations
@@ -69,6 +82,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--point-fraction", type=float, default=d.point_fraction)
     parser.add_argument("--nonuniform-strength", type=float, default=d.nonuniform_strength)
+    parser.add_argument(
+        "--ood-identities", type=int, default=d.ood_identities, help="see above (0: none)"
+    )
+    parser.add_argument("--ood-identity-scale", type=float, default=d.ood_identity_scale)
+    parser.add_argument(
+        "--ood-expression-identities",
+        type=int,
+        default=d.ood_expression_identities,
+        help="see above (0: none)",
+    )
+    parser.add_argument("--ood-expression-types", type=int, default=d.ood_expression_types)
+    parser.add_argument("--ood-max-active", type=int, default=None, help="default: --max-active")
     parser.add_argument("--K", dest="k", type=int, default=60, help="eigenvalues stored per shape")
     parser.add_argument("--order", type=int, choices=(1, 2, 3), default=3)
     parser.add_argument("--seed", type=int, default=0)
@@ -93,6 +118,11 @@ def main(argv: list[str] | None = None) -> int:
             resolutions=args.resolutions,
             point_fraction=args.point_fraction,
             nonuniform_strength=args.nonuniform_strength,
+            ood_identities=args.ood_identities,
+            ood_identity_scale=args.ood_identity_scale,
+            ood_expression_identities=args.ood_expression_identities,
+            ood_expression_types=args.ood_expression_types,
+            ood_max_active=args.ood_max_active,
             **prep_kwargs(args),
         ),
         timed=True,

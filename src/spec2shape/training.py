@@ -5,7 +5,8 @@ mode) and ``dim`` are ``???`` in ``conf/model/*.yaml``; :func:`train` sets them 
 datamodule before instantiating the model, so its sub-network configs (which interpolate
 ``${..n_vertices}``) and its saved hyper-parameters hold the real values. ``k`` goes the
 other way: it is a model option and ``conf/train.yaml`` sets ``data.k: ${model.k}``; a
-mismatch (e.g. a command-line ``data.k=…``) is an error.
+mismatch (e.g. a command-line ``data.k=…``) is an error. A ``latent_dim`` of ``null``
+(``model=ict_basis``) is the number of coefficients of the file's stored linear model.
 """
 
 from __future__ import annotations
@@ -66,6 +67,14 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
                     f"model.{key}={cfg.model[key]} but the dataset has {key}={value}; leave "
                     f"model.{key} at ??? so that it is taken from the data."
                 )
+    if "latent_dim" in cfg.model and (
+        OmegaConf.is_missing(cfg.model, "latent_dim") or cfg.model.latent_dim is None
+    ):
+        # A latent given by the data: the coefficients of the file's stored linear model.
+        from spec2shape.data.linear_model import read_linear_model
+
+        with open_dict(cfg):
+            cfg.model.latent_dim = read_linear_model(datamodule.path).size
     if int(cfg.model.k) != int(datamodule.k):
         raise ValueError(
             f"model.k={cfg.model.k} but data.k={datamodule.k}; set model.k only (data.k "

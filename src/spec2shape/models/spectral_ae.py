@@ -257,6 +257,10 @@ class SpectralAutoencoder(pl.LightningModule):
         dm = getattr(self.trainer, "datamodule", None)
         if dm is not None and hasattr(dm, "train_evals") and hasattr(dm, "train_shapes"):
             self.set_shape_stats(dm.train_shapes())
+            # A fixed (parametric) decoder, e.g. models.components.linear, is fitted here.
+            fit = getattr(self.decoder, "fit_to_data", None)
+            if fit is not None:
+                fit(dm, self.shape_offset, self.shape_scale, encoder=self.encoder)
             if self.rho is not None:
                 self.set_spectrum_stats(dm.train_evals())
         elif bool((self.spectrum_mean == 0).all()) and bool((self.shape_scale == 1).all()):

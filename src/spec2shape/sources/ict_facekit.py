@@ -31,6 +31,19 @@ on the full-resolution neutral, so all shapes stay in correspondence (as COMA's 
 "noeye" faces). Test shapes additionally get independently decimated copies at
 ``resolutions`` vertices (``variants/res1000`` etc., own connectivity and spectrum) and
 non-uniformly resampled surface points (``points_nonuniform``).
+
+Out-of-distribution test sets (off by default). ``ood_identities`` extra identities drawn
+with a larger spread, ``N(0, ood_identity_scale²)``, showing the training expression
+prototypes (split ``ood_identity``); ``ood_expression_identities`` extra identities drawn as
+in training showing ``ood_expression_types`` *new* expression prototypes, each a blendshape
+combination that no training prototype uses (split ``ood_expression``). Their random
+streams are separate from the in-distribution ones, so the in-distribution rows are the same
+with and without them.
+
+Generative model. The file stores the model itself on the template (``linear_model/``:
+neutral and the identity and expression modes, :mod:`spec2shape.data.linear_model`), whose
+coefficients are ``factors/identity_weights`` and ``factors/expression_weights``, so the
+model's coefficient space can serve as a latent space (``model=ict_basis``).
 """
 
 from __future__ import annotations
@@ -53,6 +66,7 @@ __all__ = [
     "find_obj",
     "load_face_model",
     "sample_face_factors",
+    "sample_ood_factors",
     "prepare_ict_face",
 ]
 
@@ -367,6 +381,15 @@ class ICTFaceConfig:
         Log max/min density ratio of the non-uniform test point clouds.
     fractions : (float, float, float)
         Identity split fractions (train, val, test).
+    ood_identities : int
+        Identities of the ``ood_identity`` split (0: none), drawn ``N(0, ood_identity_scale²)``.
+    ood_identity_scale : float
+    ood_expression_identities : int
+        Identities of the ``ood_expression`` split (0: none), drawn as in training.
+    ood_expression_types : int
+        New expression prototypes of that split (combinations unused in training).
+    ood_max_active : int or None
+        A new prototype activates 1..ood_max_active blendshapes (None: ``max_active``).
     """
 
     region: str = "narrow"
@@ -384,6 +407,11 @@ class ICTFaceConfig:
     nonuniform_strength: float = 3.0
     fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)
     seed: int = 0
+    ood_identities: int = 0
+    ood_identity_scale: float = 2.0
+    ood_expression_identities: int = 0
+    ood_expression_types: int = 12
+    ood_max_active: int | None = None
 
     def __post_init__(self):
         if self.region not in REGIONS:
@@ -400,6 +428,60 @@ class ICTFaceConfig:
                 f"ict_face: n_identities={self.n_identities} and max_active={self.max_active} "
                 "must be >= 1."
             )
+        if min(self.ood_identities, self.ood_expression_identities) < 0 or (
+            self.ood_expression_identities and self.ood_expression_types < 1
+        ):
+            raise ValueError(
+                f"ict_face: ood_identities={self.ood_identities} and ood_expression_identities="
+                f"{self.ood_expression_identities} must be >= 0, and ood_expression_types="
+                f"{self.ood_expression_types} >= 1 when the latter is used."
+            )
+
+    @property
+    def has_ood(self) -> bool:
+        return self.ood_identities > 0 or self.ood_expression_identities > 0
+
+    def parameters(self, K: int) -> dict:
+        """Provenance parameters; the out-of-distribution options only when used, so files
+        made before they existed keep matching their parameters."""
+        params = {**asdict(self), "K": int(K)}
+        if not self.has_ood:
+            for key in [k for k in params if k.startswith("ood_")]:
+                del params[key]
+        return params
+
+
+def _draw_prototypes(rng, n_types: int, n_ex: int, max_active: int, names, exclude=()):
+    """Expression prototypes: each activates 1..max_active distinct blendshapes with weights
+    in [0.5, 1]. Returns (n_types, n_ex) weights and their names; active sets in ``exclude``
+    (frozensets of blendshape indices) are redrawn."""
+    weights = np.zeros((n_types, n_ex))
+    labels = []
+    exclude = set(exclude)
+    for t in range(n_types):
+        for _ in range(1000):
+            n_active = int(rng.integers(1, min(max_active, n_ex) + 1))
+            active = np.sort(rng.choice(n_ex, size=n_active, replace=False))
+            if frozenset(active.tolist()) not in exclude:
+                break
+        else:
+            raise ValueError(
+                f"ict_face: could not draw an expression combination outside {len(exclude)} "
+                f"used ones from {n_ex} blendshapes with max_active={max_active}; raise "
+                "ood_max_active or use more expressions."
+            )
+        exclude.add(frozenset(active.tolist()))
+        weights[t, active] = rng.uniform(0.5, 1.0, n_active)
+        labels.append("+".join(names[j] for j in active))
+    return weights, labels
+
+
+def _assign(rng, n_identities: int, per: int, n_types: int, intensity_range):
+    """Per identity ``per`` distinct prototype ids and per-shape intensities."""
+    types = np.stack(
+        [rng.choice(n_types, size=per, replace=False) for _ in range(n_identities)]
+    ).ravel()
+    return types, rng.uniform(*intensity_range, types.size)
 
 
 def sample_face_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_names: list[str]):
@@ -418,21 +500,15 @@ def sample_face_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_names: l
         np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(3)
     )
     ids = id_rng.normal(0.0, cfg.identity_scale, (cfg.n_identities, n_id_modes))
-    prototypes = np.zeros((cfg.n_expression_types, n_ex))
-    proto_names = ["neutral"]
-    for t in range(1, cfg.n_expression_types):
-        n_active = int(proto_rng.integers(1, min(cfg.max_active, n_ex) + 1))
-        active = np.sort(proto_rng.choice(n_ex, size=n_active, replace=False))
-        prototypes[t, active] = proto_rng.uniform(0.5, 1.0, n_active)
-        proto_names.append("+".join(expression_names[j] for j in active))
+    expressive, names = _draw_prototypes(
+        proto_rng, cfg.n_expression_types - 1, n_ex, cfg.max_active, expression_names
+    )
+    prototypes = np.concatenate([np.zeros((1, n_ex)), expressive])
+    proto_names = ["neutral", *names]
     per = cfg.expressions_per_identity
-    types = np.stack(
-        [
-            shape_rng.choice(cfg.n_expression_types, size=per, replace=False)
-            for _ in range(cfg.n_identities)
-        ]
-    ).ravel()
-    intensity = shape_rng.uniform(*cfg.intensity_range, types.size)
+    types, intensity = _assign(
+        shape_rng, cfg.n_identities, per, cfg.n_expression_types, cfg.intensity_range
+    )
     intensity[types == 0] = 0.0
     identity = np.repeat(np.arange(cfg.n_identities), per)
     return {
@@ -442,6 +518,84 @@ def sample_face_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_names: l
         "identity": identity.astype(np.int64),
         "expression": types.astype(np.int64),
         "expression_name": np.asarray([proto_names[t] for t in types]),
+        "prototypes": prototypes,
+    }
+
+
+def sample_ood_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_names, prototypes):
+    """Draw the out-of-distribution sets (deterministic, independent of the training draws).
+
+    Parameters
+    ----------
+    cfg : ICTFaceConfig
+    n_id_modes : int
+    expression_names : list of str
+    prototypes : ndarray, shape (n_expression_types, n_ex)
+        The training prototypes (``sample_face_factors(...)["prototypes"]``).
+
+    Returns
+    -------
+    dict
+        The fields of :func:`sample_face_factors` for the ``ood_identity`` rows followed by
+        the ``ood_expression`` rows, plus ``split`` (N_ood,) str. Identity ids continue after
+        ``n_identities``, new prototype ids after ``n_expression_types``.
+    """
+    n_ex = len(expression_names)
+    # Children 3.. of the seed's SeedSequence: sample_face_factors uses children 0..2.
+    id_rng, ex_id_rng, proto_rng, shape_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(7)[3:]
+    )
+    per = cfg.expressions_per_identity
+    names = ["neutral"] + [
+        "+".join(expression_names[j] for j in np.flatnonzero(p)) for p in prototypes[1:]
+    ]
+    parts = []
+    if cfg.ood_identities:
+        ids = id_rng.normal(0.0, cfg.ood_identity_scale, (cfg.ood_identities, n_id_modes))
+        types, intensity = _assign(
+            shape_rng, cfg.ood_identities, per, len(prototypes), cfg.intensity_range
+        )
+        intensity[types == 0] = 0.0
+        parts.append((ids, prototypes, types, intensity, names, "ood_identity", 0))
+    if cfg.ood_expression_identities:
+        ids = ex_id_rng.normal(0.0, cfg.identity_scale, (cfg.ood_expression_identities, n_id_modes))
+        used = [frozenset(np.flatnonzero(p).tolist()) for p in prototypes[1:]]
+        new, new_names = _draw_prototypes(
+            proto_rng,
+            cfg.ood_expression_types,
+            n_ex,
+            cfg.ood_max_active or cfg.max_active,
+            expression_names,
+            exclude=used,
+        )
+        types, intensity = _assign(
+            shape_rng,
+            cfg.ood_expression_identities,
+            min(per, cfg.ood_expression_types),
+            cfg.ood_expression_types,
+            cfg.intensity_range,
+        )
+        parts.append((ids, new, types, intensity, new_names, "ood_expression", len(prototypes)))
+    out = {k: [] for k in ("identity_weights", "expression_weights", "intensity")}
+    out.update(identity=[], expression=[], expression_name=[], split=[])
+    next_id = cfg.n_identities
+    for ids, protos, types, intensity, labels, split, type_offset in parts:
+        n_per = types.size // len(ids)
+        identity = np.repeat(np.arange(len(ids)), n_per)
+        out["identity_weights"].append(ids[identity])
+        out["expression_weights"].append(protos[types] * intensity[:, None])
+        out["intensity"].append(intensity)
+        out["identity"].append(next_id + identity)
+        out["expression"].append(type_offset + types)
+        out["expression_name"].append(np.asarray([labels[t] for t in types]))
+        out["split"].append(np.full(types.size, split))
+        next_id += len(ids)
+    widths = {"identity_weights": n_id_modes, "expression_weights": n_ex}
+    return {
+        key: np.concatenate(v)
+        if v
+        else np.zeros((0, widths[key]) if key in widths else 0, dtype=np.float64)
+        for key, v in out.items()
     }
 
 
@@ -474,6 +628,11 @@ def prepare_ict_face(
     workers: int = 2,
     overwrite: bool = False,
     progress: bool = True,
+    ood_identities: int = 0,
+    ood_identity_scale: float = 2.0,
+    ood_expression_identities: int = 0,
+    ood_expression_types: int = 12,
+    ood_max_active: int | None = None,
 ) -> Path:
     """Build the ICT face dataset file and compute all spectra (resumable).
 
@@ -485,8 +644,10 @@ def prepare_ict_face(
         Output ``.h5`` file.
     region, template_vertices, n_identities, expressions_per_identity, n_expression_types,
     max_active, identity_scale, n_identity_modes, expressions, resolutions, point_fraction,
-    nonuniform_strength, seed
-        See :class:`ICTFaceConfig`.
+    nonuniform_strength, seed, ood_identities, ood_identity_scale, ood_expression_identities,
+    ood_expression_types, ood_max_active
+        See :class:`ICTFaceConfig` (the ``ood_*`` options add the out-of-distribution splits
+        ``ood_identity`` and ``ood_expression`` after the in-distribution rows).
     K, order : int
         Eigenvalues per shape and FEM order (3 = cubic).
     workers : int
@@ -506,9 +667,12 @@ def prepare_ict_face(
     ``vertices[:, point_index]`` with the fixed ``point_index``; ``variants/res<R>`` for each
     resolution (test shapes, independently decimated, ``source_index`` = their rows); and
     ``points_nonuniform`` (Nt, p, 3) float32 with ``points_nonuniform_source_index`` (Nt,)
-    int64: test shapes resampled with a smoothly varying density (seed ``seed + row``).
+    int64: test shapes resampled with a smoothly varying density (seed ``seed + row``);
+    ``linear_model/`` (neutral, identity modes then expression modes on the template; the
+    coefficients are ``factors/identity_weights`` then ``factors/expression_weights``).
     A rerun with the same arguments only computes missing spectra.
     """
+    from spec2shape.data.linear_model import write_linear_model
     from spec2shape.data.store import write_dataset
     from spec2shape.geometry.sampling import sample_surface_nonuniform, vertex_subset
     from spec2shape.sources.common import matches_existing, random_split
@@ -528,8 +692,13 @@ def prepare_ict_face(
         point_fraction=point_fraction,
         nonuniform_strength=nonuniform_strength,
         seed=seed,
+        ood_identities=int(ood_identities),
+        ood_identity_scale=float(ood_identity_scale),
+        ood_expression_identities=int(ood_expression_identities),
+        ood_expression_types=int(ood_expression_types),
+        ood_max_active=None if ood_max_active is None else int(ood_max_active),
     )
-    params = {**asdict(cfg), "K": int(K)}
+    params = cfg.parameters(K)
     generator = "spec2shape.sources.ict_facekit.prepare_ict_face"
 
     def build() -> None:
@@ -539,8 +708,14 @@ def prepare_ict_face(
         if template_vertices is not None:
             model = model.to_template(int(template_vertices))
         fac = sample_face_factors(cfg, n_identity_modes, model.expression_names)
+        split = random_split(len(fac["identity"]), cfg.fractions, seed=seed, groups=fac["identity"])
+        if cfg.has_ood:
+            ood = sample_ood_factors(
+                cfg, n_identity_modes, model.expression_names, fac["prototypes"]
+            )
+            fac = {key: np.concatenate([fac[key], ood[key]]) for key in ood if key != "split"}
+            split = np.concatenate([split, ood["split"]])
         vertices = model.shapes(fac["identity_weights"], fac["expression_weights"])
-        split = random_split(len(vertices), cfg.fractions, seed=seed, groups=fac["identity"])
         test_rows = np.flatnonzero(split == "test")
         point_index = vertex_subset(model.n_vertices, fraction=point_fraction, seed=seed)
         variants = {}
@@ -597,6 +772,12 @@ def prepare_ict_face(
                 "expression_modes": json.dumps(model.expression_names),
             },
             overwrite=True,
+        )
+        write_linear_model(
+            path,
+            model.neutral,
+            np.concatenate([model.identity_modes, model.expression_modes]),
+            ["identity_weights", "expression_weights"],
         )
         _write_nonuniform(path, nonuniform, test_rows, nonuniform_strength)
 

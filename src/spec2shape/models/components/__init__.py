@@ -1,6 +1,14 @@
 """Network building blocks (encoders, decoders, spectral maps)."""
 
+from .linear import LinearDecoder, LinearEncoder
 from .mlp import MeshDecoder, MeshEncoder, SpectralMLP
 from .pointnet import PointNetEncoder
 
-__all__ = ["MeshDecoder", "MeshEncoder", "PointNetEncoder", "SpectralMLP"]
+__all__ = [
+    "LinearDecoder",
+    "LinearEncoder",
+    "MeshDecoder",
+    "MeshEncoder",
+    "PointNetEncoder",
+    "SpectralMLP",
+]
