@@ -1,6 +1,10 @@
 # The paper's evaluation, run in trainer.test (python src/eval.py, or training with
 #   python src/train.py 'callbacks=[default,evaluation]'  — then train.test=true runs it).
 # Outputs land in <run dir>/evaluation/.
+defaults:
+  - distribution_shift
+  - _self_
+
 shape_from_spectrum_table:
   _target_: spec2shape.evaluation.callbacks.ShapeFromSpectrumTable
   n_meshes: 3            # target/ours/NN PLY meshes per resolution column
