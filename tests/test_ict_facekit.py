@@ -19,6 +19,7 @@ from spec2shape.sources.ict_facekit import (
     load_face_model,
     prepare_ict_face,
     sample_face_factors,
+    sample_ood_factors,
 )
 
 RAW = Path(
@@ -197,3 +198,45 @@ def test_nonuniform_points_lie_on_the_test_surfaces(small_file):
         mesh = trimesh.Trimesh(verts[row], faces, process=False)
         _, dist, _ = trimesh.proximity.closest_point(mesh, cloud)
         assert dist.max() < 1e-4
+
+
+@needs_raw
+def test_stored_face_model_reproduces_the_prepared_shapes(small_file):
+    from spec2shape.data.linear_model import read_linear_model
+
+    model = read_linear_model(small_file)
+    with open_dataset(small_file) as ds:
+        verts, factors = ds.load_vertices(), ds.factors
+    # 3 identity + 3 expression modes; coefficients = the stored factors, in that order.
+    assert model.size == 6 and model.factor_names == ["identity_weights", "expression_weights"]
+    coef = np.hstack([factors["identity_weights"], factors["expression_weights"]])
+    np.testing.assert_array_equal(model.coefficients, coef)
+    # To float32 rounding of the stored vertices (|x| < 20 cm: spacing < 2e-6).
+    np.testing.assert_allclose(model.shapes(coef), verts, atol=4e-6, rtol=0)
+
+
+def test_ood_sets_widen_identities_and_use_new_expression_combinations():
+    names = [f"blend{j}" for j in range(30)]
+    cfg = ICTFaceConfig(n_identities=40, ood_identities=200, ood_expression_identities=20,
+                        ood_expression_types=15, ood_max_active=4)  # fmt: skip
+    fac = sample_face_factors(cfg, 50, names)
+    ood = sample_ood_factors(cfg, 50, names, fac["prototypes"])
+    # The in-distribution draws do not depend on the OOD options.
+    plain = sample_face_factors(ICTFaceConfig(n_identities=40), 50, names)
+    for key in plain:
+        np.testing.assert_array_equal(fac[key], plain[key])
+    wide = ood["split"] == "ood_identity"
+    assert wide.sum() == 200 * 5 and (ood["split"] == "ood_expression").sum() == 20 * 5
+    # Identity weights ~ N(0, 2²) vs N(0, 1) in training (200 identities × 50 weights).
+    assert ood["identity_weights"][wide].std() == pytest.approx(2.0, rel=0.05)
+    assert fac["identity_weights"].std() == pytest.approx(1.0, rel=0.1)
+    # The wide identities show training prototypes; the others only unseen combinations.
+    train_sets = {frozenset(np.flatnonzero(p)) for p in fac["prototypes"]}
+    sets_of = [frozenset(np.flatnonzero(w)) for w in ood["expression_weights"]]
+    assert all(s in train_sets for s, w in zip(sets_of, wide, strict=True) if w)
+    new = [s for s, w in zip(sets_of, wide, strict=True) if not w]
+    assert new and not any(s in train_sets for s in new) and all(1 <= len(s) <= 4 for s in new)
+    # Identity and prototype ids continue after the training ones.
+    assert ood["identity"].min() == 40 and ood["expression"][~wide].min() >= 12
+    # Files made before the options existed keep their provenance parameters.
+    assert not any(key.startswith("ood_") for key in ICTFaceConfig().parameters(60))
