@@ -14,7 +14,7 @@ from spec2shape.data.linear_model import write_linear_model
 from spec2shape.data.store import write_dataset
 from spec2shape.evaluation.report import read_results_csv
 from spec2shape.evaluation.shift import DistributionShiftTable, aggregate_shift_tables
-from spec2shape.models.spectral_ae import SpectralAutoencoder
+from test_linear_latent import linear_autoencoder
 
 N, C = 12, 5
 
@@ -34,18 +34,6 @@ def _file(path):
     return path, vertices, evals
 
 
-def _model():
-    net = {"n_vertices": N, "dim": 3, "latent_dim": C, "basis": "stored"}
-    mlp = {"_target_": "spec2shape.models.components.SpectralMLP", "hidden": [8]}
-    return SpectralAutoencoder(
-        encoder={"_target_": "spec2shape.models.components.LinearEncoder", **net},
-        decoder={"_target_": "spec2shape.models.components.LinearDecoder", **net},
-        pi={**mlp, "in_features": 4, "out_features": C},
-        rho={**mlp, "in_features": C, "out_features": 4},
-        k=4, latent_dim=C, n_vertices=N, shape_normalization="vertex",
-    )  # fmt: skip
-
-
 def _err(pred, x):
     return float(((np.asarray(pred, np.float64) - x) ** 2).sum(-1).mean())
 
@@ -53,7 +41,8 @@ def _err(pred, x):
 def test_table_rows_match_an_independent_computation(tmp_path):
     path, vertices, evals = _file(tmp_path / "d.h5")
     dm = SpectralDataModule(path, k=4, batch_size=4)
-    model, table = _model(), DistributionShiftTable(output_dir=tmp_path / "out")
+    model = linear_autoencoder("stored", C, n_vertices=N)
+    table = DistributionShiftTable(output_dir=tmp_path / "out")
     trainer = pl.Trainer(max_epochs=1, callbacks=[table], logger=False, accelerator="cpu",
                          enable_progress_bar=False, enable_checkpointing=False,
                          enable_model_summary=False)  # fmt: skip

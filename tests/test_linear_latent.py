@@ -45,16 +45,23 @@ def _blendshape_file(path: Path, with_model: bool = True) -> tuple[Path, dict]:
     return path, {"vertices": vertices.astype(np.float32), "coefficients": np.hstack([ident, expr])}
 
 
-def _model(basis: str, latent_dim: int, normalization: str = "vertex") -> SpectralAutoencoder:
-    net = {"n_vertices": N_VERTICES, "dim": 3, "latent_dim": latent_dim, "basis": basis}
+def linear_autoencoder(
+    basis: str, latent_dim: int, n_vertices: int = N_VERTICES, k: int = 4, normalization="vertex"
+) -> SpectralAutoencoder:
+    """A SpectralAutoencoder with the linear encoder/decoder and tiny π, ρ."""
+    net = {"n_vertices": n_vertices, "dim": 3, "latent_dim": latent_dim, "basis": basis}
     spectral = {"_target_": "spec2shape.models.components.SpectralMLP", "hidden": [8]}
     return SpectralAutoencoder(
         encoder={"_target_": "spec2shape.models.components.LinearEncoder", **net},
         decoder={"_target_": "spec2shape.models.components.LinearDecoder", **net},
-        pi={**spectral, "in_features": 4, "out_features": latent_dim},
-        rho={**spectral, "in_features": latent_dim, "out_features": 4},
-        k=4, latent_dim=latent_dim, n_vertices=N_VERTICES, shape_normalization=normalization,
+        pi={**spectral, "in_features": k, "out_features": latent_dim},
+        rho={**spectral, "in_features": latent_dim, "out_features": k},
+        k=k, latent_dim=latent_dim, n_vertices=n_vertices, shape_normalization=normalization,
     )  # fmt: skip
+
+
+def _model(basis: str, latent_dim: int, normalization: str = "vertex") -> SpectralAutoencoder:
+    return linear_autoencoder(basis, latent_dim, normalization=normalization)
 
 
 def _fit(model: SpectralAutoencoder, dm: SpectralDataModule) -> None:
