@@ -332,6 +332,9 @@ def test_eval_reproduces_training_test_metric(tiny_spheres, tmp_path):
             assert eval_rows[row][col] == pytest.approx(train_rows[row][col], rel=1e-6)
     assert (eval_dir / "evaluation" / "spectrum_curves.png").is_file()
     assert (eval_dir / "eval_config.yaml").is_file()
+    # callbacks=evaluation includes the distribution-shift table: its D(π(λ)) on the test
+    # split is the model's own test error.
+    assert emetrics["test/shift/test/model"] == pytest.approx(metrics["test/sfs_error"], rel=1e-5)
 
 
 def test_eval_rejects_missing_checkpoint(tmp_path):
