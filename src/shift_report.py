@@ -1,9 +1,10 @@
 """Merge the distribution-shift tables of several runs into mean ± std per latent choice.
 
-Usage (OmegaConf-style; globs are expanded here, so quote them)::
+Usage (OmegaConf-style; globs are expanded here: double-quote them inside the list, a bare
+``*`` is a YAML alias)::
 
     python src/shift_report.py \
-        'groups={autoencoder:[outputs/ae/*], pca:[outputs/pca/*], ict_basis:[outputs/ict/*]}' \
+        'groups={autoencoder:["outputs/ae/*"], pca:["outputs/pca/*"], ict_basis:["outputs/ict/*"]}' \
         [out=outputs/shift_report.md]
 
 Each directory must hold (anywhere below it) the ``distribution_shift.csv`` written by the
