@@ -4,7 +4,7 @@ Usage (OmegaConf-style; globs are expanded here: double-quote them inside the li
 ``*`` is a YAML alias)::
 
     python src/shift_report.py \
-        'groups={autoencoder:["outputs/ae/*"], pca:["outputs/pca/*"], ict_basis:["outputs/ict/*"]}' \
+        'groups={autoencoder:["outputs/ae/*"], pca:["outputs/pca/*"], ict:["outputs/ict/*"]}' \
         [out=outputs/shift_report.md]
 
 Each directory must hold (anywhere below it) the ``distribution_shift.csv`` written by the
