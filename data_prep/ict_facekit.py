@@ -18,6 +18,19 @@ carried onto a decimated template by barycentric coordinates. Identities are spl
 80/10/10 (test identities unseen in training); test shapes also get 1000/500/200-vertex
 re-meshed copies and non-uniformly resampled point clouds. Deterministic from --seed and
 resumable (re-running continues the spectra). See docs/datasets.md.
+
+Out-of-distribution test sets (extra splits after the in-distribution rows; used by the
+DistributionShiftTable evaluation, docs/results/parametric/):
+  --ood-identities N            N identities drawn with a larger spread,
+                                N(0, --ood-identity-scale²) (default 2.0; training: 1.0),
+                                showing the training expressions     -> split ood_identity
+  --ood-expression-identities N N identities drawn as in training, showing
+                                --ood-expression-types new expression combinations (no
+                                training prototype uses the same blendshapes; up to
+                                --ood-max-active blendshapes each)   -> split ood_expression
+The file also stores the face model on the template (linear_model/: neutral, identity and
+expression modes) whose coefficients are factors/identity_weights and
+factors/expression_weights: the latent of model=ict_basis.
 """
 
 from __future__ import annotations
@@ -110,6 +123,36 @@ def main(argv: list[str] | None = None) -> int:
         help="identity split fractions (test identities are unseen in training)",
     )
     parser.add_argument(
+        "--ood-identities",
+        type=int,
+        default=d.ood_identities,
+        help="identities of the ood_identity split, drawn with --ood-identity-scale (0: none)",
+    )
+    parser.add_argument(
+        "--ood-identity-scale",
+        type=float,
+        default=d.ood_identity_scale,
+        help="identity-weight spread of the ood_identity split, relative to training",
+    )
+    parser.add_argument(
+        "--ood-expression-identities",
+        type=int,
+        default=d.ood_expression_identities,
+        help="identities of the ood_expression split (unseen blendshape combinations; 0: none)",
+    )
+    parser.add_argument(
+        "--ood-expression-types",
+        type=int,
+        default=d.ood_expression_types,
+        help="expression types per identity of the ood_expression split",
+    )
+    parser.add_argument(
+        "--ood-max-active",
+        type=int,
+        default=None,
+        help="blendshapes per ood_expression expression (None: --max-active)",
+    )
+    parser.add_argument(
         "--K", dest="k", type=int, default=60, help="eigenvalues λ1..λK stored per shape"
     )
     parser.add_argument(
@@ -142,6 +185,11 @@ def main(argv: list[str] | None = None) -> int:
             point_fraction=args.point_fraction,
             nonuniform_strength=args.nonuniform_strength,
             fractions=args.fractions,
+            ood_identities=args.ood_identities,
+            ood_identity_scale=args.ood_identity_scale,
+            ood_expression_identities=args.ood_expression_identities,
+            ood_expression_types=args.ood_expression_types,
+            ood_max_active=args.ood_max_active,
             **prep_kwargs(args),
         ),
         timed=True,
