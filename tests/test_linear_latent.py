@@ -187,3 +187,13 @@ def test_pi_trains_on_the_pca_latent_of_the_synthetic_default(tmp_path):
     state = torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=False)
     assert state["state_dict"]["decoder.weight"].shape[0] == 6
     assert bool(state["state_dict"]["decoder.fitted"])
+
+
+def test_encoder_gradient_norms_are_empty_for_a_fixed_encoder():
+    """A parametric latent has no encoder weights: the per-term norms are skipped, not an error."""
+    from spec2shape.models import SpectralAutoencoder
+
+    model = SpectralAutoencoder.__new__(SpectralAutoencoder)
+    torch.nn.Module.__init__(model)
+    model.encoder = torch.nn.Identity()
+    assert model.encoder_gradient_norms({"recon": torch.ones((), requires_grad=True)}, 4) == {}

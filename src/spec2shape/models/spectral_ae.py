@@ -454,8 +454,11 @@ class SpectralAutoencoder(pl.LightningModule):
         self, terms: Mapping[str, torch.Tensor], batch_size: int
     ) -> dict[str, torch.Tensor]:
         """‖∂(w_t ℓ_t)/∂θ_E‖ for t in recon, pi, rho: the gradient each term, weighted as in
-        ℓ, sends into the encoder's parameters θ_E (the graph is kept for the backward)."""
+        ℓ, sends into the encoder's parameters θ_E (the graph is kept for the backward).
+        Empty for an encoder without trainable parameters (a fixed linear model)."""
         params = [p for p in self.encoder.parameters() if p.requires_grad]
+        if not params:
+            return {}
         weight = self.spectral_weight(batch_size)
         norms = {}
         for name, w in (("recon", 1.0), ("pi", weight), ("rho", weight)):
