@@ -10,6 +10,9 @@ A spectrum is non-decreasing; an edit can break that (lowering λ13..λ30 below 
 return then is a choice, ``order``: ``"sort"`` (default) re-sorts, so the result is again a
 spectrum — index i then holds the i-th smallest edited value; ``"keep"`` returns the values
 in edit order (what the user typed, e.g. one slider per eigenvalue); ``"error"`` refuses.
+
+:func:`decode_edit` decodes an edit, ``D(π(μ))``, and reports ``ρ(E(D(π(μ))))`` against μ:
+how much of the edit the decoder realised.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Band", "band_pass", "edit_spectrum", "low_pass"]
+__all__ = ["Band", "band_pass", "decode_edit", "edit_spectrum", "low_pass"]
 
 ORDERS = ("sort", "keep", "error")
 
@@ -95,3 +98,38 @@ def edit_spectrum(
     if unsorted and order == "sort":
         mu = np.sort(mu, axis=-1)
     return mu
+
+
+def decode_edit(model, evals, bands: Iterable[Band | tuple], order: str = "sort") -> dict:
+    """Edit a spectrum, decode it and measure how far the decoded shape honours the edit.
+
+    ``μ = edit_spectrum(λ, bands)``, ``X̂ = D(π(μ))`` and the model's spectrum of the result
+    ``ρ(E(X̂))``; the relative error ``Σ_i |ρ_i − μ_i| / μ_i`` says how much of the edit the
+    decoder could realise (an edit outside the training distribution is projected back onto
+    the learnt shape space). An empty edit returns ``D(π(λ))``.
+
+    Parameters
+    ----------
+    model : SpectralAutoencoder (eval mode)
+    evals : (k,) float
+    bands, order
+        As :func:`edit_spectrum`.
+
+    Returns
+    -------
+    dict with ``mu`` (k,), ``vertices`` (n, d), ``rho`` (k,) or None, ``error_rho`` (float
+    or None) and ``error_unedited`` = Σ|ρ_i − λ_i|/λ_i, the distance of the result to the
+    *original* spectrum (small when the edit was ignored).
+    """
+    from .shape_from_spectrum import decode_spectrum, encode_shape, spectral_error
+
+    mu = edit_spectrum(evals, bands, order=order)
+    vertices = decode_spectrum(model, mu)
+    rho = encode_shape(model, vertices)[1] if model.rho is not None else None
+    return {
+        "mu": mu,
+        "vertices": vertices,
+        "rho": rho,
+        "error_rho": None if rho is None else spectral_error(rho, mu),
+        "error_unedited": None if rho is None else spectral_error(rho, evals),
+    }

@@ -1,0 +1,163 @@
+"""Style transfer through the spectrum (the paper's Eq. 8).
+
+Given the eigenvalues of a *style* shape (no correspondence needed: any mesh, or just its
+spectrum) and a *pose* shape in the model's representation, find the latent code
+
+    v* = argmin_v  ‖W (Spec(X_style) − ρ(v))‖²  +  w ‖v − E(X_pose)‖²,
+
+starting from ``v = E(X_pose)``, and decode ``D(v*)``. Gradients flow through ρ only (its
+weights frozen, batch norm in eval mode); the first term pulls the intrinsic geometry
+towards the style's spectrum, the second keeps the code near the pose shape's, so the
+extrinsic pose survives. ``w → ∞`` returns ``E(X_pose)``; ``w = 0`` is pure spectrum
+matching in the latent space.
+
+Choice: ``W``. Eq. 8 compares eigenvalues in the data's units (``weighting="none"``,
+``W = I``), where λ30 dominates λ1 by two orders of magnitude and the scale of ``w``
+depends on the dataset's length unit. The default ``weighting="std"`` divides each residual
+by the training spectra's standard deviation of that eigenvalue (the buffer ρ's output is
+scaled with), making the term dimensionless and ``w`` transferable between datasets.
+
+The reported numbers are the paper's (its figures print the distance from the style
+spectrum to the pose shape's and to the result's): with ``d(a, b) = Σ_i |a_i − b_i| / b_i``
+(the Fig. 11 measure), ``d(Spec(X_pose), λ_style)``, ``d(ρ(v*), λ_style)`` and
+``d(FEM(D(v*)), λ_style)``, the last recomputed on the decoded mesh.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from .shape_from_spectrum import check_spectrum
+
+log = logging.getLogger(__name__)
+
+__all__ = ["StyleTransferResult", "style_transfer"]
+
+WEIGHTINGS = ("std", "none")
+OPTIMIZERS = ("adam", "lbfgs")
+
+
+@dataclass
+class StyleTransferResult:
+    """Result of :func:`style_transfer`.
+
+    Attributes
+    ----------
+    latent : (latent_dim,) float64, v*
+    vertices : (n, d) float64, D(v*)
+    rho : (k,) float64, ρ(v*)
+    pose_latent : (latent_dim,) float64, E(X_pose)
+    pose_rho : (k,) float64, ρ(E(X_pose))
+    objective : (steps + 1,) float64, the objective at the start and after every step
+    """
+
+    latent: np.ndarray
+    vertices: np.ndarray
+    rho: np.ndarray
+    pose_latent: np.ndarray
+    pose_rho: np.ndarray
+    objective: np.ndarray
+
+
+def style_transfer(
+    model,
+    style_evals,
+    pose_shape,
+    w: float = 1.0,
+    steps: int = 300,
+    lr: float = 1e-2,
+    weighting: str = "std",
+    optimizer: str = "adam",
+) -> StyleTransferResult:
+    """Solve Eq. 8 for one (style spectrum, pose shape) pair.
+
+    Parameters
+    ----------
+    model : SpectralAutoencoder (eval mode, with ρ)
+    style_evals : (k,) float
+        λ1..λk of the style shape.
+    pose_shape : (n, d) float
+        The pose shape as E reads it (training connectivity, or a point cloud for PointNet).
+    w : float
+        Weight of the latent proximity term, >= 0.
+    steps : int
+        Optimiser steps (Adam) or L-BFGS iterations.
+    lr : float
+        Learning rate (Adam) or initial step (L-BFGS).
+    weighting : {"std", "none"}
+        Residual weighting ``W`` (module docstring).
+    optimizer : {"adam", "lbfgs"}
+
+    Returns
+    -------
+    StyleTransferResult
+    """
+    if model.rho is None:
+        raise ValueError(
+            "style transfer needs ρ (latent → spectrum); this checkpoint was trained with "
+            "model.use_rho=false."
+        )
+    if weighting not in WEIGHTINGS:
+        raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}.")
+    if optimizer not in OPTIMIZERS:
+        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}.")
+    if not (np.isfinite(w) and w >= 0) or steps < 0 or not lr > 0:
+        raise ValueError(f"need w >= 0, steps >= 0, lr > 0; got w={w}, steps={steps}, lr={lr}.")
+    lam = torch.as_tensor(check_spectrum(model, style_evals, "style spectrum")[0],
+                          dtype=torch.float32)
+    scale = model.spectrum_std.detach() if weighting == "std" else torch.ones_like(lam)
+    params = list(model.parameters())
+    flags = [p.requires_grad for p in params]
+    for p in params:  # gradients through ρ only: no weight receives any
+        p.requires_grad_(False)
+    try:
+        with torch.no_grad():
+            z0 = model.encode(np.asarray(pose_shape, dtype=np.float32)[None])[0]
+            pose_rho = model.latent_to_spectrum(z0[None])[0]
+        v = z0.clone().requires_grad_(True)
+
+        def objective() -> torch.Tensor:
+            residual = (lam - model.latent_to_spectrum(v[None])[0]) / scale
+            return (residual**2).sum() + w * ((v - z0) ** 2).sum()
+
+        history = [float(objective())]
+        if optimizer == "adam":
+            opt = torch.optim.Adam([v], lr=lr)
+            for _ in range(steps):
+                opt.zero_grad()
+                loss = objective()
+                loss.backward()
+                opt.step()
+                history.append(float(objective().detach()))
+        elif steps:
+            opt = torch.optim.LBFGS([v], lr=lr, max_iter=steps, line_search_fn="strong_wolfe")
+
+            def closure():
+                opt.zero_grad()
+                loss = objective()
+                loss.backward()
+                history.append(float(loss.detach()))
+                return loss
+
+            opt.step(closure)
+            history.append(float(objective().detach()))
+        with torch.no_grad():
+            latent = v.detach()
+            rho = model.latent_to_spectrum(latent[None])[0]
+            vertices = model.decode(latent[None])[0]
+    finally:
+        for p, flag in zip(params, flags, strict=True):
+            p.requires_grad_(flag)
+    log.info("style transfer: objective %.4g -> %.4g", history[0], history[-1])
+    return StyleTransferResult(
+        latent=latent.double().numpy(),
+        vertices=vertices.double().numpy(),
+        rho=rho.double().numpy(),
+        pose_latent=z0.double().numpy(),
+        pose_rho=pose_rho.double().numpy(),
+        objective=np.asarray(history),
+    )
