@@ -133,8 +133,9 @@ class RunData:
 
     @property
     def order(self) -> int:
-        """FEM order of the stored spectra (3 unless the file says otherwise)."""
-        return int(self.evals_attrs.get("order", 3))
+        """FEM order of the stored spectra (3 unless the file names another valid order)."""
+        order = int(self.evals_attrs.get("order", 3))
+        return order if order in (1, 2, 3) else 3
 
     @property
     def normalize(self) -> str:

@@ -124,7 +124,7 @@ def style_transfer(
             residual = (lam - model.latent_to_spectrum(v[None])[0]) / scale
             return (residual**2).sum() + w * ((v - z0) ** 2).sum()
 
-        history = [float(objective())]
+        history = [float(objective().detach())]
         if optimizer == "adam":
             opt = torch.optim.Adam([v], lr=lr)
             for _ in range(steps):

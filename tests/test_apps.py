@@ -1,0 +1,248 @@
+"""The applications over a tiny trained run: each can fail on a wrong result.
+
+The fixture trains a small mesh model for a few hundred steps on ellipsoids (icosphere,
+162 vertices, spectra by cubic FEM) and saves it as src/train.py would (checkpoint +
+.hydra/config.yaml), so the same run serves the plain functions and ``apply``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import pytorch_lightning as pl
+import torch
+import trimesh
+from omegaconf import OmegaConf
+
+from spec2shape.apps import editing, exploration
+from spec2shape.apps.inputs import RunData, load_shape, load_spectrum, write_eigenvalues
+from spec2shape.apps.matching import match_from_spectrum
+from spec2shape.apps.point_spectrum import estimate_point_spectrum
+from spec2shape.apps.run import apply
+from spec2shape.apps.shape_from_spectrum import decode_spectrum, encode_shape, super_resolve
+from spec2shape.apps.style_transfer import style_transfer
+from spec2shape.checkpoints import load_trained
+from spec2shape.data.store import write_dataset
+from spec2shape.geometry.io import save_mesh
+from spec2shape.models import SpectralAutoencoder
+from spec2shape.spectral import mesh_spectrum
+
+MLP = "spec2shape.models.components.mlp."
+K, LATENT = 6, 4
+
+
+def _model(n):
+    mesh = {"n_vertices": n, "dim": 3, "latent_dim": LATENT}
+    small = {"hidden": [32, 32]}
+    return SpectralAutoencoder(
+        encoder={"_target_": MLP + "MeshEncoder", **mesh, "hidden": [64]},
+        decoder={"_target_": MLP + "MeshDecoder", **mesh, "hidden": [64]},
+        pi={"_target_": MLP + "SpectralMLP", "in_features": K, "out_features": LATENT, **small},
+        rho={"_target_": MLP + "SpectralMLP", "in_features": LATENT, "out_features": K, **small},
+        k=K,
+        latent_dim=LATENT,
+        n_vertices=n,
+        shape_normalization="vertex",
+    )
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    """(run dir, RunData, model): 36 spheroids with semi-axes (a, a, c), a, c ∈ [0.7, 1.3]
+    (two parameters that the spectrum determines), 30 for training."""
+    root = tmp_path_factory.mktemp("run")
+    ico = trimesh.creation.icosphere(subdivisions=2)
+    rng = np.random.default_rng(0)
+    a, c = rng.uniform(0.7, 1.3, (2, 36))
+    axes = np.stack([a, a, c], axis=1)
+    vertices = axes[:, None, :] * ico.vertices[None]
+    evals = np.stack([mesh_spectrum(v, ico.faces, k=K) for v in vertices])
+    split = ["train"] * 30 + ["test"] * 6
+    path = write_dataset(root / "ellipsoids.h5", vertices=vertices, faces=ico.faces, K=K,
+                         split=split, evals=evals)
+    torch.manual_seed(0)
+    model = _model(len(ico.vertices))
+    train = torch.as_tensor(vertices[:30], dtype=torch.float32)
+    lam = torch.as_tensor(evals[:30], dtype=torch.float32)
+    model.set_shape_stats(train)
+    model.set_spectrum_stats(evals[:30])
+    model.hparams.alpha = 1.0  # spectral terms as strong as ℓ_X for this tiny fit
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    model.train()
+    for _ in range(300):
+        opt.zero_grad()
+        model._losses({"vertices": train, "evals": lam})["loss"].backward()
+        opt.step()
+    model.hparams.alpha = 1e-4
+    trainer = pl.Trainer(max_steps=0, logger=False, enable_checkpointing=False)
+    trainer.strategy.connect(model)
+    (root / "checkpoints").mkdir()
+    trainer.save_checkpoint(root / "checkpoints" / "last.ckpt")
+    cfg = {
+        "paths": {"data_dir": str(root)},
+        "model": {"_target_": "spec2shape.models.spectral_ae.SpectralAutoencoder", "k": K},
+        "data": {"_target_": "spec2shape.data.datamodules.SpectralDataModule",
+                 "path": "${paths.data_dir}/ellipsoids.h5", "k": "${model.k}"},
+    }
+    (root / ".hydra").mkdir()
+    OmegaConf.save(OmegaConf.create(cfg), root / ".hydra" / "config.yaml")
+    trained = load_trained(root / "checkpoints" / "last.ckpt")
+    return root, RunData.of_run(trained), trained.model
+
+
+# ------------------------------------------------------------- 1. shape from spectrum
+def test_shape_from_spectrum_beats_the_mean_and_reports_fem(run):
+    _, data, model = run
+    test = data.rows("test")
+    errors = [((decode_spectrum(model, data.evals[r]) - data.vertices[r]) ** 2).sum(1).mean()
+              for r in test]
+    mean_shape = data.train_vertices().mean(0)
+    baseline = [((mean_shape - data.vertices[r]) ** 2).sum(1).mean() for r in test]
+    assert np.mean(errors) < 0.5 * np.mean(baseline)
+    res = super_resolve(model, data.evals[test[0]], data.faces)
+    np.testing.assert_allclose(res["fem"], mesh_spectrum(res["vertices"], data.faces, k=K))
+    assert res["error_fem"] > 0 and res["rho"].shape == (K,)
+
+
+def test_spectrum_inputs_from_mesh_file_eigen_file_and_test_index(run, tmp_path):
+    _, data, _ = run
+    row = data.test_row(2)
+    mesh = tmp_path / "shape.obj"
+    save_mesh(mesh, data.vertices[row], data.faces)
+    from_mesh = load_spectrum(mesh, K, data)
+    np.testing.assert_allclose(from_mesh.evals, data.evals[row], rtol=1e-6)
+    write_eigenvalues(tmp_path / "ev.txt", data.evals[row])
+    np.testing.assert_array_equal(load_spectrum(tmp_path / "ev.txt", K).evals, data.evals[row])
+    assert load_spectrum("test:2", K, data).row == row
+
+
+# ------------------------------------------------------------- 2. style transfer
+def test_style_transfer_lowers_the_distance_to_the_style(run):
+    _, data, model = run
+    style, pose = data.test_row(0), data.test_row(3)
+    out = style_transfer(model, data.evals[style], data.vertices[pose], w=0.01, steps=200)
+    before = np.abs(out.pose_rho - data.evals[style]).sum()
+    after = np.abs(out.rho - data.evals[style]).sum()
+    assert after < 0.5 * before
+    assert out.objective[-1] < out.objective[0]
+
+
+# Adam's steps have size ~lr whatever the gradient's scale, so near the minimum it jitters by
+# a fraction of lr; L-BFGS converges to the minimiser itself.
+@pytest.mark.parametrize("optimizer, lr, atol", [("adam", 1e-2, 1e-3), ("lbfgs", 1.0, 1e-5)])
+def test_style_transfer_with_infinite_weight_returns_the_pose_code(run, optimizer, lr, atol):
+    _, data, model = run
+    pose = data.vertices[data.test_row(3)]
+    style = data.evals[data.test_row(0)]
+    z, _ = encode_shape(model, pose)
+    free = style_transfer(model, style, pose, w=0.0, steps=50, lr=lr, optimizer=optimizer)
+    assert np.abs(free.latent - z).max() > 50 * atol  # without the proximity term v moves
+    out = style_transfer(model, style, pose, w=1e8, steps=50, lr=lr, optimizer=optimizer)
+    np.testing.assert_allclose(out.latent, z, atol=atol)
+    assert all(p.requires_grad for p in model.parameters())  # weights unfrozen afterwards
+
+
+# ------------------------------------------------------------- 3. exploration
+@pytest.mark.parametrize("space", ["latent", "spectrum"])
+def test_grid_corners_reproduce_the_inputs(run, space):
+    _, data, model = run
+    lam = data.evals[data.rows("test")[:4]]
+    grid = exploration.explore_grid(model, lam, n=3, space=space)
+    expected = decode_spectrum(model, lam)
+    for c, (i, j) in enumerate([(0, 0), (0, 2), (2, 0), (2, 2)]):
+        np.testing.assert_allclose(grid[i, j], expected[c], atol=1e-5)
+    path = exploration.explore_path(model, lam[0], lam[1], steps=3, space=space)
+    np.testing.assert_allclose(path[[0, -1]], expected[:2], atol=1e-5)
+
+
+def test_bilinear_blend_is_exact():
+    c = np.array([[0.0, 0], [1, 0], [0, 1], [1, 1]])
+    grid = exploration.bilinear(c, 3)
+    np.testing.assert_allclose(grid[1, 1], [0.5, 0.5])
+    np.testing.assert_allclose(grid[0, 1], [0.5, 0.0])
+    with pytest.raises(ValueError, match="4, D"):
+        exploration.bilinear(c[:3], 3)
+
+
+# ------------------------------------------------------------- 4. spectrum editing
+def test_zero_edit_returns_shape_from_spectrum(run):
+    _, data, model = run
+    lam = data.evals[data.test_row(1)]
+    out = editing.decode_edit(model, lam, [])
+    np.testing.assert_array_equal(out["mu"], lam)
+    np.testing.assert_allclose(out["vertices"], decode_spectrum(model, lam), atol=1e-6)
+    edited = editing.decode_edit(model, lam, [editing.low_pass(K, 3, 0.7)])
+    assert np.abs(edited["vertices"] - out["vertices"]).max() > 1e-4
+
+
+# ------------------------------------------------------------- 5. point-cloud spectrum
+def test_mesh_checkpoint_refuses_point_clouds(run, tmp_path):
+    _, data, model = run
+    cloud = tmp_path / "cloud.ply"
+    trimesh.PointCloud(data.vertices[0]).export(cloud)
+    with pytest.raises(ValueError, match="point cloud but the checkpoint is a mesh model"):
+        load_shape(cloud, "mesh", data.vertices.shape[1], data)
+    with pytest.raises(ValueError, match="needs a point-cloud \\(PointNet\\) checkpoint"):
+        estimate_point_spectrum(model, data.vertices[0])
+
+
+# ------------------------------------------------------------- 6. matching
+def test_matching_a_shape_with_itself_is_the_identity(run):
+    _, data, model = run
+    row = data.test_row(0)
+    v, lam = data.vertices[row], data.evals[row]
+    perm = np.random.default_rng(1).permutation(len(v))
+    inverse = np.argsort(perm)
+    out = match_from_spectrum(model, v, lam, v[perm], lam, data.faces, inverse[data.faces],
+                              k0=8, k1=20)
+    assert np.mean(out["p2p"] == inverse) > 0.99
+
+
+# ------------------------------------------------------------- bad inputs
+def test_bad_inputs_name_the_input_and_the_fix(run, tmp_path):
+    _, data, model = run
+    with pytest.raises(FileNotFoundError, match="'nowhere.obj' does not exist"):
+        load_spectrum("nowhere.obj", K, data)
+    np.save(tmp_path / "short.npy", np.arange(1.0, K))
+    with pytest.raises(ValueError, match=f"short.npy: holds {K - 1} eigenvalues .*k={K}"):
+        load_spectrum(tmp_path / "short.npy", K)
+    with pytest.raises(ValueError, match="the model maps k=6"):
+        decode_spectrum(model, np.arange(1.0, 4.0))
+    with pytest.raises(ValueError, match="test:99 is out of range"):
+        load_spectrum("test:99", K, data)
+    low = trimesh.creation.icosphere(subdivisions=1)
+    save_mesh(tmp_path / "low.ply", low.vertices, low.faces)
+    with pytest.raises(ValueError, match="training connectivity \\(162 vertices\\)"):
+        load_shape(tmp_path / "low.ply", "mesh", 162, data)
+
+
+# ------------------------------------------------------------- entry point
+@pytest.mark.parametrize(
+    "app, options",
+    [
+        ("shape_from_spectrum", {"input": "test:1", "decimate": 60, "truth": None}),
+        ("style_transfer", {"style": "test:0", "pose": "test:1", "decimate": None, "w": 0.1,
+                            "steps": 20, "lr": 0.01, "weighting": "std", "optimizer": "adam",
+                            "evaluate_pairs": 0, "seed": 0}),
+        ("exploration", {"inputs": ["test:0", "test:1", "test:2", "test:3"],
+                         "decimate": [60, 70, 80, 90], "n": 2, "spaces": ["latent"],
+                         "path_steps": 2}),
+        ("editing", {"input": "test:0", "decimate": None, "preset": "band_pass", "n": 3,
+                     "gain": 1.2, "bands": [], "order": "sort", "sweep_gains": [0.9, 1.1]}),
+        ("matching", {"a": "test:0", "b": "test:1", "labels": None, "k0": 8, "k1": 16,
+                      "icp_iterations": 10, "evaluate_ict": None}),
+    ],
+)
+def test_apply_writes_meshes_figures_and_numbers(run, tmp_path, app, options):
+    root, _, _ = run
+    cfg = OmegaConf.create({"ckpt_path": str(root / "checkpoints" / "last.ckpt"),
+                            "data_path": None, "app": {"name": app, **options}})
+    paths = apply(cfg, tmp_path)
+    suffixes = {p.suffix for p in paths}
+    assert {".ply", ".png", ".json"} <= suffixes and all(p.is_file() for p in paths)
+    numbers = json.loads(paths[-1].read_text())
+    assert numbers["app"] == app
+    if app == "exploration":
+        assert numbers["corner_max_deviation_latent"] < 1e-5
