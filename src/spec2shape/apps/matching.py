@@ -153,7 +153,11 @@ def icp_match(vertices_a, vertices_b, iterations: int = 100) -> tuple[np.ndarray
     import trimesh
 
     va, vb = np.asarray(vertices_a, np.float64), np.asarray(vertices_b, np.float64)
+    for name, x in (("A", va), ("B", vb)):
+        if x.ndim != 2 or x.shape[1] != 3 or len(x) < 3 or not np.isfinite(x).all():
+            raise ValueError(f"ICP: shape {name} must be (n >= 3, 3) finite points, got {x.shape}.")
+    # threshold=-inf: exactly `iterations` steps (trimesh stops early on a cost plateau).
     matrix, aligned, _ = trimesh.registration.icp(
-        va, vb, max_iterations=int(iterations), threshold=0.0, reflection=False, scale=False
+        va, vb, max_iterations=int(iterations), threshold=-np.inf, reflection=False, scale=False
     )
     return _nn(vb, aligned), matrix

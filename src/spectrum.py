@@ -1,0 +1,13 @@
+"""Eigenvalues of mesh files: ``python src/spectrum.py mesh.obj --k 30 [--order 3]``.
+
+Writes ``<name>.evals.npy`` / ``.txt`` (see spec2shape.apps.spectrum_tool) and prints the paths.
+"""
+
+import logging
+
+from spec2shape.apps.spectrum_tool import main
+
+if __name__ == "__main__":
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    for path in main():
+        print(path)
