@@ -60,7 +60,7 @@ def estimate_point_spectrum(
     for method in methods:
         try:
             spectra[method] = point_cloud_spectrum(pts, k=k, method=method, normalize=normalize)
-        except (ValueError, RuntimeError) as err:
+        except (ValueError, RuntimeError, ImportError) as err:
             log.warning("%s estimate failed: %s", method, err)
             spectra[method] = None
     out = {"spectra": spectra}
