@@ -60,8 +60,9 @@ def run(tmp_path_factory):
     vertices = axes[:, None, :] * ico.vertices[None]
     evals = np.stack([mesh_spectrum(v, ico.faces, k=K) for v in vertices])
     split = ["train"] * 30 + ["test"] * 6
-    path = write_dataset(root / "ellipsoids.h5", vertices=vertices, faces=ico.faces, K=K,
-                         split=split, evals=evals)
+    write_dataset(
+        root / "ellipsoids.h5", vertices=vertices, faces=ico.faces, K=K, split=split, evals=evals
+    )
     torch.manual_seed(0)
     model = _model(len(ico.vertices))
     train = torch.as_tensor(vertices[:30], dtype=torch.float32)
@@ -83,8 +84,11 @@ def run(tmp_path_factory):
     cfg = {
         "paths": {"data_dir": str(root)},
         "model": {"_target_": "spec2shape.models.spectral_ae.SpectralAutoencoder", "k": K},
-        "data": {"_target_": "spec2shape.data.datamodules.SpectralDataModule",
-                 "path": "${paths.data_dir}/ellipsoids.h5", "k": "${model.k}"},
+        "data": {
+            "_target_": "spec2shape.data.datamodules.SpectralDataModule",
+            "path": "${paths.data_dir}/ellipsoids.h5",
+            "k": "${model.k}",
+        },
     }
     (root / ".hydra").mkdir()
     OmegaConf.save(OmegaConf.create(cfg), root / ".hydra" / "config.yaml")
@@ -96,8 +100,10 @@ def run(tmp_path_factory):
 def test_shape_from_spectrum_beats_the_mean_and_reports_fem(run):
     _, data, model = run
     test = data.rows("test")
-    errors = [((decode_spectrum(model, data.evals[r]) - data.vertices[r]) ** 2).sum(1).mean()
-              for r in test]
+    errors = [
+        ((decode_spectrum(model, data.evals[r]) - data.vertices[r]) ** 2).sum(1).mean()
+        for r in test
+    ]
     mean_shape = data.train_vertices().mean(0)
     baseline = [((mean_shape - data.vertices[r]) ** 2).sum(1).mean() for r in test]
     assert np.mean(errors) < 0.5 * np.mean(baseline)
@@ -195,8 +201,9 @@ def test_matching_a_shape_with_itself_is_the_identity(run):
     v, lam = data.vertices[row], data.evals[row]
     perm = np.random.default_rng(1).permutation(len(v))
     inverse = np.argsort(perm)
-    out = match_from_spectrum(model, v, lam, v[perm], lam, data.faces, inverse[data.faces],
-                              k0=8, k1=20)
+    out = match_from_spectrum(
+        model, v, lam, v[perm], lam, data.faces, inverse[data.faces], k0=8, k1=20
+    )
     assert np.mean(out["p2p"] == inverse) > 0.99
 
 
@@ -223,22 +230,67 @@ def test_bad_inputs_name_the_input_and_the_fix(run, tmp_path):
     "app, options",
     [
         ("shape_from_spectrum", {"input": "test:1", "decimate": 60, "truth": None}),
-        ("style_transfer", {"style": "test:0", "pose": "test:1", "decimate": None, "w": 0.1,
-                            "steps": 20, "lr": 0.01, "weighting": "std", "optimizer": "adam",
-                            "evaluate_pairs": 0, "seed": 0}),
-        ("exploration", {"inputs": ["test:0", "test:1", "test:2", "test:3"],
-                         "decimate": [60, 70, 80, 90], "n": 2, "spaces": ["latent"],
-                         "path_steps": 2}),
-        ("editing", {"input": "test:0", "decimate": None, "preset": "band_pass", "n": 3,
-                     "gain": 1.2, "bands": [], "order": "sort", "sweep_gains": [0.9, 1.1]}),
-        ("matching", {"a": "test:0", "b": "test:1", "labels": None, "k0": 8, "k1": 16,
-                      "icp_iterations": 10, "evaluate_ict": None}),
+        (
+            "style_transfer",
+            {
+                "style": "test:0",
+                "pose": "test:1",
+                "decimate": None,
+                "w": 0.1,
+                "steps": 20,
+                "lr": 0.01,
+                "weighting": "std",
+                "optimizer": "adam",
+                "evaluate_pairs": 0,
+                "seed": 0,
+            },
+        ),
+        (
+            "exploration",
+            {
+                "inputs": ["test:0", "test:1", "test:2", "test:3"],
+                "decimate": [60, 70, 80, 90],
+                "n": 2,
+                "spaces": ["latent"],
+                "path_steps": 2,
+            },
+        ),
+        (
+            "editing",
+            {
+                "input": "test:0",
+                "decimate": None,
+                "preset": "band_pass",
+                "n": 3,
+                "gain": 1.2,
+                "bands": [],
+                "order": "sort",
+                "sweep_gains": [0.9, 1.1],
+            },
+        ),
+        (
+            "matching",
+            {
+                "a": "test:0",
+                "b": "test:1",
+                "labels": None,
+                "k0": 8,
+                "k1": 16,
+                "icp_iterations": 10,
+                "evaluate_ict": None,
+            },
+        ),
     ],
 )
 def test_apply_writes_meshes_figures_and_numbers(run, tmp_path, app, options):
     root, _, _ = run
-    cfg = OmegaConf.create({"ckpt_path": str(root / "checkpoints" / "last.ckpt"),
-                            "data_path": None, "app": {"name": app, **options}})
+    cfg = OmegaConf.create(
+        {
+            "ckpt_path": str(root / "checkpoints" / "last.ckpt"),
+            "data_path": None,
+            "app": {"name": app, **options},
+        }
+    )
     paths = apply(cfg, tmp_path)
     suffixes = {p.suffix for p in paths}
     assert {".ply", ".png", ".json"} <= suffixes and all(p.is_file() for p in paths)

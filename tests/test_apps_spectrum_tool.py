@@ -21,8 +21,19 @@ def test_sphere_eigenvalues_written_as_npy_and_txt(tmp_path):
     np.testing.assert_array_equal(npy, txt)
     exact = np.repeat([2.0, 6.0, 12.0], [3, 5, 7])
     np.testing.assert_allclose(npy, exact, rtol=2e-2)
-    area = main([str(tmp_path / "sphere.ply.gz"), "--k", "3", "--normalize", "area",
-                 "--format", "npy", "--out-dir", str(tmp_path / "a")])
+    area = main(
+        [
+            str(tmp_path / "sphere.ply.gz"),
+            "--k",
+            "3",
+            "--normalize",
+            "area",
+            "--format",
+            "npy",
+            "--out-dir",
+            str(tmp_path / "a"),
+        ]
+    )
     np.testing.assert_allclose(np.load(area[0]), 2.0 * 4 * np.pi, rtol=2e-2)
 
 

@@ -27,9 +27,15 @@ def tubes(tmp_path_factory):
     evals = np.sort(np.random.default_rng(0).uniform(1, 10, (n, K)), axis=1)  # stand-ins
     split = np.array(["train"] * 6 + ["test"] * (n - 6))
     path = write_dataset(
-        tmp_path_factory.mktemp("tubes") / "tubes.h5", vertices=data["vertices"],
-        faces=data["faces"], K=K, split=split, labels=data["labels"], factors=data["factors"],
-        evals=evals, attrs={"generator": GENERATOR, "parameters": {**asdict(cfg), "K": K}},
+        tmp_path_factory.mktemp("tubes") / "tubes.h5",
+        vertices=data["vertices"],
+        faces=data["faces"],
+        K=K,
+        split=split,
+        labels=data["labels"],
+        factors=data["factors"],
+        evals=evals,
+        attrs={"generator": GENERATOR, "parameters": {**asdict(cfg), "K": K}},
     )
     return RunData.open(path, K)
 
@@ -58,20 +64,32 @@ def test_evaluation_reports_errors_against_the_generator(tubes):
         decoder={"_target_": MLP + "MeshDecoder", **mesh, "hidden": [16]},
         pi={"_target_": MLP + "SpectralMLP", "in_features": K, "out_features": 3, "hidden": [8]},
         rho={"_target_": MLP + "SpectralMLP", "in_features": 3, "out_features": K, "hidden": [8]},
-        k=K, latent_dim=3, n_vertices=n, shape_normalization="vertex",
+        k=K,
+        latent_dim=3,
+        n_vertices=n,
+        shape_normalization="vertex",
     ).eval()
     out = evaluate_style_transfer(model, tubes, n_pairs=3, seed=1, steps=3)
     pairs = out["pairs"]
     style = tubes.labels["style"]
     assert all(style[s] != style[p] for s, p in pairs)
-    expected = [((tubes.vertices[p] - synthetic_tube(tubes, s, p)) ** 2).sum(1).mean()
-                for s, p in pairs]
+    expected = [
+        ((tubes.vertices[p] - synthetic_tube(tubes, s, p)) ** 2).sum(1).mean() for s, p in pairs
+    ]
     np.testing.assert_allclose(out["per_pair"]["shape_error/pose_input"], expected, rtol=1e-6)
     assert out["summary"]["shape_error/result"]["mean"] > 0
 
 
 def test_non_synthetic_data_is_refused(tubes):
-    other = RunData(tubes.path, tubes.vertices, tubes.faces, tubes.evals, tubes.splits,
-                    tubes.labels, {}, attrs={})
+    other = RunData(
+        tubes.path,
+        tubes.vertices,
+        tubes.faces,
+        tubes.evals,
+        tubes.splits,
+        tubes.labels,
+        {},
+        attrs={},
+    )
     with pytest.raises(ValueError, match="needs data=synthetic"):
         synthetic_tube(other, 0, 1)

@@ -102,7 +102,7 @@ class RunData:
 
     @classmethod
     def open(cls, path: str | os.PathLike, k: int) -> RunData:
-        """Read ``path`` (an HDF5 dataset of shapes in correspondence) with the first k eigenvalues."""
+        """Read ``path`` (HDF5, shapes in correspondence) with the first k eigenvalues."""
         with open_dataset(path) as ds:
             if not ds.shared_faces:
                 raise ValueError(
@@ -145,7 +145,9 @@ class RunData:
 
     def rows(self, split: str) -> np.ndarray:
         if split not in self.splits:
-            raise ValueError(f"{self.path}: no {split!r} split; the file has {sorted(self.splits)}.")
+            raise ValueError(
+                f"{self.path}: no {split!r} split; the file has {sorted(self.splits)}."
+            )
         return self.splits[split]
 
     def test_row(self, i: int) -> int:
@@ -238,8 +240,14 @@ def write_eigenvalues(path: str | os.PathLike, evals) -> Path:
     return path
 
 
-def load_spectrum(spec, k: int, data: RunData | None = None, *, order: int | None = None,
-                  normalize: str | None = None) -> Spectrum:
+def load_spectrum(
+    spec,
+    k: int,
+    data: RunData | None = None,
+    *,
+    order: int | None = None,
+    normalize: str | None = None,
+) -> Spectrum:
     """A spectrum input (mesh file, eigenvalue file or ``test:<i>``); see the module docstring.
 
     ``order``/``normalize`` default to the run data's (else 3 / "none"), so a mesh's spectrum
@@ -250,8 +258,9 @@ def load_spectrum(spec, k: int, data: RunData | None = None, *, order: int | Non
         if data is None:
             raise ValueError(f"input {spec!r} needs the run's dataset (a test-set index).")
         row = data.test_row(index)
-        return Spectrum(data.evals[row, :k].copy(), f"test:{index}", data.vertices[row],
-                        data.faces, row)
+        return Spectrum(
+            data.evals[row, :k].copy(), f"test:{index}", data.vertices[row], data.faces, row
+        )
     path = Path(str(spec))
     if not path.exists():
         raise FileNotFoundError(
@@ -269,8 +278,9 @@ def load_spectrum(spec, k: int, data: RunData | None = None, *, order: int | Non
     vertices, faces = load_mesh(path)
     order = order if order is not None else (data.order if data else 3)
     normalize = normalize if normalize is not None else (data.normalize if data else "none")
-    evals = mesh_spectrum(vertices, faces, k=k, order=order, normalize=normalize,
-                          component="largest")
+    evals = mesh_spectrum(
+        vertices, faces, k=k, order=order, normalize=normalize, component="largest"
+    )
     log.info("%s: %d vertices, λ1..λ%d computed (order %d)", path, len(vertices), k, order)
     return Spectrum(evals, path.name, vertices, faces)
 
@@ -300,7 +310,9 @@ def load_shape(spec, mode: str, n_vertices: int | None, data: RunData | None = N
         return data.vertices[row], data.faces, f"test:{index}"
     path = Path(str(spec))
     if not path.exists():
-        raise FileNotFoundError(f"shape input {spec!r} does not exist; pass a file or test:<index>.")
+        raise FileNotFoundError(
+            f"shape input {spec!r} does not exist; pass a file or test:<index>."
+        )
     if mode == "points":
         return load_points(path), None, path.name
     try:

@@ -18,8 +18,8 @@ lies close to its input, so nearest neighbours carry the correspondence over:
   removes the noise of the sparse pairs and recovers a smooth dense map.
 
 ZoomOut and the map conversions are pyFM's (PyPI ``pyfmaps``, Robin Magnet's maintained
-functional-maps package), the initial fit and the eigenbases ours. Labels or texture move through any point map by indexing:
-``labels_B = labels_A[T_BA]`` with ``T_BA`` the map from B to A.
+functional-maps package), the initial fit and the eigenbases ours. Labels or texture move
+through any point map by indexing: ``labels_B = labels_A[T_BA]`` with ``T_BA`` the map from B to A.
 
 Baseline (the paper's): rigid ICP, 100 iterations (``trimesh.registration.icp``: nearest
 neighbours + Kabsch), then nearest neighbours from the aligned A to B.

@@ -167,14 +167,29 @@ def ict_matching_set(
             target = int(n * rng.uniform(*resolution_range))
             meshes.append(remesh(shapes[j], model.faces, target, seed=seed + j))
         pairs.append(
-            MatchingPair(meshes[0][0], meshes[0][1], meshes[1][0], meshes[1][1],
-                         shapes[ia], shapes[ib], ia, ib)
+            MatchingPair(
+                meshes[0][0],
+                meshes[0][1],
+                meshes[1][0],
+                meshes[1][1],
+                shapes[ia],
+                shapes[ib],
+                ia,
+                ib,
+            )
         )
     return pairs
 
 
-def evaluate_matching(model, pairs: list[MatchingPair], template_faces, order: int = 3,
-                      normalize: str = "none", icp_iterations: int = 100, **options) -> dict:
+def evaluate_matching(
+    model,
+    pairs: list[MatchingPair],
+    template_faces,
+    order: int = 3,
+    normalize: str = "none",
+    icp_iterations: int = 100,
+    **options,
+) -> dict:
     """Geodesic errors of matching from spectrum and of the ICP baseline over ``pairs``.
 
     Returns a dict with per-method concatenated errors (``errors``), the cumulative curves
@@ -190,16 +205,33 @@ def evaluate_matching(model, pairs: list[MatchingPair], template_faces, order: i
     for i, pair in enumerate(pairs):
         lam_a = mesh_spectrum(pair.vertices_a, pair.faces_a, k=k, order=order, normalize=normalize)
         lam_b = mesh_spectrum(pair.vertices_b, pair.faces_b, k=k, order=order, normalize=normalize)
-        truth = ground_truth_map(template_faces, pair.template_a, pair.template_b,
-                                 pair.vertices_a, pair.vertices_b)
-        ours = match_from_spectrum(model, pair.vertices_a, lam_a, pair.vertices_b, lam_b,
-                                   pair.faces_a, pair.faces_b, **options)
+        truth = ground_truth_map(
+            template_faces, pair.template_a, pair.template_b, pair.vertices_a, pair.vertices_b
+        )
+        ours = match_from_spectrum(
+            model,
+            pair.vertices_a,
+            lam_a,
+            pair.vertices_b,
+            lam_b,
+            pair.faces_a,
+            pair.faces_b,
+            **options,
+        )
         icp, _ = icp_match(pair.vertices_a, pair.vertices_b, icp_iterations)
-        for name, p2p in (("ours", ours["p2p"]), ("ours_template_nn", ours["template_p2p"]),
-                          ("icp", icp)):
+        for name, p2p in (
+            ("ours", ours["p2p"]),
+            ("ours_template_nn", ours["template_p2p"]),
+            ("icp", icp),
+        ):
             errors[name].append(geodesic_errors(pair.vertices_b, pair.faces_b, p2p, truth))
-        log.info("pair %d/%d: mean geodesic error ours %.4f, ICP %.4f", i + 1, len(pairs),
-                 errors["ours"][-1].mean(), errors["icp"][-1].mean())
+        log.info(
+            "pair %d/%d: mean geodesic error ours %.4f, ICP %.4f",
+            i + 1,
+            len(pairs),
+            errors["ours"][-1].mean(),
+            errors["icp"][-1].mean(),
+        )
     errors = {name: np.concatenate(v) for name, v in errors.items()}
     return {
         "errors": errors,

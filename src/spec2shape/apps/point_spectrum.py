@@ -53,7 +53,9 @@ def estimate_point_spectrum(
             "model=pointnet data.mode=points."
         )
     if model.rho is None:
-        raise ValueError("this checkpoint has no ρ (model.use_rho=false): it cannot estimate spectra.")
+        raise ValueError(
+            "this checkpoint has no ρ (model.use_rho=false): it cannot estimate spectra."
+        )
     pts = np.asarray(points, dtype=np.float64)
     k = int(model.hparams.k)
     spectra = {"ours": encode_shape(model, pts)[1]}

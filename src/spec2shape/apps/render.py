@@ -171,7 +171,9 @@ def plot_curves(
     return path
 
 
-def plot_spectra(path: str | Path, spectra: dict[str, np.ndarray], title: str | None = None) -> Path:
+def plot_spectra(
+    path: str | Path, spectra: dict[str, np.ndarray], title: str | None = None
+) -> Path:
     """λ_i against i for named spectra (input, ρ of the result, FEM of the decoded mesh, …)."""
     curves = {
         name: (np.arange(1, len(ev) + 1), np.asarray(ev, dtype=np.float64))

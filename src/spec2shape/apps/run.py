@@ -69,16 +69,23 @@ class Context:
             if s.vertices is None:
                 raise ValueError(f"{name}={spec!r}: decimate needs a mesh input, not eigenvalues.")
             v, f = decimate(s.vertices, s.faces, int(decimate_to), source=str(spec))
-            evals = mesh_spectrum(v, f, k=self.k, order=self.data.order,
-                                  normalize=self.data.normalize, component="largest")
+            evals = mesh_spectrum(
+                v,
+                f,
+                k=self.k,
+                order=self.data.order,
+                normalize=self.data.normalize,
+                component="largest",
+            )
             s = Spectrum(evals, f"{s.name} decimated to {len(v)} vertices", v, f, s.row)
         return s
 
     def fem(self, vertices) -> np.ndarray | None:
         if self.faces is None:
             return None
-        return recomputed_spectrum(vertices, self.faces, self.k, self.data.order,
-                                   self.data.normalize)
+        return recomputed_spectrum(
+            vertices, self.faces, self.k, self.data.order, self.data.normalize
+        )
 
 
 def _distance(pred, truth, mode: str) -> np.ndarray:
@@ -111,8 +118,9 @@ def run_shape_from_spectrum(ctx: Context, cfg: DictConfig) -> dict:
     truth = ctx.data.vertices[s.row] if s.row is not None else None
     if cfg.get("truth"):
         truth = load_shape(cfg.truth, "mesh", ctx.data.vertices.shape[1], ctx.data)[0]
-    nn_row = int(ctx.data.rows("train")[nearest_neighbor_spectrum(ctx.data.train_evals(),
-                                                                  s.evals[None])[0]])
+    nn_row = int(
+        ctx.data.rows("train")[nearest_neighbor_spectrum(ctx.data.train_evals(), s.evals[None])[0]]
+    )
     nn_shape = ctx.data.vertices[nn_row]
     if s.vertices is not None:
         ctx.out.mesh("input", s.vertices, s.faces)
@@ -132,19 +140,35 @@ def run_shape_from_spectrum(ctx: Context, cfg: DictConfig) -> dict:
         numbers["shape_error"] = _mse(res["vertices"], truth, mode)
         numbers["shape_error_nn"] = _mse(nn_shape, truth, "mesh")
         panels += [
-            Panel(f"D(π(λ)) err {numbers['shape_error']:.3g}", res["vertices"], ctx.faces,
-                  _distance(res["vertices"], truth, mode)),
-            Panel(f"NN baseline err {numbers['shape_error_nn']:.3g}", nn_shape,
-                  ctx.data.faces, _distance(nn_shape, truth, "mesh")),
+            Panel(
+                f"D(π(λ)) err {numbers['shape_error']:.3g}",
+                res["vertices"],
+                ctx.faces,
+                _distance(res["vertices"], truth, mode),
+            ),
+            Panel(
+                f"NN baseline err {numbers['shape_error_nn']:.3g}",
+                nn_shape,
+                ctx.data.faces,
+                _distance(nn_shape, truth, "mesh"),
+            ),
             Panel("ground truth", truth, ctx.data.faces),
         ]
     else:
-        panels += [Panel("D(π(λ))", res["vertices"], ctx.faces),
-                   Panel("NN baseline", nn_shape, ctx.data.faces)]
+        panels += [
+            Panel("D(π(λ))", res["vertices"], ctx.faces),
+            Panel("NN baseline", nn_shape, ctx.data.faces),
+        ]
     render_panels(ctx.out.path("panel.png"), panels)
-    plot_spectra(ctx.out.path("spectra.png"), {
-        "input λ": s.evals, "ρ(E(D(π(λ))))": res["rho"], "FEM of D(π(λ))": res["fem"],
-        "NN baseline": ctx.data.evals[nn_row]})
+    plot_spectra(
+        ctx.out.path("spectra.png"),
+        {
+            "input λ": s.evals,
+            "ρ(E(D(π(λ))))": res["rho"],
+            "FEM of D(π(λ))": res["fem"],
+            "NN baseline": ctx.data.evals[nn_row],
+        },
+    )
     return numbers
 
 
@@ -154,28 +178,45 @@ def run_style_transfer(ctx: Context, cfg: DictConfig) -> dict:
     numbers: dict = {"options": options}
     if cfg.get("style") is not None and cfg.get("pose") is not None:
         style = ctx.spectrum(cfg.style, cfg.get("decimate"), "app.style")
-        pose, pose_faces, pose_name = load_shape(cfg.pose, ctx.run.mode,
-                                                 ctx.data.vertices.shape[1], ctx.data)
+        pose, pose_faces, pose_name = load_shape(
+            cfg.pose, ctx.run.mode, ctx.data.vertices.shape[1], ctx.data
+        )
         res = style_transfer.style_transfer(ctx.model, style.evals, pose, **options)
         fem = ctx.fem(res.vertices)
-        pose_fem = None if pose_faces is None else mesh_spectrum(
-            pose, pose_faces, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize)
+        pose_fem = (
+            None
+            if pose_faces is None
+            else mesh_spectrum(
+                pose, pose_faces, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize
+            )
+        )
         pose_spec = pose_fem if pose_fem is not None else res.pose_rho
-        numbers.update({
-            "style": style.name, "pose": pose_name,
-            "distance_style_to_pose": spectral_error(pose_spec, style.evals),
-            "distance_style_to_result_rho": spectral_error(res.rho, style.evals),
-            "objective_start": res.objective[0], "objective_end": res.objective[-1],
-        })
-        _err(numbers, "distance_style_to_result_fem",
-             None if fem is None else spectral_error(fem, style.evals))
+        numbers.update(
+            {
+                "style": style.name,
+                "pose": pose_name,
+                "distance_style_to_pose": spectral_error(pose_spec, style.evals),
+                "distance_style_to_result_rho": spectral_error(res.rho, style.evals),
+                "objective_start": res.objective[0],
+                "objective_end": res.objective[-1],
+            }
+        )
+        _err(
+            numbers,
+            "distance_style_to_result_fem",
+            None if fem is None else spectral_error(fem, style.evals),
+        )
         ctx.out.mesh("result", res.vertices, ctx.faces)
         ctx.out.mesh("pose", pose, pose_faces)
         if style.vertices is not None:
             ctx.out.mesh("style", style.vertices, style.faces)
         truth = None
-        rows = (style.row, load_spectrum(cfg.pose, ctx.k, ctx.data).row
-                if str(cfg.pose).startswith("test:") else None)
+        rows = (
+            style.row,
+            load_spectrum(cfg.pose, ctx.k, ctx.data).row
+            if str(cfg.pose).startswith("test:")
+            else None,
+        )
         if None not in rows and ctx.data.attrs.get("generator") == style_eval.GENERATOR:
             truth = style_eval.synthetic_tube(ctx.data, *rows)
             ctx.out.mesh("ground_truth", truth, ctx.data.faces)
@@ -183,34 +224,54 @@ def run_style_transfer(ctx: Context, cfg: DictConfig) -> dict:
             numbers["shape_error_pose_input"] = _mse(pose, truth, ctx.run.mode)
         panels = [p for p in [_input_panel(f"style ({style.name})", style)] if p]
         panels.append(Panel(f"pose ({pose_name})", pose, pose_faces))
-        panels.append(Panel("result D(v*)", res.vertices, ctx.faces,
-                            None if truth is None else _distance(res.vertices, truth, "mesh")))
+        panels.append(
+            Panel(
+                "result D(v*)",
+                res.vertices,
+                ctx.faces,
+                None if truth is None else _distance(res.vertices, truth, "mesh"),
+            )
+        )
         if truth is not None:
             panels.append(Panel("ground truth", truth, ctx.data.faces))
         render_panels(ctx.out.path("panel.png"), panels)
-        plot_spectra(ctx.out.path("spectra.png"), {
-            "style λ": style.evals, "pose": pose_spec, "ρ(v*)": res.rho, "FEM of D(v*)": fem})
-        plot_curves(ctx.out.path("objective.png"),
-                    {"Eq. 8": (np.arange(len(res.objective)), res.objective)},
-                    "step", "objective", logy=True)
+        plot_spectra(
+            ctx.out.path("spectra.png"),
+            {"style λ": style.evals, "pose": pose_spec, "ρ(v*)": res.rho, "FEM of D(v*)": fem},
+        )
+        plot_curves(
+            ctx.out.path("objective.png"),
+            {"Eq. 8": (np.arange(len(res.objective)), res.objective)},
+            "step",
+            "objective",
+            logy=True,
+        )
     n_pairs = int(cfg.get("evaluate_pairs") or 0)
     if n_pairs:
-        ev = style_eval.evaluate_style_transfer(ctx.model, ctx.data, n_pairs,
-                                                seed=int(cfg.seed), **options)
+        ev = style_eval.evaluate_style_transfer(
+            ctx.model, ctx.data, n_pairs, seed=int(cfg.seed), **options
+        )
         numbers["synthetic_evaluation"] = {"n_pairs": n_pairs, **ev["summary"]}
         ctx.out.array("evaluation_pairs", ev["pairs"])
         per = ev["per_pair"]
         names = [n for n in per if n.startswith("shape_error/")]
         curves = {n.split("/")[1]: (np.arange(1, n_pairs + 1), np.sort(per[n])) for n in names}
-        plot_curves(ctx.out.path("evaluation_shape_errors.png"), curves, "pair (sorted)",
-                    "mean squared vertex error", logy=True)
+        plot_curves(
+            ctx.out.path("evaluation_shape_errors.png"),
+            curves,
+            "pair (sorted)",
+            "mean squared vertex error",
+            logy=True,
+        )
     return numbers
 
 
 def run_exploration(ctx: Context, cfg: DictConfig) -> dict:
     """Application 3: bilinear grids (latent, eigenvalues) of four inputs, a two-shape path."""
     if len(cfg.inputs) != 4:
-        raise ValueError(f"app.inputs needs 4 shapes/spectra (the grid corners), got {len(cfg.inputs)}.")
+        raise ValueError(
+            f"app.inputs needs 4 shapes/spectra (the grid corners), got {len(cfg.inputs)}."
+        )
     dec = list(cfg.get("decimate") or [None] * 4)
     spectra = [ctx.spectrum(spec, d, "app.inputs") for spec, d in zip(cfg.inputs, dec, strict=True)]
     lam = np.stack([s.evals for s in spectra])
@@ -223,17 +284,26 @@ def run_exploration(ctx: Context, cfg: DictConfig) -> dict:
             for j in range(n):
                 ctx.out.mesh(f"grid_{space}/r{i}_c{j}", grid[i, j], ctx.faces)
         idx = [(0, 0), (0, n - 1), (n - 1, 0), (n - 1, n - 1)]
-        numbers[f"corner_max_deviation_{space}"] = float(max(
-            np.abs(grid[a, b] - corners[c]).max() for c, (a, b) in enumerate(idx)))
+        numbers[f"corner_max_deviation_{space}"] = float(
+            max(np.abs(grid[a, b] - corners[c]).max() for c, (a, b) in enumerate(idx))
+        )
         panels = [Panel(f"({i},{j})", grid[i, j], ctx.faces) for i in range(n) for j in range(n)]
-        render_panels(ctx.out.path(f"grid_{space}.png"), panels, ncols=n,
-                      title=f"bilinear interpolation in {space} space", panel_size=1.8)
+        render_panels(
+            ctx.out.path(f"grid_{space}.png"),
+            panels,
+            ncols=n,
+            title=f"bilinear interpolation in {space} space",
+            panel_size=1.8,
+        )
     path = exploration.explore_path(ctx.model, lam[0], lam[1], int(cfg.path_steps), "latent")
     for t, shape in enumerate(path):
         ctx.out.mesh(f"path/step{t}", shape, ctx.faces)
-    render_panels(ctx.out.path("path.png"),
-                  [Panel(f"t={t / (len(path) - 1):.2f}", x, ctx.faces) for t, x in enumerate(path)],
-                  title="linear path in latent space", panel_size=1.8)
+    render_panels(
+        ctx.out.path("path.png"),
+        [Panel(f"t={t / (len(path) - 1):.2f}", x, ctx.faces) for t, x in enumerate(path)],
+        title="linear path in latent space",
+        panel_size=1.8,
+    )
     inputs = [p for s in spectra if (p := _input_panel(s.name, s))]
     if inputs:
         render_panels(ctx.out.path("inputs.png"), inputs, title="grid corners (inputs)")
@@ -260,39 +330,62 @@ def run_editing(ctx: Context, cfg: DictConfig) -> dict:
     ctx.out.mesh("unedited", base["vertices"], ctx.faces)
     ctx.out.mesh("edited", edit["vertices"], ctx.faces)
     numbers = {
-        "input": s.name, "bands": [list(b) if isinstance(b, tuple) else
-                                   [b.start, b.stop, b.gain] for b in bands],
-        "mu": edit["mu"], "rho_of_result": edit["rho"],
-        "error_rho_vs_mu": edit["error_rho"], "error_rho_vs_unedited": edit["error_unedited"],
-        "max_displacement": float(np.linalg.norm(edit["vertices"] - base["vertices"], axis=1).max()),
+        "input": s.name,
+        "bands": [list(b) if isinstance(b, tuple) else [b.start, b.stop, b.gain] for b in bands],
+        "mu": edit["mu"],
+        "rho_of_result": edit["rho"],
+        "error_rho_vs_mu": edit["error_rho"],
+        "error_rho_vs_unedited": edit["error_unedited"],
+        "max_displacement": float(
+            np.linalg.norm(edit["vertices"] - base["vertices"], axis=1).max()
+        ),
     }
     _err(numbers, "error_fem_vs_mu", None if fem is None else spectral_error(fem, edit["mu"]))
-    render_panels(ctx.out.path("panel.png"), [
-        Panel("D(π(λ))", base["vertices"], ctx.faces),
-        Panel("D(π(μ)), displacement", edit["vertices"], ctx.faces,
-              np.linalg.norm(edit["vertices"] - base["vertices"], axis=1)),
-    ], value_label="displacement from D(π(λ))")
-    plot_spectra(ctx.out.path("spectra.png"), {
-        "λ": s.evals, "μ (edited)": edit["mu"], "ρ(E(D(π(μ))))": edit["rho"],
-        "FEM of D(π(μ))": fem})
+    render_panels(
+        ctx.out.path("panel.png"),
+        [
+            Panel("D(π(λ))", base["vertices"], ctx.faces),
+            Panel(
+                "D(π(μ)), displacement",
+                edit["vertices"],
+                ctx.faces,
+                np.linalg.norm(edit["vertices"] - base["vertices"], axis=1),
+            ),
+        ],
+        value_label="displacement from D(π(λ))",
+    )
+    plot_spectra(
+        ctx.out.path("spectra.png"),
+        {
+            "λ": s.evals,
+            "μ (edited)": edit["mu"],
+            "ρ(E(D(π(μ))))": edit["rho"],
+            "FEM of D(π(μ))": fem,
+        },
+    )
     gains = list(cfg.get("sweep_gains") or [])
     if gains and bands:
         first = bands[0] if isinstance(bands[0], editing.Band) else editing.Band(*bands[0])
         sel = slice(first.start - 1, first.stop)
         realised = {"ρ(E(D(π(μ))))": [], "FEM of D(π(μ))": []}
         for g in gains:
-            e = editing.decode_edit(ctx.model, s.evals, [(first.start, first.stop, g)],
-                                    order="keep")
+            e = editing.decode_edit(
+                ctx.model, s.evals, [(first.start, first.stop, g)], order="keep"
+            )
             f = ctx.fem(e["vertices"])
             realised["ρ(E(D(π(μ))))"].append(float(np.mean(e["rho"][sel] / base["rho"][sel])))
             realised["FEM of D(π(μ))"].append(
-                np.nan if f is None else float(np.mean(f[sel] / ctx.fem(base["vertices"])[sel])))
-        numbers["gain_sweep"] = {"band": [first.start, first.stop], "requested": gains,
-                                 **realised}
+                np.nan if f is None else float(np.mean(f[sel] / ctx.fem(base["vertices"])[sel]))
+            )
+        numbers["gain_sweep"] = {"band": [first.start, first.stop], "requested": gains, **realised}
         curves = {name: (np.asarray(gains), np.asarray(v)) for name, v in realised.items()}
         curves["requested"] = (np.asarray(gains), np.asarray(gains))
-        plot_curves(ctx.out.path("gain_sweep.png"), curves, "requested gain on the band",
-                    "realised gain (mean ratio to D(π(λ))'s)")
+        plot_curves(
+            ctx.out.path("gain_sweep.png"),
+            curves,
+            "requested gain on the band",
+            "realised gain (mean ratio to D(π(λ))'s)",
+        )
     return numbers
 
 
@@ -309,8 +402,9 @@ def run_point_spectrum(ctx: Context, cfg: DictConfig) -> dict:
         reference = load_spectrum(cfg.input, ctx.k, ctx.data).evals
     if cfg.get("reference"):
         reference = load_spectrum(cfg.reference, ctx.k, ctx.data).evals
-    res = point_spectrum.estimate_point_spectrum(ctx.model, pts, tuple(cfg.methods), reference,
-                                                 ctx.data.normalize)
+    res = point_spectrum.estimate_point_spectrum(
+        ctx.model, pts, tuple(cfg.methods), reference, ctx.data.normalize
+    )
     ctx.out.mesh("points", pts)
     for method, ev in res["spectra"].items():
         if ev is not None:
@@ -337,8 +431,9 @@ def run_matching(ctx: Context, cfg: DictConfig) -> dict:
         a, b = shapes
         opts = {"k0": int(cfg.k0), "k1": int(cfg.k1)}
         # Texture transfer A → B needs the map B → A.
-        res = matching.match_from_spectrum(ctx.model, b.vertices, b.evals, a.vertices, a.evals,
-                                           b.faces, a.faces, **opts)
+        res = matching.match_from_spectrum(
+            ctx.model, b.vertices, b.evals, a.vertices, a.evals, b.faces, a.faces, **opts
+        )
         icp, _ = matching.icp_match(b.vertices, a.vertices, int(cfg.icp_iterations))
         colors = (a.vertices - a.vertices.min(0)) / np.ptp(a.vertices, axis=0).clip(1e-12)
         ctx.out.mesh("a", a.vertices, a.faces)
@@ -347,47 +442,83 @@ def run_matching(ctx: Context, cfg: DictConfig) -> dict:
         ctx.out.mesh("decoded_b", res["decoded_a"], ctx.faces)
         ctx.out.array("map_b_to_a", res["p2p"])
         ctx.out.array("map_b_to_a_icp", icp)
-        panels = [Panel(f"A ({a.name})", a.vertices, a.faces, colors=colors),
-                  Panel("B, ours", b.vertices, b.faces, colors=colors[res["p2p"]]),
-                  Panel("B, ICP + NN", b.vertices, b.faces, colors=colors[icp])]
+        panels = [
+            Panel(f"A ({a.name})", a.vertices, a.faces, colors=colors),
+            Panel("B, ours", b.vertices, b.faces, colors=colors[res["p2p"]]),
+            Panel("B, ICP + NN", b.vertices, b.faces, colors=colors[icp]),
+        ]
         if cfg.get("labels"):
             labels = np.load(cfg.labels)
             if labels.shape[0] != len(a.vertices):
-                raise ValueError(f"{cfg.labels}: {labels.shape[0]} labels for {len(a.vertices)} "
-                                 "vertices of app.a; give one label per vertex of A.")
+                raise ValueError(
+                    f"{cfg.labels}: {labels.shape[0]} labels for {len(a.vertices)} "
+                    "vertices of app.a; give one label per vertex of A."
+                )
             ctx.out.array("labels_b", labels[res["p2p"]])
         render_panels(ctx.out.path("transfer.png"), panels, title="coordinate texture A → B")
         numbers.update({"a": a.name, "b": b.name, "n_a": len(a.vertices), "n_b": len(b.vertices)})
     if cfg.get("evaluate_ict"):
         from . import matching_eval
 
-        pairs = matching_eval.ict_matching_set(cfg.evaluate_ict, ctx.data, int(cfg.n_pairs),
-                                               float(cfg.identity_scale), int(cfg.seed))
-        ev = matching_eval.evaluate_matching(ctx.model, pairs, ctx.data.faces, ctx.data.order,
-                                             ctx.data.normalize, int(cfg.icp_iterations),
-                                             k0=int(cfg.k0), k1=int(cfg.k1))
+        pairs = matching_eval.ict_matching_set(
+            cfg.evaluate_ict, ctx.data, int(cfg.n_pairs), float(cfg.identity_scale), int(cfg.seed)
+        )
+        ev = matching_eval.evaluate_matching(
+            ctx.model,
+            pairs,
+            ctx.data.faces,
+            ctx.data.order,
+            ctx.data.normalize,
+            int(cfg.icp_iterations),
+            k0=int(cfg.k0),
+            k1=int(cfg.k1),
+        )
         numbers["ict_evaluation"] = {
-            "n_pairs": len(pairs), "identity_scale": float(cfg.identity_scale),
-            "percent_under": ev["percent_under"], "mean_error": ev["mean_error"],
-            "curves": ev["curves"], "thresholds": ev["thresholds"]}
-        plot_curves(ctx.out.path("geodesic_error_curve.png"),
-                    {name: (ev["thresholds"], 100 * c) for name, c in ev["curves"].items()},
-                    "geodesic error / √area", "% of correspondences",
-                    title=f"ICT matching, {len(pairs)} pairs (Kim et al. 2011)")
+            "n_pairs": len(pairs),
+            "identity_scale": float(cfg.identity_scale),
+            "percent_under": ev["percent_under"],
+            "mean_error": ev["mean_error"],
+            "curves": ev["curves"],
+            "thresholds": ev["thresholds"],
+        }
+        plot_curves(
+            ctx.out.path("geodesic_error_curve.png"),
+            {name: (ev["thresholds"], 100 * c) for name, c in ev["curves"].items()},
+            "geodesic error / √area",
+            "% of correspondences",
+            title=f"ICT matching, {len(pairs)} pairs (Kim et al. 2011)",
+        )
         p = pairs[0]
-        lam = [mesh_spectrum(v, f, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize)
-               for v, f in ((p.vertices_b, p.faces_b), (p.vertices_a, p.faces_a))]
-        res = matching.match_from_spectrum(ctx.model, p.vertices_b, lam[0], p.vertices_a, lam[1],
-                                           p.faces_b, p.faces_a, k0=int(cfg.k0), k1=int(cfg.k1))
+        lam = [
+            mesh_spectrum(v, f, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize)
+            for v, f in ((p.vertices_b, p.faces_b), (p.vertices_a, p.faces_a))
+        ]
+        res = matching.match_from_spectrum(
+            ctx.model,
+            p.vertices_b,
+            lam[0],
+            p.vertices_a,
+            lam[1],
+            p.faces_b,
+            p.faces_a,
+            k0=int(cfg.k0),
+            k1=int(cfg.k1),
+        )
         icp, _ = matching.icp_match(p.vertices_b, p.vertices_a, int(cfg.icp_iterations))
         colors = (p.vertices_a - p.vertices_a.min(0)) / np.ptp(p.vertices_a, axis=0)
-        render_panels(ctx.out.path("ict_transfer.png"), [
-            Panel("A (remeshed)", p.vertices_a, p.faces_a, colors=colors),
-            Panel("B, ours", p.vertices_b, p.faces_b, colors=colors[res["p2p"]]),
-            Panel("B, ICP + NN", p.vertices_b, p.faces_b, colors=colors[icp])],
-            title="texture transfer through the map, ICT pair 0")
+        render_panels(
+            ctx.out.path("ict_transfer.png"),
+            [
+                Panel("A (remeshed)", p.vertices_a, p.faces_a, colors=colors),
+                Panel("B, ours", p.vertices_b, p.faces_b, colors=colors[res["p2p"]]),
+                Panel("B, ICP + NN", p.vertices_b, p.faces_b, colors=colors[icp]),
+            ],
+            title="texture transfer through the map, ICT pair 0",
+        )
     if not numbers:
-        raise ValueError("app=matching needs app.a and app.b, or app.evaluate_ict=<FaceXModel dir>.")
+        raise ValueError(
+            "app=matching needs app.a and app.b, or app.evaluate_ict=<FaceXModel dir>."
+        )
     return numbers
 
 
@@ -412,7 +543,12 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
     data = RunData.open(cfg.data_path, run.k) if cfg.get("data_path") else RunData.of_run(run)
     ctx = Context(run, data, Outputs(output_dir))
     numbers = APPS[name](ctx, cfg.app)
-    numbers = {"app": name, "ckpt_path": str(run.ckpt_path), "dataset": str(data.path),
-               "config": OmegaConf.to_container(cfg.app, resolve=True), **numbers}
+    numbers = {
+        "app": name,
+        "ckpt_path": str(run.ckpt_path),
+        "dataset": str(data.path),
+        "config": OmegaConf.to_container(cfg.app, resolve=True),
+        **numbers,
+    }
     ctx.out.json("numbers", numbers)
     return ctx.out.paths

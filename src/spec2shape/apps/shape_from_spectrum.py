@@ -107,7 +107,9 @@ def super_resolve(model, evals, faces, order: int = 3, normalize: str = "none") 
     lam = check_spectrum(model, evals)[0]
     vertices = decode_spectrum(model, lam)
     _, rho = encode_shape(model, vertices) if model.rho is not None else (None, None)
-    fem = None if faces is None else recomputed_spectrum(vertices, faces, lam.size, order, normalize)
+    fem = (
+        None if faces is None else recomputed_spectrum(vertices, faces, lam.size, order, normalize)
+    )
     return {
         "vertices": vertices,
         "rho": rho,

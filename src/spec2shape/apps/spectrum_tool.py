@@ -30,14 +30,20 @@ def _stem(path: Path) -> str:
 
 
 def compute_file_spectrum(
-    path, k: int = 30, order: int = 3, normalize: str = "none", component: str = "error",
-    out_dir=None, formats=("npy", "txt"),
+    path,
+    k: int = 30,
+    order: int = 3,
+    normalize: str = "none",
+    component: str = "error",
+    out_dir=None,
+    formats=("npy", "txt"),
 ) -> list[Path]:
     """Spectrum of one mesh file written as ``<stem>.evals.<fmt>``; returns the written paths."""
     path = Path(path)
     vertices, faces = load_mesh(path)
-    evals = mesh_spectrum(vertices, faces, k=k, order=order, normalize=normalize,
-                          component=component)
+    evals = mesh_spectrum(
+        vertices, faces, k=k, order=order, normalize=normalize, component=component
+    )
     target = Path(out_dir) if out_dir else path.parent
     target.mkdir(parents=True, exist_ok=True)
     return [write_eigenvalues(target / f"{_stem(path)}.evals.{fmt}", evals) for fmt in formats]
@@ -48,15 +54,30 @@ def main(argv=None) -> list[Path]:
     parser.add_argument("meshes", nargs="+", help="mesh files (obj/ply/off/stl, optionally .gz)")
     parser.add_argument("--k", type=int, default=30, help="number of eigenvalues λ1..λk")
     parser.add_argument("--order", type=int, default=3, choices=(1, 2, 3), help="FEM order")
-    parser.add_argument("--normalize", default="none", choices=("none", "area"),
-                        help="'area': scale-invariant λ·A (ShapeDNA)")
-    parser.add_argument("--component", default="error", choices=("error", "largest"),
-                        help="several connected components: refuse, or keep the largest")
+    parser.add_argument(
+        "--normalize",
+        default="none",
+        choices=("none", "area"),
+        help="'area': scale-invariant λ·A (ShapeDNA)",
+    )
+    parser.add_argument(
+        "--component",
+        default="error",
+        choices=("error", "largest"),
+        help="several connected components: refuse, or keep the largest",
+    )
     parser.add_argument("--out-dir", default=None, help="default: next to each mesh")
     parser.add_argument("--format", nargs="+", default=["npy", "txt"], choices=("npy", "txt"))
     args = parser.parse_args(argv)
     written = []
     for mesh in args.meshes:
-        written += compute_file_spectrum(mesh, args.k, args.order, args.normalize,
-                                         args.component, args.out_dir, tuple(args.format))
+        written += compute_file_spectrum(
+            mesh,
+            args.k,
+            args.order,
+            args.normalize,
+            args.component,
+            args.out_dir,
+            tuple(args.format),
+        )
     return written

@@ -147,8 +147,11 @@ def evaluate_style_transfer(
     per_pair = {f"shape_error/{key}": np.asarray(v) for key, v in err.items()}
     per_pair.update({f"spectral_distance/{key}": np.asarray(v) for key, v in spec.items()})
     summary = {
-        name: {"mean": float(np.nanmean(v)), "std": float(np.nanstd(v)),
-               "median": float(np.nanmedian(v))}
+        name: {
+            "mean": float(np.nanmean(v)),
+            "std": float(np.nanstd(v)),
+            "median": float(np.nanmedian(v)),
+        }
         for name, v in per_pair.items()
     }
     wins = float(np.mean(per_pair["shape_error/result"] < per_pair["shape_error/pose_input"]))

@@ -107,8 +107,9 @@ def style_transfer(
         raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}.")
     if not (np.isfinite(w) and w >= 0) or steps < 0 or not lr > 0:
         raise ValueError(f"need w >= 0, steps >= 0, lr > 0; got w={w}, steps={steps}, lr={lr}.")
-    lam = torch.as_tensor(check_spectrum(model, style_evals, "style spectrum")[0],
-                          dtype=torch.float32)
+    lam = torch.as_tensor(
+        check_spectrum(model, style_evals, "style spectrum")[0], dtype=torch.float32
+    )
     scale = model.spectrum_std.detach() if weighting == "std" else torch.ones_like(lam)
     params = list(model.parameters())
     flags = [p.requires_grad for p in params]
