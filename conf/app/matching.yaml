@@ -13,3 +13,5 @@ evaluate_ict: null
 n_pairs: 20
 identity_scale: 1.5   # identity weights ~ N(0, s²); training uses 1.0
 seed: 2020
+# The same on remeshed pairs of the run's own test shapes (any dataset, e.g. synthetic):
+evaluate_dataset: false

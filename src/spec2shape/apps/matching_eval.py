@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 __all__ = [
     "MatchingPair",
     "cumulative_curve",
+    "dataset_matching_set",
     "evaluate_matching",
     "geodesic_errors",
     "ground_truth_map",
@@ -111,6 +112,40 @@ def cumulative_curve(errors, thresholds=THRESHOLDS) -> np.ndarray:
     """Fraction of errors ≤ ε for each threshold ε."""
     e = np.sort(np.asarray(errors).ravel())
     return np.searchsorted(e, np.asarray(thresholds), side="right") / max(e.size, 1)
+
+
+def _remeshed_pair(template_a, template_b, faces, ids, rng, resolution_range, seed):
+    meshes = []
+    for j, shape in zip(ids, (template_a, template_b), strict=True):
+        target = int(len(shape) * rng.uniform(*resolution_range))
+        meshes.append(remesh(shape, faces, target, seed=seed + int(j)))
+    (va, fa), (vb, fb) = meshes
+    return MatchingPair(va, fa, vb, fb, template_a, template_b, int(ids[0]), int(ids[1]))
+
+
+def dataset_matching_set(
+    data,
+    n_pairs: int = 10,
+    seed: int = 2020,
+    split: str = "test",
+    resolution_range: tuple[float, float] = (0.8, 1.0),
+) -> list[MatchingPair]:
+    """Pairs of distinct ``split`` shapes of the run's own dataset, remeshed as above.
+
+    The shapes come from the dataset's distribution (no larger spread); use it where no
+    generator is available (e.g. the synthetic tubes), :func:`ict_matching_set` for faces.
+    """
+    rows = data.rows(split)
+    rng = np.random.default_rng(seed)
+    pairs = []
+    for _ in range(n_pairs):
+        a, b = rng.choice(rows, size=2, replace=False)
+        pairs.append(
+            _remeshed_pair(
+                data.vertices[a], data.vertices[b], data.faces, (a, b), rng, resolution_range, seed
+            )
+        )
+    return pairs
 
 
 def ict_matching_set(

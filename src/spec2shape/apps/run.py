@@ -457,69 +457,74 @@ def run_matching(ctx: Context, cfg: DictConfig) -> dict:
             ctx.out.array("labels_b", labels[res["p2p"]])
         render_panels(ctx.out.path("transfer.png"), panels, title="coordinate texture A → B")
         numbers.update({"a": a.name, "b": b.name, "n_a": len(a.vertices), "n_b": len(b.vertices)})
-    if cfg.get("evaluate_ict"):
-        from . import matching_eval
+    if cfg.get("evaluate_ict") or cfg.get("evaluate_dataset"):
+        numbers.update(_evaluate_matching(ctx, cfg))
+    if not numbers:
+        raise ValueError(
+            "app=matching needs app.a and app.b, app.evaluate_ict=<FaceXModel dir> or "
+            "app.evaluate_dataset=true."
+        )
+    return numbers
 
+
+def _evaluate_matching(ctx: Context, cfg: DictConfig) -> dict:
+    """Geodesic-error curves, ours vs ICP, on remeshed pairs (ICT identities or test shapes)."""
+    from . import matching_eval
+
+    if cfg.get("evaluate_ict"):
         pairs = matching_eval.ict_matching_set(
             cfg.evaluate_ict, ctx.data, int(cfg.n_pairs), float(cfg.identity_scale), int(cfg.seed)
         )
-        ev = matching_eval.evaluate_matching(
-            ctx.model,
-            pairs,
-            ctx.data.faces,
-            ctx.data.order,
-            ctx.data.normalize,
-            int(cfg.icp_iterations),
-            k0=int(cfg.k0),
-            k1=int(cfg.k1),
-        )
-        numbers["ict_evaluation"] = {
+        label = f"ICT, identities ~ N(0, {float(cfg.identity_scale):g}²)"
+    else:
+        pairs = matching_eval.dataset_matching_set(ctx.data, int(cfg.n_pairs), int(cfg.seed))
+        label = "test shapes of the run's dataset"
+    opts = {"k0": int(cfg.k0), "k1": int(cfg.k1)}
+    ev = matching_eval.evaluate_matching(
+        ctx.model,
+        pairs,
+        ctx.data.faces,
+        ctx.data.order,
+        ctx.data.normalize,
+        int(cfg.icp_iterations),
+        **opts,
+    )
+    plot_curves(
+        ctx.out.path("geodesic_error_curve.png"),
+        {name: (ev["thresholds"], 100 * c) for name, c in ev["curves"].items()},
+        "geodesic error / √area",
+        "% of correspondences",
+        title=f"{len(pairs)} remeshed pairs, {label} (Kim et al. 2011)",
+    )
+    p = pairs[0]
+    lam = [
+        mesh_spectrum(v, f, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize)
+        for v, f in ((p.vertices_b, p.faces_b), (p.vertices_a, p.faces_a))
+    ]
+    res = matching.match_from_spectrum(
+        ctx.model, p.vertices_b, lam[0], p.vertices_a, lam[1], p.faces_b, p.faces_a, **opts
+    )
+    icp, _ = matching.icp_match(p.vertices_b, p.vertices_a, int(cfg.icp_iterations))
+    colors = (p.vertices_a - p.vertices_a.min(0)) / np.ptp(p.vertices_a, axis=0)
+    render_panels(
+        ctx.out.path("evaluation_transfer.png"),
+        [
+            Panel("A (remeshed)", p.vertices_a, p.faces_a, colors=colors),
+            Panel("B, ours", p.vertices_b, p.faces_b, colors=colors[res["p2p"]]),
+            Panel("B, ICP + NN", p.vertices_b, p.faces_b, colors=colors[icp]),
+        ],
+        title="texture transfer through the map, evaluation pair 0",
+    )
+    return {
+        "evaluation": {
+            "set": label,
             "n_pairs": len(pairs),
-            "identity_scale": float(cfg.identity_scale),
             "percent_under": ev["percent_under"],
             "mean_error": ev["mean_error"],
             "curves": ev["curves"],
             "thresholds": ev["thresholds"],
         }
-        plot_curves(
-            ctx.out.path("geodesic_error_curve.png"),
-            {name: (ev["thresholds"], 100 * c) for name, c in ev["curves"].items()},
-            "geodesic error / √area",
-            "% of correspondences",
-            title=f"ICT matching, {len(pairs)} pairs (Kim et al. 2011)",
-        )
-        p = pairs[0]
-        lam = [
-            mesh_spectrum(v, f, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize)
-            for v, f in ((p.vertices_b, p.faces_b), (p.vertices_a, p.faces_a))
-        ]
-        res = matching.match_from_spectrum(
-            ctx.model,
-            p.vertices_b,
-            lam[0],
-            p.vertices_a,
-            lam[1],
-            p.faces_b,
-            p.faces_a,
-            k0=int(cfg.k0),
-            k1=int(cfg.k1),
-        )
-        icp, _ = matching.icp_match(p.vertices_b, p.vertices_a, int(cfg.icp_iterations))
-        colors = (p.vertices_a - p.vertices_a.min(0)) / np.ptp(p.vertices_a, axis=0)
-        render_panels(
-            ctx.out.path("ict_transfer.png"),
-            [
-                Panel("A (remeshed)", p.vertices_a, p.faces_a, colors=colors),
-                Panel("B, ours", p.vertices_b, p.faces_b, colors=colors[res["p2p"]]),
-                Panel("B, ICP + NN", p.vertices_b, p.faces_b, colors=colors[icp]),
-            ],
-            title="texture transfer through the map, ICT pair 0",
-        )
-    if not numbers:
-        raise ValueError(
-            "app=matching needs app.a and app.b, or app.evaluate_ict=<FaceXModel dir>."
-        )
-    return numbers
+    }
 
 
 APPS = {
