@@ -135,6 +135,16 @@ def test_style_transfer_lowers_the_distance_to_the_style(run):
     assert out.objective[-1] < out.objective[0]
 
 
+def test_a_batch_of_pairs_is_solved_as_each_pair_alone(run):
+    _, data, model = run
+    rows = data.rows("test")
+    styles, poses = data.evals[rows[:3]], data.vertices[rows[3:6]]
+    batch = style_transfer(model, styles, poses, w=0.1, steps=30)
+    for i in range(3):
+        alone = style_transfer(model, styles[i], poses[i], w=0.1, steps=30)
+        np.testing.assert_allclose(batch.latent[i], alone.latent, atol=1e-5)
+
+
 # Adam's steps have size ~lr whatever the gradient's scale, so near the minimum it jitters by
 # a fraction of lr; L-BFGS converges to the minimiser itself.
 @pytest.mark.parametrize("optimizer, lr, atol", [("adam", 1e-2, 1e-3), ("lbfgs", 1.0, 1e-5)])

@@ -132,17 +132,20 @@ def evaluate_style_transfer(
     keys = ("result", "pose_input", "nn_baseline", "shape_from_spectrum")
     err = {key: [] for key in keys}
     spec = {key: [] for key in ("pose", "result_rho", "result_fem")}
-    for (s, p), j in zip(pairs, nn.tolist(), strict=True):
+    styles_lam = data.evals[[s for s, _ in pairs], :k]
+    poses = data.vertices[[p for _, p in pairs]]
+    out = style_transfer(model, styles_lam, poses, **options)  # all pairs in one batch
+    sfs = decode_spectrum(model, styles_lam)
+    for i, ((s, p), j) in enumerate(zip(pairs, nn.tolist(), strict=True)):
         truth = synthetic_tube(data, s, p)
-        lam = data.evals[s, :k]
-        out = style_transfer(model, lam, data.vertices[p], **options)
-        fem = recomputed_spectrum(out.vertices, data.faces, k, data.order, data.normalize)
-        err["result"].append(_mse(out.vertices, truth))
+        lam = styles_lam[i]
+        fem = recomputed_spectrum(out.vertices[i], data.faces, k, data.order, data.normalize)
+        err["result"].append(_mse(out.vertices[i], truth))
         err["pose_input"].append(_mse(data.vertices[p], truth))
         err["nn_baseline"].append(_mse(data.vertices[train_rows[j]], truth))
-        err["shape_from_spectrum"].append(_mse(decode_spectrum(model, lam), truth))
+        err["shape_from_spectrum"].append(_mse(sfs[i], truth))
         spec["pose"].append(spectral_error(data.evals[p, :k], lam))
-        spec["result_rho"].append(spectral_error(out.rho, lam))
+        spec["result_rho"].append(spectral_error(out.rho[i], lam))
         spec["result_fem"].append(np.nan if fem is None else spectral_error(fem, lam))
     per_pair = {f"shape_error/{key}": np.asarray(v) for key, v in err.items()}
     per_pair.update({f"spectral_distance/{key}": np.asarray(v) for key, v in spec.items()})

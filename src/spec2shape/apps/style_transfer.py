@@ -52,7 +52,9 @@ class StyleTransferResult:
     rho : (k,) float64, ρ(v*)
     pose_latent : (latent_dim,) float64, E(X_pose)
     pose_rho : (k,) float64, ρ(E(X_pose))
-    objective : (steps + 1,) float64, the objective at the start and after every step
+    objective : float64 array, the objective (summed over pairs) before every step and at the end
+
+    With B pairs every array but ``objective`` has a leading axis of length B.
     """
 
     latent: np.ndarray
@@ -78,10 +80,10 @@ def style_transfer(
     Parameters
     ----------
     model : SpectralAutoencoder (eval mode, with ρ)
-    style_evals : (k,) float
-        λ1..λk of the style shape.
-    pose_shape : (n, d) float
-        The pose shape as E reads it (training connectivity, or a point cloud for PointNet).
+    style_evals : (k,) or (B, k) float
+        λ1..λk of the style shape (or of B style shapes, solved as B independent pairs).
+    pose_shape : (n, d) or (B, n, d) float
+        The pose shape(s) as E reads them (training connectivity, or a point cloud).
     w : float
         Weight of the latent proximity term, >= 0.
     steps : int
@@ -107,33 +109,43 @@ def style_transfer(
         raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}.")
     if not (np.isfinite(w) and w >= 0) or steps < 0 or not lr > 0:
         raise ValueError(f"need w >= 0, steps >= 0, lr > 0; got w={w}, steps={steps}, lr={lr}.")
-    lam = torch.as_tensor(
-        check_spectrum(model, style_evals, "style spectrum")[0], dtype=torch.float32
-    )
-    scale = model.spectrum_std.detach() if weighting == "std" else torch.ones_like(lam)
+    single = np.ndim(style_evals) == 1
+    lam = torch.as_tensor(check_spectrum(model, style_evals, "style spectrum"), dtype=torch.float32)
+    poses = np.asarray(pose_shape, dtype=np.float32)
+    poses = poses[None] if poses.ndim == 2 else poses
+    if poses.shape[0] != lam.shape[0]:
+        raise ValueError(
+            f"{lam.shape[0]} style spectra but {poses.shape[0]} pose shapes; give one of each "
+            "per pair."
+        )
+    if optimizer == "lbfgs" and lam.shape[0] > 1:
+        raise ValueError("optimizer='lbfgs' solves one pair at a time (its line search is shared).")
+    scale = model.spectrum_std.detach() if weighting == "std" else torch.ones_like(lam[0])
     params = list(model.parameters())
     flags = [p.requires_grad for p in params]
     for p in params:  # gradients through ρ only: no weight receives any
         p.requires_grad_(False)
     try:
         with torch.no_grad():
-            z0 = model.encode(np.asarray(pose_shape, dtype=np.float32)[None])[0]
-            pose_rho = model.latent_to_spectrum(z0[None])[0]
+            z0 = model.encode(poses)
+            pose_rho = model.latent_to_spectrum(z0)
         v = z0.clone().requires_grad_(True)
 
         def objective() -> torch.Tensor:
-            residual = (lam - model.latent_to_spectrum(v[None])[0]) / scale
+            # Sum over pairs: rows are independent (batch norm in eval mode) and Adam's update
+            # is elementwise, so a batch of pairs is solved exactly as each pair alone.
+            residual = (lam - model.latent_to_spectrum(v)) / scale
             return (residual**2).sum() + w * ((v - z0) ** 2).sum()
 
-        history = [float(objective().detach())]
+        history = []
         if optimizer == "adam":
             opt = torch.optim.Adam([v], lr=lr)
             for _ in range(steps):
                 opt.zero_grad()
                 loss = objective()
                 loss.backward()
+                history.append(float(loss.detach()))
                 opt.step()
-                history.append(float(objective().detach()))
         elif steps:
             opt = torch.optim.LBFGS([v], lr=lr, max_iter=steps, line_search_fn="strong_wolfe")
 
@@ -145,20 +157,25 @@ def style_transfer(
                 return loss
 
             opt.step(closure)
-            history.append(float(objective().detach()))
         with torch.no_grad():
+            history.append(float(objective()))
             latent = v.detach()
-            rho = model.latent_to_spectrum(latent[None])[0]
-            vertices = model.decode(latent[None])[0]
+            rho = model.latent_to_spectrum(latent)
+            vertices = model.decode(latent)
     finally:
         for p, flag in zip(params, flags, strict=True):
             p.requires_grad_(flag)
     log.info("style transfer: objective %.4g -> %.4g", history[0], history[-1])
+
+    def out(t: torch.Tensor) -> np.ndarray:
+        a = t.double().numpy()
+        return a[0] if single else a
+
     return StyleTransferResult(
-        latent=latent.double().numpy(),
-        vertices=vertices.double().numpy(),
-        rho=rho.double().numpy(),
-        pose_latent=z0.double().numpy(),
-        pose_rho=pose_rho.double().numpy(),
+        latent=out(latent),
+        vertices=out(vertices),
+        rho=out(rho),
+        pose_latent=out(z0),
+        pose_rho=out(pose_rho),
         objective=np.asarray(history),
     )
