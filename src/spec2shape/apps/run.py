@@ -316,7 +316,9 @@ def _bands(cfg: DictConfig, k: int) -> list:
         preset = {"low_pass": editing.low_pass, "band_pass": editing.band_pass}.get(cfg.preset)
         if preset is None:
             raise ValueError(f"app.preset must be low_pass or band_pass, got {cfg.preset!r}.")
-        return [preset(k, int(cfg.n), float(cfg.gain))]
+        # gain: null → the preset's own default (0.8 low-pass, 1.2 band-pass).
+        gain = {} if cfg.get("gain") is None else {"gain": float(cfg.gain)}
+        return [preset(k, int(cfg.n), **gain)]
     return [tuple(b) for b in cfg.get("bands") or []]
 
 
