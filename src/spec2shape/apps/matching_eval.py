@@ -77,7 +77,10 @@ def remesh(vertices, faces, target_vertices: int, seed: int = 0):
     v, f = trimesh.remesh.subdivide(np.asarray(vertices, np.float64), np.asarray(faces))
     v, f = decimate(v, f, int(target_vertices), source="matching test shape")
     # Collapses can leave zero-area slivers, which the FEM spectrum refuses.
-    v, f, _ = clean_mesh(v, f, source="remeshed matching test shape")
+    for _ in range(4):  # a dropped sliver can expose another; clean until nothing changes
+        v, f, report = clean_mesh(v, f, source="remeshed matching test shape")
+        if not report.changed:
+            break
     perm = np.random.default_rng(seed).permutation(len(v))
     inverse = np.empty_like(perm)
     inverse[perm] = np.arange(len(v))
@@ -241,9 +244,19 @@ def evaluate_matching(
 
     k = int(model.hparams.k)
     errors = {"ours": [], "ours_template_nn": [], "icp": []}
+    skipped = []
     for i, pair in enumerate(pairs):
-        lam_a = mesh_spectrum(pair.vertices_a, pair.faces_a, k=k, order=order, normalize=normalize)
-        lam_b = mesh_spectrum(pair.vertices_b, pair.faces_b, k=k, order=order, normalize=normalize)
+        try:
+            lam_a = mesh_spectrum(
+                pair.vertices_a, pair.faces_a, k=k, order=order, normalize=normalize
+            )
+            lam_b = mesh_spectrum(
+                pair.vertices_b, pair.faces_b, k=k, order=order, normalize=normalize
+            )
+        except ValueError as err:  # a remeshed input the FEM refuses (e.g. a sliver left)
+            log.warning("pair %d skipped: %s", i, err)
+            skipped.append(i)
+            continue
         truth = ground_truth_map(
             template_faces, pair.template_a, pair.template_b, pair.vertices_a, pair.vertices_b
         )
@@ -281,4 +294,5 @@ def evaluate_matching(
             for name, e in errors.items()
         },
         "mean_error": {name: float(e.mean()) for name, e in errors.items()},
+        "skipped_pairs": skipped,
     }

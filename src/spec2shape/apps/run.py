@@ -520,7 +520,8 @@ def _evaluate_matching(ctx: Context, cfg: DictConfig) -> dict:
     return {
         "evaluation": {
             "set": label,
-            "n_pairs": len(pairs),
+            "n_pairs": len(pairs) - len(ev["skipped_pairs"]),
+            "skipped_pairs": ev["skipped_pairs"],
             "percent_under": ev["percent_under"],
             "mean_error": ev["mean_error"],
             "curves": ev["curves"],
