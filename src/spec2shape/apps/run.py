@@ -498,7 +498,13 @@ def _evaluate_matching(ctx: Context, cfg: DictConfig) -> dict:
         "% of correspondences",
         title=f"{len(pairs)} remeshed pairs, {label} (Kim et al. 2011)",
     )
-    p = next(q for i, q in enumerate(pairs) if i not in ev["skipped_pairs"])
+    kept = [q for i, q in enumerate(pairs) if i not in ev["skipped_pairs"]]
+    if not kept:
+        raise ValueError(
+            f"all {len(pairs)} remeshed evaluation pairs were refused by the FEM (degenerate "
+            "faces left by the remeshing); see the warnings above."
+        )
+    p = kept[0]
     lam = [
         mesh_spectrum(v, f, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize)
         for v, f in ((p.vertices_b, p.faces_b), (p.vertices_a, p.faces_a))
