@@ -3,8 +3,7 @@
 Raw data: the ``FaceXModel/`` folder of https://github.com/USC-ICT/ICT-FaceKit (MIT
 license): ``generic_neutral_mesh.obj``, 100 identity shapes ``identity000..099.obj`` and the
 expression blendshapes (ARKit names, listed in ``vertex_indices.json``), all on one topology
-of 26,719 vertices. Files may be plain ``*.obj`` (a clone of the repository) or
-``*.obj.gz``.
+of 26,719 vertices, as plain ``*.obj`` (a clone of the repository) or ``*.obj.gz``.
 
 Model. With ``x̄`` the neutral mesh, identity modes ``I_k = identity_k − x̄`` and expression
 modes ``E_j = expression_j − x̄`` (upstream's convention: the identity files are the PCA
@@ -36,9 +35,8 @@ Out-of-distribution test sets (off by default). ``ood_identities`` extra identit
 with a larger spread, ``N(0, ood_identity_scale²)``, showing the training expression
 prototypes (split ``ood_identity``); ``ood_expression_identities`` extra identities drawn as
 in training showing ``ood_expression_types`` *new* expression prototypes, each a blendshape
-combination that no training prototype uses (split ``ood_expression``). Their random
-streams are separate from the in-distribution ones, so the in-distribution rows are the same
-with and without them.
+combination that no training prototype uses (split ``ood_expression``). Separate random
+streams keep the in-distribution rows the same with and without them.
 
 Generative model. The file stores the model itself on the template (``linear_model/``:
 neutral and the identity and expression modes, :mod:`spec2shape.data.linear_model`), whose
