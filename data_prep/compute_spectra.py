@@ -5,7 +5,11 @@ and every resolution variant, in place and resumably: re-running after an interr
 continues with the shapes not yet done. Exits with status 1 if any shape failed (reasons are
 logged and stored in the file's ``evals_failure`` field) unless --allow-failures is given.
 
-Example:  python data_prep/compute_spectra.py data/synthetic.h5 --k 60 --workers 2
+Examples:
+    python data_prep/compute_spectra.py data/synthetic.h5 --k 60 --workers 2
+    python data_prep/compute_spectra.py data/coma.h5 --engine dask --scheduler tcp://head:8786
+(--engine dask without --scheduler: a local Dask cluster of --workers processes; cluster
+recipes, SLURM included, in docs/datasets.md.)
 """
 
 from __future__ import annotations
@@ -35,10 +39,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default: 1)")
     parser.add_argument(
+        "--engine",
+        choices=("process", "dask"),
+        default="process",
+        help="who computes the shapes: the local process pool (default) or a Dask cluster",
+    )
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        help="--engine dask: scheduler address (tcp://host:8786) or scheduler file "
+        "(default: a local cluster of --workers processes)",
+    )
+    parser.add_argument(
         "--chunk-size",
         type=int,
         default=None,
-        help="shapes written per chunk (default: 8 x workers)",
+        help="shapes written per chunk (default: 8 x workers, of the cluster with dask)",
     )
     parser.add_argument(
         "--normalize",
@@ -70,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
             progress=not args.no_progress,
             normalize=args.normalize,
             overwrite_evals=args.overwrite_evals,
+            engine=args.engine,
+            scheduler=args.scheduler,
         )
         logging.getLogger("compute_spectra").info(
             "done: %d computed, %d already done, %d failed, %.1f s",

@@ -24,6 +24,7 @@ import numpy as np
 import threadpoolctl
 from tqdm.auto import tqdm
 
+from spec2shape.data.engines import ENGINES, open_engine
 from spec2shape.data.store import ShapeGroup, open_dataset, read_failures, spec2shape_version
 
 log = logging.getLogger(__name__)
@@ -187,6 +188,8 @@ def compute_spectra(
     progress: bool = True,
     normalize: str = "none",
     overwrite_evals: bool = False,
+    engine: str = "process",
+    scheduler: str | None = None,
 ) -> SpectraReport:
     """Compute λ1..λk of every main shape and every variant of a dataset file, in place.
 
@@ -199,9 +202,11 @@ def compute_spectra(
     k : int, optional
         Eigenvalues per shape; default the file's K.
     workers : int
-        Processes; 1 computes in this process.
+        Processes; 1 computes in this process. With ``engine="dask"`` and no ``scheduler``:
+        the worker processes of the local Dask cluster.
     chunk_size : int, optional
-        Rows written (and flagged done) together; default ``8 * workers``.
+        Rows written (and flagged done) together; default ``8 *`` the workers (of the
+        cluster, with ``engine="dask"``).
     allow_failures : bool
         Return normally even if some shapes failed (their rows stay NaN / not done).
     progress : bool
@@ -211,6 +216,12 @@ def compute_spectra(
     overwrite_evals : bool
         Discard stored spectra and recompute all; required when ``k``/``order``/``normalize``
         differ from what the file already holds.
+    engine : {"process", "dask"}
+        Who computes the shapes (:mod:`spec2shape.data.engines`): the local process pool,
+        or a Dask distributed cluster; the results are identical.
+    scheduler : str, optional
+        ``engine="dask"`` only: the scheduler's address or scheduler file; default a local
+        cluster of ``workers`` processes.
 
     Returns
     -------
@@ -232,13 +243,16 @@ def compute_spectra(
         raise ValueError(f"normalize must be one of {_NORMALIZE}, got {normalize!r}")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    if scheduler is not None and engine != "dask":
+        raise ValueError(f"scheduler={scheduler!r} needs engine='dask', got engine={engine!r}")
     with open_dataset(path, prepare_hint="write it first with a data_prep script") as ds:
         groups = ds.shape_groups()
         k = ds.K if k is None else int(k)
         shared_faces = ds.faces() if ds.shared_faces else None
     if k < 1:
         raise ValueError(f"k must be >= 1, got {k}")
-    chunk_size = int(chunk_size or 8 * workers)
     _prepare_evals(path, groups, k, order, normalize, overwrite_evals)
 
     todo = {}
@@ -260,7 +274,9 @@ def compute_spectra(
     )
 
     pool = None
-    if workers > 1 and total > 0:
+    if engine != "process" and total > 0:
+        pool = open_engine(engine, scheduler=scheduler, workers=workers, shared_faces=shared_faces)
+    elif workers > 1 and total > 0:
         # Fork keeps substituted functions (tests) and costs no re-import; no HDF5 file is open
         # in this process while workers are started (see the module docstring).
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
@@ -274,6 +290,7 @@ def compute_spectra(
     # single-threaded BLAS, so results do not depend on the number of workers.
     previous_faces, _WORKER_FACES = _WORKER_FACES, shared_faces
     blas_limit = threadpoolctl.threadpool_limits(limits=1)
+    chunk_size = int(chunk_size or 8 * getattr(pool, "n_workers", workers))
     bar = tqdm(total=total, disable=not progress, desc=f"spectra {path.name}", unit="mesh")
     try:
         for group in groups:
