@@ -410,6 +410,7 @@ class SpectralAutoencoder(pl.LightningModule):
                 on_epoch=True,
                 batch_size=n,
                 prog_bar=name == "loss",
+                sync_dist=True,  # DDP: epoch means over all ranks' shapes, not rank 0's
             )
         return terms["loss"]
 
