@@ -210,3 +210,19 @@ def test_bad_nullspace(jittered_p2):
         smallest_eigenpairs(K, M, 3, nullspace=np.ones((N, 2)))
     with pytest.raises(ValueError, match="NaN or inf"):
         smallest_eigenpairs(K, M, 3, nullspace=np.full(N, np.nan))
+
+
+def test_warm_start_from_a_neighbouring_shape(jittered_p3_large, no_fallback):
+    """``start=``: a neighbour's eigenvectors (same mesh, other jitter) change only the work."""
+    K, M, ref = jittered_p3_large
+    K2, M2 = sphere_pencil(3, order=3, jitter=0.05, seed=3)
+    ones = np.ones(K.shape[0])
+    _, neighbour = smallest_eigenpairs(K2, M2, 40, nullspace=ones)
+    for method in ("block", "arpack"):
+        evals, evecs = smallest_eigenpairs(K, M, 40, nullspace=ones, start=neighbour, method=method)
+        check_deflated(K, M, evals, evecs, ref)
+    # A start inside the deflated null space carries nothing: random columns replace it.
+    evals, evecs = smallest_eigenpairs(K, M, 40, nullspace=ones, start=ones)
+    check_deflated(K, M, evals, evecs, ref)
+    with pytest.raises(ValueError, match=r"start must be a finite \(N=5762, r\) array"):
+        smallest_eigenpairs(K, M, 4, start=np.ones((10, 2)))

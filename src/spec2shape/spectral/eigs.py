@@ -200,6 +200,7 @@ def smallest_eigenpairs(
     verify: bool | str = "auto",
     method: str = "auto",
     nullspace: np.ndarray | None = None,
+    start: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The ``n`` smallest eigenpairs of ``K φ = λ M φ`` by shift-invert Krylov iteration.
 
@@ -247,6 +248,13 @@ def smallest_eigenpairs(
         complement, i.e. the ``n`` smallest non-zero eigenvalues. The block method works on
         that complement (faster, see :func:`_block_shift_invert`); the others solve for
         ``n + p`` and drop the ``p`` zeros. ``‖K z‖`` must be round-off.
+    start : ndarray, float64, shape (N, r), optional
+        Vectors spanning an approximation of the wanted eigenspace, e.g. the eigenvectors of
+        the previous shape of a collection in correspondence (same mesh connectivity). The
+        Krylov methods then start from random combinations of them (``BLOCK_SIZE`` for the
+        block method, one for ARPACK) instead of random vectors; convergence tests, checks
+        and fallbacks are unchanged, so only the work differs. Measured gain on ICT faces:
+        ``docs/benchmarks.md`` (warm starts).
 
     Returns
     -------
@@ -282,6 +290,14 @@ def smallest_eigenpairs(
         )
         return evals[p:], evecs[:, p:]
 
+    if start is not None:
+        start = np.asarray(start, dtype=np.float64)
+        start = start[:, None] if start.ndim == 1 else start
+        if start.ndim != 2 or start.shape[0] != N or not np.isfinite(start).all():
+            raise ValueError(
+                f"start must be a finite (N={N}, r) array (e.g. a previous shape's "
+                f"eigenvectors on the same mesh), got shape {start.shape}."
+            )
     sigma = shift / float(M.sum())
     rng = np.random.default_rng(seed)
     solve = factorize_spd(K - sigma * M, backend=backend)
@@ -291,8 +307,23 @@ def smallest_eigenpairs(
             logger.info("Block basis (%d) exceeds N=%d; using ARPACK.", max_basis, N)
         else:
             try:
+                first = (
+                    None
+                    if start is None
+                    else start @ rng.uniform(-1.0, 1.0, (start.shape[1], BLOCK_SIZE))
+                )
                 evals, evecs = _block_shift_invert(
-                    K, M, n, sigma, solve, rng, tol or BLOCK_RTOL, BLOCK_SIZE, max_basis, null
+                    K,
+                    M,
+                    n,
+                    sigma,
+                    solve,
+                    rng,
+                    tol or BLOCK_RTOL,
+                    BLOCK_SIZE,
+                    max_basis,
+                    null,
+                    first,
                 )
             except BlockNoConvergence as err:
                 logger.warning("%s; falling back to ARPACK.", err)
@@ -312,9 +343,10 @@ def smallest_eigenpairs(
     n += p
     ncv = min(N, max(5 * n // 3 + 1, 20)) if ncv is None else ncv
     maxiter = 20 * N
+    v0 = None if start is None else start @ rng.uniform(-1.0, 1.0, start.shape[1])
     for attempt in range(max_retries + 1):
         try:
-            evals, evecs = _shift_invert(K, M, n, sigma, solve, rng, ncv, tol, maxiter)
+            evals, evecs = _shift_invert(K, M, n, sigma, solve, rng, ncv, tol, maxiter, v0=v0)
             if verify is True or (verify == "auto" and _longest_repeat(evals) > 1):
                 evals, evecs = _complete_multiplicities(K, M, sigma, solve, evals, evecs, rng, tol)
             break
@@ -452,7 +484,7 @@ def _m_orthonormalize(W, M, Vt, local=0, mv_local=None, null=None, second=True, 
     return Q, MQ, C, R, omega
 
 
-def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null=None):
+def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null=None, first=None):
     """Block shift-invert Krylov–Schur for the ``n`` largest eigenvalues of ``A = B⁻¹ M``.
 
     ``B = K - σ M`` and ``A`` is self-adjoint in the M-inner product with eigenvalues
@@ -492,6 +524,8 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null
     result either way: a spurious copy of a converged eigenpair would pass the residual
     check but not this one.
 
+    ``first`` (optional, shape (N, block)) replaces the random start block.
+
     Returns ascending ``λ`` (shape (n,)) and M-orthonormal eigenvectors (shape (N, n));
     raises ``BlockNoConvergence``.
     """
@@ -508,7 +542,8 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null
     # the blocks stay semi-orthogonal; `unchecked` is the number of leading rows of V the
     # last block was not orthogonalised against (None if it was against all).
     alternate, unchecked = null is not None, None
-    pending = rng.uniform(-1.0, 1.0, (N, block))  # columns to add without a T relation
+    # Columns to add without a T relation.
+    pending = rng.uniform(-1.0, 1.0, (N, block)) if first is None else first
     while True:
         if pending is not None:
             q, mq, _, _, _ = _m_orthonormalize(pending, M, Vt[:m], null=null)
@@ -592,10 +627,10 @@ def _block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null
     return evals, X
 
 
-def _shift_invert(K, M, n, sigma, solve, rng, ncv, tol, maxiter, project=None):
+def _shift_invert(K, M, n, sigma, solve, rng, ncv, tol, maxiter, project=None, v0=None):
     """One ARPACK shift-invert run; ``project`` (optional) maps into an M-invariant subspace."""
     N = K.shape[0]
-    v0 = rng.uniform(-1.0, 1.0, N)
+    v0 = rng.uniform(-1.0, 1.0, N) if v0 is None else v0
     if project is None:
         matvec = solve
     else:
