@@ -6,7 +6,8 @@
 Real ICT-FaceKit faces (identities × expressions on the 5,000-vertex template, the
 ``bench_spectra.py --ict-dir`` family, consecutive shapes = neighbours) through cubic FEM,
 one thread. For every shape, in this order, every method solves the same pencil
-(interleaved A/B: load on a shared machine hits all methods alike):
+(interleaved A/B, the order alternating between shapes: load on a shared machine hits
+all methods alike):
 
 * ``cold`` — today's solver, ``smallest_eigenpairs(K, M, k, nullspace=1)``;
 * ``warm-start`` — the same block Krylov–Schur, its start block drawn from the span of the
@@ -128,7 +129,11 @@ def main() -> None:
         prev = dict.fromkeys(METHODS)
         for i, v in enumerate(vertices):
             results = {}
-            for name, method in METHODS.items():
+            # ABBA: the order alternates between shapes, so that neither side profits from
+            # running second (warm caches) or suffers a load trend.
+            names = list(METHODS) if i % 2 == 0 else list(METHODS)[::-1]
+            for name in names:
+                method = METHODS[name]
                 SOLVED[0] = 0
                 t0 = time.perf_counter()
                 K, M = fem_matrices(v.astype(np.float64), faces, order=3)
