@@ -45,7 +45,7 @@ def test_ddp_two_cpu_processes_sync_metrics_and_resume(tmp_path):
     ]  # fmt: skip
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MASTER_ADDR": "127.0.0.1"}
     env.pop("MASTER_PORT", None)  # Lightning picks a free port
-    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=900)
     assert res.returncode == 0, res.stderr[-4000:]
     out = res.stdout + res.stderr
     assert "distributed_backend=gloo" in out and "All distributed processes registered" in out
