@@ -142,6 +142,10 @@ class DaskEngine:
         if self.cluster is not None:
             self.cluster.close()
 
+    def terminate(self) -> None:
+        """Stop at once (an interrupted driver): the client's pending tasks are released."""
+        self.shutdown(cancel_futures=True)
+
 
 def open_engine(
     engine: str, *, scheduler: str | None, workers: int, shared_faces: np.ndarray | None
