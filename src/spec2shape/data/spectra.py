@@ -22,6 +22,7 @@ import numpy as np
 import threadpoolctl
 from tqdm.auto import tqdm
 
+from spec2shape.data.engines import ENGINES, open_engine
 from spec2shape.data.pool import WorkerPool
 from spec2shape.data.reader import describe_rows, invalid_evals
 from spec2shape.data.store import ShapeGroup, open_dataset, read_failures, spec2shape_version
@@ -212,6 +213,8 @@ def compute_spectra(
     normalize: str = "none",
     overwrite_evals: bool = False,
     recompute_invalid: bool = False,
+    engine: str = "process",
+    scheduler: str | None = None,
 ) -> SpectraReport:
     """Compute λ1..λk of every main shape and every variant of a dataset file, in place.
 
@@ -224,9 +227,11 @@ def compute_spectra(
     k : int, optional
         Eigenvalues per shape; default the file's K.
     workers : int
-        Processes; 1 computes in this process.
+        Processes; 1 computes in this process. With ``engine="dask"`` and no ``scheduler``:
+        the worker processes of the local Dask cluster.
     chunk_size : int, optional
-        Rows written (and flagged done) together; default ``8 * workers``.
+        Rows written (and flagged done) together; default ``8 *`` the workers (of the
+        cluster, with ``engine="dask"``).
     allow_failures : bool
         Return normally even if some shapes failed (their rows stay NaN / not done).
     progress : bool
@@ -239,6 +244,12 @@ def compute_spectra(
     recompute_invalid : bool
         Also recompute rows flagged done whose values are NaN/inf, negative or unsorted (what
         the dataset reader refuses), e.g. written by an older version or an import.
+    engine : {"process", "dask"}
+        Who computes the shapes (:mod:`spec2shape.data.engines`): the local process pool,
+        or a Dask distributed cluster; the results are identical.
+    scheduler : str, optional
+        ``engine="dask"`` only: the scheduler's address or scheduler file; default a local
+        cluster of ``workers`` processes.
 
     Returns
     -------
@@ -261,6 +272,10 @@ def compute_spectra(
         raise ValueError(f"normalize must be one of {_NORMALIZE}, got {normalize!r}")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    if scheduler is not None and engine != "dask":
+        raise ValueError(f"scheduler={scheduler!r} needs engine='dask', got engine={engine!r}")
     with open_dataset(path, prepare_hint="write it first with a data_prep script") as ds:
         groups = ds.shape_groups()
         k = ds.K if k is None else int(k)
@@ -270,7 +285,6 @@ def compute_spectra(
     if shared_faces is not None:
         # One check for all shapes (mesh_spectrum checks ragged shapes one by one).
         check_manifold(shared_faces, source=f"{path}: field 'faces' (shared by every shape)")
-    chunk_size = int(chunk_size or 8 * workers)
     _prepare_evals(path, groups, k, order, normalize, overwrite_evals)
     if recompute_invalid:
         _reset_invalid(path, groups)
@@ -294,7 +308,9 @@ def compute_spectra(
     )
 
     pool = None
-    if workers > 1 and total > 0:
+    if engine != "process" and total > 0:
+        pool = open_engine(engine, scheduler=scheduler, workers=workers, shared_faces=shared_faces)
+    elif workers > 1 and total > 0:
         # Forked workers (substituted functions in tests survive, no re-import) that die with
         # this process; no HDF5 file is open here while they start (module docstring).
         pool = WorkerPool(workers, initializer=_init_worker, initargs=(shared_faces,))
@@ -302,6 +318,7 @@ def compute_spectra(
     # single-threaded BLAS, so results do not depend on the number of workers.
     previous_faces, _WORKER_FACES = _WORKER_FACES, shared_faces
     blas_limit = threadpoolctl.threadpool_limits(limits=1)
+    chunk_size = int(chunk_size or 8 * getattr(pool, "n_workers", workers))
     bar = tqdm(total=total, disable=not progress, desc=f"spectra {path.name}", unit="mesh")
     try:
         for group in groups:
