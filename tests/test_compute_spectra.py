@@ -201,3 +201,41 @@ def test_real_fem_scaled_icospheres(tmp_path):
     # Flat triangles cap the accuracy at O(h²): ~1% at 642 vertices for l <= 3.
     np.testing.assert_allclose(evals, expected, rtol=2e-2)
     np.testing.assert_allclose(evals[1] * 4.0, evals[0], rtol=1e-5)  # λ(2X) = λ(X) / 4
+
+
+def _hold_open(path, seconds):
+    """A second process that keeps ``path`` open for reading (and so HDF5-locked)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, time, h5py\n"
+        "f = h5py.File(sys.argv[1], 'r'); print('open', flush=True)\n"
+        "time.sleep(float(sys.argv[2])); f.close()\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, str(path), str(seconds)], stdout=subprocess.PIPE, text=True
+    )
+    assert proc.stdout.readline().strip() == "open"
+    return proc
+
+
+def test_a_reader_in_another_process_is_waited_for_then_named(tmp_path, fake, monkeypatch):
+    path = _make(tmp_path / "d.h5", variants=False)
+    # Released within the wait: the run simply completes.
+    holder = _hold_open(path, 1.0)
+    monkeypatch.setattr(spectra, "LOCK_WAIT_S", 20.0)
+    compute_spectra(path, k=6, workers=1, progress=False)
+    holder.wait(timeout=30)
+    with h5py.File(path) as f:
+        assert f["evals_done"][()].all() and np.isfinite(f["evals"][()]).all()
+    # Held longer than the wait: an error naming the file and the way to resume.
+    path2 = _make(tmp_path / "e.h5", variants=False)
+    holder = _hold_open(path2, 30.0)
+    monkeypatch.setattr(spectra, "LOCK_WAIT_S", 0.5)
+    try:
+        with pytest.raises(BlockingIOError, match=r"e\.h5 is open in another process.*rerun"):
+            compute_spectra(path2, k=6, workers=1, progress=False)
+    finally:
+        holder.kill()
+        holder.wait()

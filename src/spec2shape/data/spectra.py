@@ -6,7 +6,8 @@ rows, sets their ``evals_done`` flags and closes (flushes) the file before the n
 HDF5 handles are therefore never open across a fork and never touched by a worker, and a
 kill loses at most the chunks in flight; a rerun computes only rows not yet done. Each row is
 an independent deterministic computation, so a resumed run gives the same values as an
-uninterrupted one.
+uninterrupted one. Another process holding the file open (a training run, a reader) blocks
+the write lock; the writer waits a little and then stops with an error naming the file.
 """
 
 from __future__ import annotations
@@ -29,6 +30,34 @@ from spec2shape.data.store import ShapeGroup, open_dataset, read_failures, spec2
 from spec2shape.geometry.checks import check_manifold
 
 log = logging.getLogger(__name__)
+
+# How long a write waits for another process to release the file's HDF5 lock.
+LOCK_WAIT_S = 30.0
+
+
+def _open_for_update(path: Path, wait_s: float | None = None) -> h5py.File:
+    """``h5py.File(path, "r+")``, waiting up to ``wait_s`` for another process's lock.
+
+    HDF5 locks a file while any process has it open; a second opener for writing fails with
+    ``BlockingIOError`` at once. The rows written so far are safe (chunks are flushed), so
+    the error says to close the other process and rerun the same command, which resumes.
+    """
+    wait_s = LOCK_WAIT_S if wait_s is None else wait_s
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            return h5py.File(path, "r+")
+        except BlockingIOError as err:
+            if time.monotonic() >= deadline:
+                raise BlockingIOError(
+                    err.errno,
+                    f"{path} is open in another process (e.g. a training run or a reader), so "
+                    f"its spectra cannot be written (waited {wait_s:g} s for the HDF5 lock). The "
+                    "rows computed so far are saved: close the other process and rerun the same "
+                    "command to resume.",
+                ) from err
+            time.sleep(0.5)
+
 
 _NORMALIZE = ("none", "area")
 # Faces shared by every main shape, installed once per worker process by the pool initializer
@@ -108,7 +137,7 @@ def _prepare_evals(
     Mixing settings is refused when some rows are already computed, unless ``overwrite``
     discards them.
     """
-    with h5py.File(path, "r+") as f:
+    with _open_for_update(path) as f:
         for group in groups:
             g = f[group.name]
             ds, done = g["evals"], g["evals_done"][()]
@@ -150,7 +179,7 @@ def _reset_invalid(path: Path, groups: list[ShapeGroup]) -> int:
     """Clear ``evals_done`` of rows whose stored values are not a spectrum (NaN/inf,
     negative, unsorted; see :func:`spec2shape.data.reader.invalid_evals`); returns how many."""
     n_reset = 0
-    with h5py.File(path, "r+") as f:
+    with _open_for_update(path) as f:
         for group in groups:
             g = f[group.name]
             done = g["evals_done"][()]
@@ -185,7 +214,7 @@ def _write_chunk(
     path: Path, group: ShapeGroup, rows: np.ndarray, values: np.ndarray, reasons: list[str]
 ) -> None:
     ok = np.array([not r for r in reasons])
-    with h5py.File(path, "r+") as f:
+    with _open_for_update(path) as f:
         g = f[group.name]
         g["evals"][rows] = values
         if any(reasons) or "evals_failure" in g:
