@@ -11,11 +11,11 @@ import json
 
 import numpy as np
 import pytest
-import pytorch_lightning as pl
 import torch
 import trimesh
 from omegaconf import OmegaConf
 
+from run_dirs import save_run
 from spec2shape.apps import editing, exploration
 from spec2shape.apps.inputs import RunData, load_shape, load_spectrum, write_eigenvalues
 from spec2shape.apps.matching import match_from_spectrum
@@ -77,21 +77,7 @@ def run(tmp_path_factory):
         model._losses({"vertices": train, "evals": lam})["loss"].backward()
         opt.step()
     model.hparams.alpha = 1e-4
-    trainer = pl.Trainer(max_steps=0, logger=False, enable_checkpointing=False)
-    trainer.strategy.connect(model)
-    (root / "checkpoints").mkdir()
-    trainer.save_checkpoint(root / "checkpoints" / "last.ckpt")
-    cfg = {
-        "paths": {"data_dir": str(root)},
-        "model": {"_target_": "spec2shape.models.spectral_ae.SpectralAutoencoder", "k": K},
-        "data": {
-            "_target_": "spec2shape.data.datamodules.SpectralDataModule",
-            "path": "${paths.data_dir}/ellipsoids.h5",
-            "k": "${model.k}",
-        },
-    }
-    (root / ".hydra").mkdir()
-    OmegaConf.save(OmegaConf.create(cfg), root / ".hydra" / "config.yaml")
+    save_run(root, model, "ellipsoids.h5", K)
     trained = load_trained(root / "checkpoints" / "last.ckpt")
     return root, RunData.of_run(trained), trained.model
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import pytorch_lightning as pl
 import torch
 import trimesh
-from omegaconf import OmegaConf
 
+from run_dirs import save_run
 from spec2shape.checkpoints import load_trained, read_checkpoint
 from spec2shape.data.store import write_dataset
 from spec2shape.models import SpectralAutoencoder
@@ -48,22 +47,7 @@ def run_dir(tmp_path_factory):
     torch.manual_seed(0)
     model = _model()
     model.set_shape_stats(torch.as_tensor(radius[:, None, None] * ico.vertices[None]).float())
-    trainer = pl.Trainer(max_steps=0, logger=False, enable_checkpointing=False)
-    trainer.strategy.connect(model)
-    (root / "checkpoints").mkdir()
-    trainer.save_checkpoint(root / "checkpoints" / "last.ckpt")
-    cfg = {
-        "paths": {"data_dir": str(root)},
-        "model": {"_target_": "spec2shape.models.spectral_ae.SpectralAutoencoder", "k": K},
-        "data": {
-            "_target_": "spec2shape.data.datamodules.SpectralDataModule",
-            "path": "${paths.data_dir}/spheres.h5",
-            "k": "${model.k}",
-            "batch_size": 2,
-        },
-    }
-    (root / ".hydra").mkdir()
-    OmegaConf.save(OmegaConf.create(cfg), root / ".hydra" / "config.yaml")
+    save_run(root, model, "spheres.h5", K, batch_size=2)
     return root, data, model.eval()
 
 

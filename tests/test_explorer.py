@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from omegaconf import OmegaConf
 from PIL import Image
 
+from run_dirs import save_run
 from spec2shape.apps.editing import Band, edit_spectrum, low_pass
 from spec2shape.checkpoints import load_trained
 from spec2shape.explorer import ExplorerSession, load_shape_file
@@ -85,19 +85,7 @@ def make_tiny_run(root):
         num_sanity_val_steps=0,
     )
     trainer.fit(model, datamodule=dm)
-    (root / "checkpoints").mkdir()
-    trainer.save_checkpoint(root / "checkpoints" / "last.ckpt")
-    cfg = {
-        "paths": {"data_dir": str(root)},
-        "model": {"_target_": "spec2shape.models.spectral_ae.SpectralAutoencoder", "k": K},
-        "data": {
-            "_target_": "spec2shape.data.datamodules.SpectralDataModule",
-            "path": "${paths.data_dir}/ellipsoids.h5",
-            "k": "${model.k}",
-        },
-    }
-    (root / ".hydra").mkdir()
-    OmegaConf.save(OmegaConf.create(cfg), root / ".hydra" / "config.yaml")
+    save_run(root, model, "ellipsoids.h5", K, trainer=trainer)
     return root
 
 
