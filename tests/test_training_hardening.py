@@ -37,3 +37,31 @@ def test_no_cloud_logging_tip(tiny, tmp_path, caplog):  # noqa: F811
     train(tiny_cfg(tiny, tmp_path, "trainer.max_epochs=1", "test=false", "callbacks=none"))
     assert "GPU available" in caplog.text  # Lightning's other rank-zero messages still show
     assert "pypi.org/project/litlogger" not in caplog.text and "Tip:" not in caplog.text
+
+
+def test_summary_prints_the_nn_baseline_hand_computed():
+    """Without the Table-1 callback the summary computes the NN row itself."""
+    from types import SimpleNamespace
+
+    import numpy as np
+    import torch
+    from pytorch_lightning.utilities.parsing import AttributeDict
+
+    from spec2shape.models import SpectralAutoencoder
+    from spec2shape.training import test_summary
+
+    n = 4
+    model = SimpleNamespace(hparams=AttributeDict(recon="mse"))
+    model.reconstruction_error = lambda p, t: SpectralAutoencoder.reconstruction_error(model, p, t)
+    dm = SimpleNamespace(
+        length_unit="cm",
+        train_shapes=lambda: np.stack([np.zeros((n, 3)), np.ones((n, 3))]),
+        train_evals=lambda: np.array([[1.0, 2.0], [3.0, 4.0]]),
+        # Nearest spectrum of the test shape is the second training shape (all ones).
+        test_dataloader=lambda: [
+            {"vertices": torch.full((1, n, 3), 0.5), "evals": torch.tensor([[2.9, 4.1]])}
+        ],
+    )
+    text = test_summary({"test/sfs_error": 0.1}, dm, model)
+    assert "D(π(λ)): 0.1 cm²" in text
+    assert "NN baseline (training shape of the nearest spectrum), same metric: 0.75 cm²" in text

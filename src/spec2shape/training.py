@@ -12,10 +12,11 @@ mismatch (e.g. a command-line ``data.k=…``) is an error. A ``latent_dim`` of `
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import hydra.utils
+import numpy as np
 import pytorch_lightning as pl
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
@@ -51,12 +52,44 @@ def test_summary(metrics: Mapping[str, float], datamodule, model) -> str:
             f"  Table 1, full resolution: ours {full_ours:.4g} {unit}², "
             f"NN (spectrum) {full_nn:.4g} {unit}²"
         )
+    elif "test/sfs_error" in metrics:
+        nn = nn_spectrum_test_error(datamodule, model)
+        if nn is not None:
+            lines.append(
+                f"  NN baseline (training shape of the nearest spectrum), same metric: "
+                f"{nn:.4g} {unit}{'²' if squared else ''}"
+            )
     if "test/spectrum_error" in metrics:
         lines.append(
             f"  spectrum from shape ρ(E(X)): Σ_i |λ̂_i − λ_i| / λ_i = "
             f"{metrics['test/spectrum_error']:.4g} (unit-free)"
         )
     return "\n".join(lines)
+
+
+def nn_spectrum_test_error(datamodule, model) -> float | None:
+    """``test/sfs_error``'s metric for Table 1's NN row: each test shape answered by the
+    training shape whose spectrum is nearest (``evaluation.baselines``); None without a
+    test split or training shapes of the test shapes' kind."""
+    from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
+
+    try:
+        train_x = torch.as_tensor(np.asarray(datamodule.train_shapes()), dtype=torch.float32)
+        train_evals = np.asarray(datamodule.train_evals())
+        loader = datamodule.test_dataloader()
+    except (AttributeError, RuntimeError, ValueError):
+        return None
+    errors = []
+    with torch.no_grad():
+        for batch in loader if isinstance(loader, Iterable) else []:
+            x = batch.get("vertices", batch.get("points"))
+            if x is None or x.shape[-1] != train_x.shape[-1]:
+                return None
+            answer = train_x[nearest_neighbor_spectrum(train_evals, batch["evals"])]
+            if model.hparams.get("recon", "mse") == "mse" and answer.shape != x.shape:
+                return None
+            errors.append(model.reconstruction_error(answer.to(x), x))
+    return float(torch.cat(errors).mean()) if errors else None
 
 
 def _not_a_cloud_tip(record: logging.LogRecord) -> bool:
