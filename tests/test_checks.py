@@ -65,6 +65,44 @@ def test_validate_names_degenerate_faces():
         validate_mesh(v, f)
 
 
+def _collinear_triangles(m=300, seed=0):
+    """m triangles whose third vertex is interpolated on the first edge (collinear up to
+    round-off), each beside a regular triangle on the same edge."""
+    rng = np.random.default_rng(seed)
+    a, d = rng.normal(size=(m, 3)), rng.normal(size=(m, 3))
+    t = rng.uniform(0.1, 0.9, size=(m, 1))
+    off = a + np.cross(d, rng.normal(size=(m, 3)))
+    v = np.concatenate([a, a + d, a + t * d, off])
+    i = np.arange(m)
+    f = np.concatenate([np.stack([i, i + m, i + 2 * m], 1), np.stack([i, i + m, i + 3 * m], 1)])
+    return v, f
+
+
+def test_cleaned_collinear_faces_always_validate():
+    # clean_mesh and validate_mesh share one rule (degenerate_faces): every round-off
+    # collinear face is dropped and the result validates. With the Gram-determinant area
+    # (cancellation noise ~1e-8 of |e|^2 against a 1e-12 tolerance) 49 of these survived
+    # clean_mesh and were then rejected by validate_mesh.
+    from spec2shape.geometry.checks import degenerate_faces
+    from spec2shape.geometry.io import clean_mesh
+
+    v, f = _collinear_triangles()
+    m = len(f) // 2
+    np.testing.assert_array_equal(degenerate_faces(v, f), np.arange(2 * m) < m)
+    vc, fc, report = clean_mesh(v, f)
+    assert report.degenerate_faces == m and len(fc) == m
+    validate_mesh(vc, fc)
+
+
+def test_validate_rejects_slivers_the_fem_cannot_measure():
+    # Height 1e-9 of the edge: a nonzero area, but below the FEM's Gram-determinant round-off.
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [0.5, 1e-9, 0], [0.5, 1, 0]])
+    f = np.array([[0, 1, 2], [0, 3, 1]])
+    with pytest.raises(ValueError, match=r"1 degenerate .*face indices \[0\]"):
+        validate_mesh(v, f)
+    validate_mesh(v * [1, 1e4, 1], f)  # height 1e-5 of the edge: kept
+
+
 def test_validate_keeps_small_but_regular_faces():
     # Scale must not matter: a tiny equilateral-ish mesh is fine.
     v, f = _square()

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.geometry.checks import largest_component
 from spec2shape.geometry.io import clean_mesh
 from spec2shape.geometry.remesh import (
     apply_barycentric,
@@ -69,18 +70,23 @@ def remesh(vertices, faces, target_vertices: int, seed: int = 0):
 
     4-1 midpoint subdivision (trimesh) quadruples the triangles without moving the surface;
     quadric decimation back to ``target_vertices`` then places vertices where no template
-    vertex was; degenerate slivers are dropped (``clean_mesh``); a seeded permutation
-    shuffles the order.
+    vertex was; degenerate slivers are dropped (``clean_mesh``, sheets left touching at a
+    vertex split apart) and the largest connected piece kept; a seeded permutation shuffles
+    the order.
     """
     import trimesh
 
     v, f = trimesh.remesh.subdivide(np.asarray(vertices, np.float64), np.asarray(faces))
     v, f = decimate(v, f, int(target_vertices), source="matching test shape")
-    # Collapses can leave zero-area slivers, which the FEM spectrum refuses.
+    # Collapses can leave zero-area slivers, which the FEM spectrum refuses; dropping one can
+    # leave sheets touching at a vertex (split apart) and a detached crumb (keep the largest).
     for _ in range(4):  # a dropped sliver can expose another; clean until nothing changes
-        v, f, report = clean_mesh(v, f, source="remeshed matching test shape")
-        if not report.changed:
+        v, f, report = clean_mesh(
+            v, f, source="remeshed matching test shape", split_nonmanifold=True
+        )
+        if not report.degenerate_faces:
             break
+    v, f, _ = largest_component(v, f)
     perm = np.random.default_rng(seed).permutation(len(v))
     inverse = np.empty_like(perm)
     inverse[perm] = np.arange(len(v))

@@ -13,6 +13,7 @@ from scipy.sparse.csgraph import connected_components as _csgraph_components
 
 __all__ = [
     "validate_mesh",
+    "degenerate_faces",
     "connected_components",
     "check_manifold",
     "manifold_fans",
@@ -20,9 +21,38 @@ __all__ = [
 ]
 
 # A face is degenerate when twice its area is below this fraction of its longest edge
-# squared, i.e. when its smallest height is below 1e-12 of its longest edge: such a triangle
-# has a Jacobian that is singular to working precision and its FEM element matrices are noise.
-DEGENERATE_RELATIVE_TOL = 1e-12
+# squared, i.e. when its smallest height is below 1e-6 of its longest edge. The FEM assembly
+# takes the area from the Gram determinant |e1|²|e2|² − (e1·e2)², whose cancellation leaves
+# round-off of ~sqrt(eps) ≈ 1.5e-8 of |e1||e2| in twice the area: below ~1e-7 a sliver's
+# Jacobian can come out zero (NaN element matrices); 1e-6 keeps a 60× margin.
+DEGENERATE_RELATIVE_TOL = 1e-6
+
+
+def degenerate_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(m,) bool: faces with a repeated vertex or twice the area at most
+    ``DEGENERATE_RELATIVE_TOL`` times the longest edge squared.
+
+    The one rule shared by :func:`validate_mesh` and ``geometry.io.clean_mesh``, so that a
+    cleaned mesh always validates. Twice the area is the norm of the cross product of two
+    edges (2-D vertices get z = 0): for a collinear triple it is at round-off level,
+    ~1e-16 |e|², well below the tolerance, whereas the Gram determinant
+    |e1|²|e2|² − (e1·e2)² loses half the digits to cancellation (~1e-8 |e|²), which made
+    the two callers disagree on the same face.
+
+    Parameters
+    ----------
+    vertices : (n, 2) or (n, 3) float64
+    faces : (m, 3) int64, indices in [0, n)
+    """
+    v = vertices if vertices.shape[1] == 3 else np.pad(vertices, ((0, 0), (0, 1)))
+    p0, p1, p2 = v[faces[:, 0]], v[faces[:, 1]], v[faces[:, 2]]
+    e1, e2, e3 = p1 - p0, p2 - p0, p2 - p1
+    twice_area = np.linalg.norm(np.cross(e1, e2), axis=1)
+    longest_sq = np.maximum(np.maximum((e1 * e1).sum(1), (e2 * e2).sum(1)), (e3 * e3).sum(1))
+    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2])
+    repeated |= faces[:, 2] == faces[:, 0]
+    return repeated | (twice_area <= DEGENERATE_RELATIVE_TOL * longest_sq)
+
 
 # Coordinates must span a range whose 4th power is a normal float64 (the FEM assembly forms
 # Gram determinants |e1|²|e2|² of edge vectors): |x|⁴ < 1.8e308 needs |x| < 1e77, and
@@ -131,17 +161,7 @@ def validate_mesh(
             f"indices {_list_indices(bad_f)} (first: {f[bad_f[0]].tolist()}); faces must use "
             "0-based indices into the vertex array."
         )
-    repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
-    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    e1, e2 = p1 - p0, p2 - p0
-    # Twice the area from the Gram determinant |e1|^2 |e2|^2 - (e1.e2)^2 (works in any d).
-    g11 = np.einsum("ij,ij->i", e1, e1)
-    g22 = np.einsum("ij,ij->i", e2, e2)
-    g12 = np.einsum("ij,ij->i", e1, e2)
-    twice_area = np.sqrt(np.maximum(g11 * g22 - g12 * g12, 0.0))
-    longest_sq = np.maximum(np.maximum(g11, g22), np.einsum("ij,ij->i", p2 - p1, p2 - p1))
-    degenerate = repeated | (twice_area <= DEGENERATE_RELATIVE_TOL * longest_sq)
-    bad_f = np.flatnonzero(degenerate)
+    bad_f = np.flatnonzero(degenerate_faces(v, f))
     if bad_f.size:
         raise ValueError(
             f"{source}: {bad_f.size} degenerate (zero-area or repeated-vertex) faces, face "

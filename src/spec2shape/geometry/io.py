@@ -24,7 +24,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components as _csgraph_components
 from scipy.spatial import cKDTree
 
-from .checks import DEGENERATE_RELATIVE_TOL, manifold_fans
+from .checks import degenerate_faces, manifold_fans
 
 __all__ = ["load_mesh", "load_obj_raw", "save_mesh", "load_points", "clean_mesh", "CleanReport"]
 
@@ -385,9 +385,9 @@ def clean_mesh(
 
     Notes
     -----
-    A face is degenerate when twice its area is at most
-    ``checks.DEGENERATE_RELATIVE_TOL`` times its longest edge squared (the same rule
-    ``validate_mesh`` rejects), so a cleaned mesh passes validation.
+    A face is degenerate by ``checks.degenerate_faces`` (twice its area at most
+    ``checks.DEGENERATE_RELATIVE_TOL`` times its longest edge squared), the function
+    ``validate_mesh`` rejects with, so a cleaned mesh passes validation.
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
@@ -428,13 +428,7 @@ def clean_mesh(
     f = merge_to[f]
 
     # 2. Degenerate faces: a repeated vertex or a height below the relative tolerance.
-    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    e1, e2, e3 = p1 - p0, p2 - p0, p2 - p1
-    g11, g22, g12 = (e1 * e1).sum(1), (e2 * e2).sum(1), (e1 * e2).sum(1)
-    twice_area = np.sqrt(np.maximum(g11 * g22 - g12 * g12, 0.0))
-    longest_sq = np.maximum(np.maximum(g11, g22), (e3 * e3).sum(1))
-    repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
-    keep = ~(repeated | (twice_area <= DEGENERATE_RELATIVE_TOL * longest_sq))
+    keep = ~degenerate_faces(v, f)
     degenerate = int((~keep).sum())
 
     # 3. Duplicate faces (same vertex set, any orientation): keep the first occurrence.
