@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import trimesh
@@ -9,7 +11,9 @@ from scipy.spatial.transform import Rotation
 
 from spec2shape.apps.matching import icp_match
 from spec2shape.apps.matching_eval import (
+    MatchingPair,
     cumulative_curve,
+    evaluate_matching,
     geodesic_errors,
     ground_truth_map,
     remesh,
@@ -63,3 +67,14 @@ def test_geodesic_errors_are_zero_for_the_truth_and_scale_with_distance():
 def test_icp_refuses_empty_input():
     with pytest.raises(ValueError, match="shape A must be"):
         icp_match(np.zeros((0, 3)), np.ones((5, 3)))
+
+
+def test_evaluation_with_every_pair_skipped_says_so():
+    # A mesh the FEM refuses (face 1 is collinear): the pair is skipped with a warning, and
+    # with nothing left the run must end with a clear message, not an empty concatenate.
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0]])
+    f = np.array([[0, 1, 2], [0, 1, 3]])
+    pair = MatchingPair(v, f, v, f, v, v, 0, 1)
+    model = SimpleNamespace(hparams=SimpleNamespace(k=3))
+    with pytest.raises(ValueError, match=r"all 1 pairs were skipped"):
+        evaluate_matching(model, [pair], f)

@@ -290,6 +290,11 @@ def evaluate_matching(
             errors["ours"][-1].mean(),
             errors["icp"][-1].mean(),
         )
+    if not errors["ours"]:
+        raise ValueError(
+            f"matching evaluation: all {len(pairs)} pairs were skipped (the warnings above name "
+            "each input's defect); no geodesic errors to report."
+        )
     errors = {name: np.concatenate(v) for name, v in errors.items()}
     return {
         "errors": errors,
