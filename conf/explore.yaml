@@ -22,6 +22,12 @@ explore:
   environment_map: true    # image-based lighting; false is lighter for software WebGL
   save_dir: ${paths.output_dir}/saved
   # Extra buttons in the page's Actions folder: name -> Hydra object of a callable
-  # fn(session) (ExplorerSession: edit session.edit, add/select inputs with add_shape), e.g.
-  #   actions: {style transfer: {_target_: <module>.<function>, _partial_: true, ...}}
-  actions: {}
+  # fn(session) (ExplorerSession: edit session.edit, add/select inputs with add_shape).
+  # Style transfer (Eq. 8): pose = the current input, style = Interpolation's "to shape".
+  actions:
+    style transfer:
+      _target_: spec2shape.explorer.actions.style_transfer
+      _partial_: true
+      w: 1.0
+      steps: 300
+      lr: 0.01

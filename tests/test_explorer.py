@@ -328,3 +328,31 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
             server.kill()
             raise
     assert code == 0 and "explorer stopped" in log_path.read_text(), log_path.read_text()
+
+
+def test_style_transfer_action_adds_the_eq8_result(session):
+    """The page's style-transfer button: pose = current input, style = interpolation target."""
+    from spec2shape.apps.style_transfer import style_transfer as eq8
+    from spec2shape.explorer.actions import style_transfer
+
+    with pytest.raises(ValueError, match="choose the style shape"):
+        style_transfer(session)
+    names = list(session.shapes)
+    pose, style = session.shapes[names[0]], session.shapes[names[1]]
+    session.edit.other = style.name
+    added = style_transfer(session, w=1.0, steps=20)
+    want = eq8(session.model, style.evals, pose.vertices, w=1.0, steps=20)
+    assert session.current is added and added.in_template
+    np.testing.assert_allclose(added.vertices, want.vertices, atol=1e-6)
+    np.testing.assert_allclose(
+        added.evals,
+        mesh_spectrum(
+            want.vertices,
+            pose.faces,
+            k=session.k,
+            order=session.fem_order,
+            normalize=session.normalize,
+        ),
+        rtol=1e-8,
+    )
+    assert session.decode().vertices.shape == pose.vertices.shape
