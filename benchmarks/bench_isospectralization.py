@@ -2,8 +2,9 @@
 
     OMP_NUM_THREADS=1 python benchmarks/bench_isospectralization.py \
         --ckpt <run>/checkpoints/last.ckpt [--data <file>.h5] [--n-shapes 6] \
-        [--steps 2000] [--evals 10 20 30] [--latent-steps 50] \
-        [--log outputs/isospectralization/records.jsonl] [--report-dir docs/results/ict]
+        [--steps 2000] [--evals 10 20 30] [--hybrid-lr 2.5e-5] [--latent-steps 50] \
+        [--log outputs/isospectralization/records.jsonl] [--seed-logs <other seeds' logs>] \
+        [--report-dir docs/results/ict]
 
 For a fixed subset of the test shapes (``--n-shapes`` rows evenly spaced over the test
 split, always the same ones) and every input resolution (full and the dataset's variants),
@@ -28,7 +29,7 @@ import logging
 import pickle
 import platform
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -101,6 +102,7 @@ def main(argv=None) -> None:
     p.add_argument("--steps", type=int, default=2000, help="isospectralization steps per stage")
     p.add_argument("--evals", type=int, nargs="*", default=[10, 20, 30])
     p.add_argument("--lr", type=float, default=2.5e-4)
+    p.add_argument("--hybrid-lr", type=float, default=None, help="lr of iso_hybrid (default: --lr)")
     p.add_argument("--length-unit-m", type=float, default=0.01, help="ICT-FaceKit: cm")
     p.add_argument("--latent-steps", type=int, default=50)
     p.add_argument("--latent-lr", type=float, default=1e-2)
@@ -115,7 +117,11 @@ def main(argv=None) -> None:
     p.add_argument("--log", default="outputs/isospectralization/records.jsonl")
     p.add_argument("--report-dir", default="docs/results/ict")
     p.add_argument(
-        "--extra-logs", nargs="*", default=[], help="more logs (other methods) for the report"
+        "--seed-logs",
+        nargs="*",
+        default=[],
+        help="logs of the same subset from other trained models (seeds): the report gives "
+        "mean ± std over this log and these",
     )
     p.add_argument("--name", default="isospectralization")
     args = p.parse_args(argv)
@@ -158,12 +164,14 @@ def main(argv=None) -> None:
     cfg = IsospectralizationConfig(
         evals=tuple(args.evals), steps=args.steps, lr=args.lr, length_unit_m=args.length_unit_m
     )
+    hybrid_cfg = replace(cfg, lr=args.hybrid_lr) if args.hybrid_lr is not None else cfg
     settings = {
         "data": data_path,
         "targets": args.targets,
         "shapes": shapes,
         "columns": columns,
         "isospectralization": asdict(cfg),
+        "hybrid": asdict(hybrid_cfg),
         "latent_steps": args.latent_steps,
         "latent_lr": args.latent_lr,
         "spectrum_order": args.spectrum_order,
@@ -193,25 +201,27 @@ def main(argv=None) -> None:
         columns=columns,
         methods=args.methods,
         iso_config=cfg,
+        hybrid_config=hybrid_cfg,
         latent_steps=args.latent_steps,
         latent_lr=args.latent_lr,
         spectrum_order=args.spectrum_order,
     )
     elapsed = time.perf_counter() - start
-    for extra in args.extra_logs:
-        records = records + ResultLog(extra).records
+    runs = [records] + [ResultLog(extra).records for extra in args.seed_logs]
     header = (
         f"# Isospectralization, hybrid and latent refinement on ICT-FaceKit "
         f"(`benchmarks/bench_isospectralization.py`)\n\n"
         f"Checkpoint `{args.ckpt}`, data `{data_path}` (targets: {args.targets}); "
         f"test rows {shapes}; isospectralization "
-        f"stages {list(cfg.evals)} × {cfg.steps} steps (lr {cfg.lr}, clip {cfg.clip}, P"
-        f"{cfg.order} {cfg.mass} mass), latent refinement {args.latent_steps} steps (lr "
+        f"stages {list(cfg.evals)} × {cfg.steps} steps (lr {cfg.lr}, hybrid lr "
+        f"{hybrid_cfg.lr}, clip {cfg.clip}, P{cfg.order} {cfg.mass} mass), "
+        f"{len(runs)} log(s) ({', '.join([args.log, *args.seed_logs])}), latent "
+        f"refinement {args.latent_steps} steps (lr "
         f"{args.latent_lr}). Machine: {platform.processor() or platform.machine()}, torch "
         f"{torch.__version__}, one thread; this invocation {elapsed:.0f} s."
     )
     path = write_refinement_report(
-        records,
+        runs,
         args.report_dir,
         columns,
         length_unit_m=args.length_unit_m,

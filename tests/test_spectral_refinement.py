@@ -122,9 +122,10 @@ def test_summarize_and_report(tmp_path):
     out = sr.summarize(recs, ["full"])
     assert out["ours"]["full"] == 1.5 and out["iso_mean"]["full"] == 4.0
     assert out["_count"]["full"] == 2
-    path = sr.write_refinement_report(recs, tmp_path, ["full"], length_unit_m=0.01, name="t")
+    path = sr.write_refinement_report([recs], tmp_path, ["full"], length_unit_m=0.01, name="t")
     text = path.read_text()
-    assert "| Isospectralization (mean-shape init) | 40.00 |" in text  # 4 cm² = 4e-4 m²: 40 ×1e-5
+    # 4 cm² = 4e-4 m²: 40 ×1e-5; one run, so no std
+    assert "| Isospectralization (mean-shape init) (n=1) | 40.00 |" in text
     assert "| paper: Cosmo et al. (COMA) | – |" in text  # "out of memory" at full resolution
     assert "| paper: Ours (COMA) | 1.61 |" in text and (tmp_path / "t.csv").exists()
 
@@ -134,3 +135,50 @@ def test_bad_log_file(tmp_path):
     p.write_text("not json\n")
     with pytest.raises(ValueError, match="not JSON"):
         sr.ResultLog(p)
+
+
+def test_report_over_seeds_is_mean_and_std_of_the_per_run_means(tmp_path):
+    def rec(s, m, e):
+        return {"shape": s, "column": "full", "method": m, "error": e, "seconds": 1.0}
+
+    # Seed 1 has iso_mean (network-free); seeds 2, 3 only the network's methods.
+    runs = [
+        [
+            rec(1, "ours", 1.0),
+            rec(2, "ours", 3.0),
+            rec(1, "iso_mean", 5.0),
+            rec(2, "iso_mean", 7.0),
+        ],
+        [rec(1, "ours", 2.0), rec(2, "ours", 4.0)],
+        [rec(1, "ours", 4.0), rec(2, "ours", 6.0)],
+    ]
+    out = sr.summarize_runs(runs, ["full"])
+    # Per-run means 2, 3, 5: mean 10/3, sample std sqrt(((4/3)² + (1/3)² + (5/3)²) / 2).
+    mean, std = out["ours"]["full"]
+    assert mean == pytest.approx(10 / 3) and std == pytest.approx(np.sqrt(7 / 3))
+    assert out["iso_mean"]["full"][0] == 6.0 and np.isnan(out["iso_mean"]["full"][1])
+    assert out["_runs"] == {"ours": 3, "iso_mean": 1}
+    text = sr.write_refinement_report(runs, tmp_path, ["full"], length_unit_m=1.0).read_text()
+    assert f"| Ours D(π(λ)) (n=3) | {10 / 3 * 1e5:.2f} ± {np.sqrt(7 / 3) * 1e5:.2f} |" in text
+
+
+def test_hybrid_config_is_the_hybrids_own(tiny, tmp_path):
+    """With a step below round-off the hybrid cannot move: its result is D(π(μ)); iso_mean moves."""
+    model, v, f = tiny
+    inputs = _inputs(model, v, f)
+    cfg = IsospectralizationConfig(evals=(3, 6), steps=3)
+    records = sr.run_refinement(
+        model,
+        inputs,
+        tmp_path / "r.jsonl",
+        columns=["full"],
+        methods=["ours", "iso_mean", "iso_hybrid"],
+        iso_config=cfg,
+        hybrid_config=IsospectralizationConfig(evals=(3, 6), steps=3, lr=1e-30),
+        spectrum_order=None,
+    )
+    by = {(r["shape"], r["method"]): r["error"] for r in records}
+    for s in (7, 9):
+        assert by[(s, "iso_hybrid")] == pytest.approx(by[(s, "ours")], rel=1e-12)
+        mean_error = ((inputs["mean_shape"] - inputs["truth"][s]) ** 2).sum(1).mean()
+        assert by[(s, "iso_mean")] != pytest.approx(mean_error, rel=1e-9)  # iso_mean moved

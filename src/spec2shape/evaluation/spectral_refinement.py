@@ -55,6 +55,7 @@ __all__ = [
     "recomputed_inputs",
     "run_refinement",
     "summarize",
+    "summarize_runs",
     "write_refinement_report",
 ]
 
@@ -220,6 +221,7 @@ def run_refinement(
     columns: Iterable[str],
     methods: Iterable[str] = METHODS,
     iso_config: IsospectralizationConfig | None = None,
+    hybrid_config: IsospectralizationConfig | None = None,
     latent_steps: int = 50,
     latent_lr: float = 1e-2,
     spectrum_order: int | None = 3,
@@ -241,6 +243,9 @@ def run_refinement(
         Subset of :data:`METHODS`.
     iso_config : IsospectralizationConfig
         Settings of both isospectralization methods.
+    hybrid_config : IsospectralizationConfig or None
+        Other settings for ``iso_hybrid`` (e.g. a smaller step, matched to the network's
+        error rather than the template's); None: ``iso_config``.
     latent_steps, latent_lr : int, float
         Settings of :func:`refine_latent`.
     spectrum_order : int or None
@@ -259,6 +264,7 @@ def run_refinement(
     if unknown:
         raise ValueError(f"run_refinement: unknown methods {sorted(unknown)}; use {METHODS}.")
     cfg = iso_config or IsospectralizationConfig()
+    configs = {"iso_mean": cfg, "iso_hybrid": hybrid_config or cfg}
     store = ResultLog(out_path)
     done = store.done()
     faces = inputs["faces"]
@@ -308,8 +314,8 @@ def run_refinement(
                     goal = mu
                     if correct_discretisation:
                         key = "mean" if method == "iso_mean" else "ours"
-                        goal = _linear_target(mu, init, faces, cfg, lam3[key])
-                    res = isospectralize(init, faces, goal, cfg)
+                        goal = _linear_target(mu, init, faces, configs[method], lam3[key])
+                    res = isospectralize(init, faces, goal, configs[method])
                     x = res.vertices
                     seconds = time.perf_counter() - t0
                     seconds += t_ours + t_p3 if method == "iso_hybrid" else 0.0
@@ -399,8 +405,34 @@ LABELS = {
 }
 
 
+def summarize_runs(
+    runs: Sequence[Sequence[dict]], columns: Sequence[str], field: str = "error"
+) -> dict:
+    """Mean ± sample std over runs (trained models, e.g. seeds) of :func:`summarize`'s means.
+
+    Each run's means use its own shapes that have all of its methods; a method counts in the
+    runs whose log holds it (``iso_mean`` does not depend on the network, so one run may be
+    enough for it). Returns ``{method: {column: (mean, std)}}`` (std NaN for one run), plus
+    ``"_count"`` (shapes per column, the smallest over runs) and ``"_runs"`` ({method: n}).
+    """
+    per_run = [summarize(r, columns, field) for r in runs]
+    methods = [m for m in METHODS if any(m in s for s in per_run)]
+    out: dict = {"_count": {}, "_runs": {}}
+    for m in methods:
+        have = [s[m] for s in per_run if m in s]
+        out["_runs"][m] = len(have)
+        out[m] = {}
+        for c in columns:
+            vals = np.array([h[c] for h in have], dtype=float)
+            std = float(np.std(vals, ddof=1)) if vals.size > 1 else float("nan")
+            out[m][c] = (float(np.mean(vals)), std)
+    for c in columns:
+        out["_count"][c] = min(s["_count"][c] for s in per_run)
+    return out
+
+
 def write_refinement_report(
-    records: Sequence[dict],
+    runs: Sequence[Sequence[dict]],
     out_dir: str | os.PathLike,
     columns: Sequence[str],
     *,
@@ -410,31 +442,39 @@ def write_refinement_report(
 ) -> Path:
     """Write ``<name>.md`` (errors ×1e-5 m², timings, the paper's rows) and ``<name>.csv``.
 
-    The CSV has one row per method with the mean error in m² per column, then
-    ``seconds_<column>`` (mean wall time per shape) and ``n_<column>`` (shapes averaged).
+    ``runs`` holds one record list per trained model (seed); cells are mean ± std over the
+    runs of each run's mean over shapes (:func:`summarize_runs`), and each row names its n.
+    The CSV has one row per method with the mean error in m² per column, its ``_std``, then
+    ``seconds_<column>`` (mean wall time per shape), ``spectrum_error_<column>``,
+    ``n_<column>`` (shapes averaged) and ``runs``.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    err = summarize(records, columns, "error")
-    secs = summarize(records, columns, "seconds")
-    spec = summarize(records, columns, "spectrum_error")
-    counts = err.pop("_count")
+    err = summarize_runs(runs, columns, "error")
+    secs = summarize_runs(runs, columns, "seconds")
+    spec = summarize_runs(runs, columns, "spectrum_error")
+    counts, n_runs = err.pop("_count"), err.pop("_runs")
     for d in (secs, spec):
         d.pop("_count")
+        d.pop("_runs")
     m2 = length_unit_m**2
-    rows = {LABELS[m]: {c: v * m2 for c, v in err[m].items()} for m in err}
-    table_rows = dict(rows)
+    label = {m: f"{LABELS[m]} (n={n_runs[m]})" for m in err}
+    table_rows = {label[m]: {c: (mu * m2, sd * m2) for c, (mu, sd) in err[m].items()} for m in err}
     table_rows.update(PAPER_TABLE1)
     csv_rows = {}
     for m in err:
-        r = dict(rows[LABELS[m]])
-        r.update({f"seconds_{c}": secs[m][c] for c in columns})
-        r.update({f"spectrum_error_{c}": spec[m][c] for c in columns})
+        r = {c: err[m][c][0] * m2 for c in columns}
+        r.update({f"{c}_std": err[m][c][1] * m2 for c in columns})
+        r.update({f"seconds_{c}": secs[m][c][0] for c in columns})
+        r.update({f"spectrum_error_{c}": spec[m][c][0] for c in columns})
         r.update({f"n_{c}": counts[c] for c in columns})
+        r["runs"] = n_runs[m]
         csv_rows[LABELS[m]] = r
     csv_cols = [
         *columns,
+        *(f"{c}_std" for c in columns),
         *(f"{p}_{c}" for p in ("seconds", "spectrum_error", "n") for c in columns),
+        "runs",
     ]
     write_table(out / f"{name}.csv", csv_cols, csv_rows)
 
@@ -442,19 +482,21 @@ def write_refinement_report(
         head = "| method | " + " | ".join(columns) + " |"
         lines = [head, "|---|" + "---:|" * len(columns)]
         for m in d:
-            cells = [fmt(d[m][c]) for c in columns]
-            lines.append(f"| {LABELS[m]} | " + " | ".join(cells) + " |")
+            cells = [fmt(d[m][c][0]) for c in columns]
+            lines.append(f"| {label[m]} | " + " | ".join(cells) + " |")
         return "\n".join(lines)
 
     ours = secs.get("ours", {})
     speed = {
-        m: {c: secs[m][c] / ours[c] if ours.get(c) else float("nan") for c in columns} for m in secs
+        m: {c: (secs[m][c][0] / ours[c][0] if c in ours else float("nan"),) for c in columns}
+        for m in secs
     }
     text = [
         header.strip(),
         "",
         "## Shape from spectrum, ×1e-5 m² (mean over the shapes of the mean squared vertex "
-        "distance to the full-resolution ground truth)",
+        "distance to the full-resolution ground truth; mean ± std over the n trained models "
+        "(seeds) of the mean over shapes)",
         "",
         format_markdown_table(columns, table_rows),
         "",
