@@ -117,11 +117,18 @@ def main(argv=None) -> None:
     p.add_argument("--log", default="outputs/isospectralization/records.jsonl")
     p.add_argument("--report-dir", default="docs/results/ict")
     p.add_argument(
+        "--extra-logs",
+        nargs="*",
+        default=[],
+        help="more logs of the same model (e.g. other methods run in another process), "
+        "merged into this log's run for the report",
+    )
+    p.add_argument(
         "--seed-logs",
         nargs="*",
         default=[],
-        help="logs of the same subset from other trained models (seeds): the report gives "
-        "mean ± std over this log and these",
+        help="logs of the same subset from other trained models (seeds), one item per model "
+        "(a model's logs joined by commas): the report gives mean ± std over the models",
     )
     p.add_argument("--name", default="isospectralization")
     args = p.parse_args(argv)
@@ -207,7 +214,11 @@ def main(argv=None) -> None:
         spectrum_order=args.spectrum_order,
     )
     elapsed = time.perf_counter() - start
-    runs = [records] + [ResultLog(extra).records for extra in args.seed_logs]
+    logs = ", ".join([args.log, *args.extra_logs, *args.seed_logs])
+    runs = [records + [r for extra in args.extra_logs for r in ResultLog(extra).records]]
+    runs += [
+        [r for path in item.split(",") for r in ResultLog(path).records] for item in args.seed_logs
+    ]
     header = (
         f"# Isospectralization, hybrid and latent refinement on ICT-FaceKit "
         f"(`benchmarks/bench_isospectralization.py`)\n\n"
@@ -215,7 +226,7 @@ def main(argv=None) -> None:
         f"test rows {shapes}; isospectralization "
         f"stages {list(cfg.evals)} × {cfg.steps} steps (lr {cfg.lr}, hybrid lr "
         f"{hybrid_cfg.lr}, clip {cfg.clip}, P{cfg.order} {cfg.mass} mass), "
-        f"{len(runs)} log(s) ({', '.join([args.log, *args.seed_logs])}), latent "
+        f"{len(runs)} model(s) (logs: {logs}), latent "
         f"refinement {args.latent_steps} steps (lr "
         f"{args.latent_lr}). Machine: {platform.processor() or platform.machine()}, torch "
         f"{torch.__version__}, one thread; this invocation {elapsed:.0f} s."
