@@ -26,7 +26,9 @@ higher-variance set for the matching test) and a random pose: the root rotation 
 (spectra are rotation invariant), every other joint rotates about a uniformly random axis
 by an angle uniform in ``[0, max_angle]`` (default 0.3 rad ≈ 17°, which keeps limbs, tail,
 neck and ears clear of self-intersection). Posing is linear blend skinning
-(:func:`lbs`) with Rodrigues' formula and the kinematic chain, in numpy.
+(:func:`lbs`: Rodrigues' formula and the kinematic chain, the torch implementation of
+:mod:`spec2shape.geometry.skinning` evaluated in float64). The prepared file also stores the
+model itself (``smal_model/``, :mod:`spec2shape.data.smal_model`) for the SMAL latent.
 """
 
 from __future__ import annotations
@@ -68,8 +70,6 @@ SMAL_SOURCE = (
     "smal_CVPR2017.pkl and smal_CVPR2017_data.pkl from the SMAL model download "
     "(https://smal.is.tue.mpg.de, registration required; licence: research only)"
 )
-# Below this rotation angle (radians) Rodrigues' coefficients use their Taylor series.
-_SMALL_ANGLE = 1e-6
 
 
 # --------------------------------------------------------------------------------------------
@@ -321,10 +321,9 @@ def load_smal_families(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rodrigues(rotvec) -> np.ndarray:
-    """Rotation matrices of axis-angle vectors (Rodrigues' formula).
+    """Rotation matrices of axis-angle vectors (Rodrigues' formula), numpy in and out.
 
-    ``R = I + (sin θ / θ) [r]× + ((1 − cos θ) / θ²) [r]×²`` with ``θ = |r|`` and ``[r]×``
-    the cross-product matrix; the two coefficients switch to their Taylor series near 0.
+    Evaluated by :func:`spec2shape.geometry.skinning.rodrigues` in float64.
 
     Parameters
     ----------
@@ -335,27 +334,19 @@ def rodrigues(rotvec) -> np.ndarray:
     -------
     ndarray, float64, shape (..., 3, 3)
     """
-    r = np.asarray(rotvec, dtype=np.float64)
-    theta = np.linalg.norm(r, axis=-1)[..., None, None]
-    small = theta < _SMALL_ANGLE
-    t = np.where(small, 1.0, theta)
-    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(t) / t)
-    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(t)) / t**2)
-    x, y, z = r[..., 0], r[..., 1], r[..., 2]
-    zero = np.zeros_like(x)
-    K = np.stack([zero, -z, y, z, zero, -x, -y, x, zero], axis=-1).reshape(r.shape[:-1] + (3, 3))
-    return np.eye(3) + a * K + b * (K @ K)
+    import torch
+
+    from ..geometry.skinning import rodrigues as rodrigues_torch
+
+    r = torch.as_tensor(np.asarray(rotvec, dtype=np.float64))
+    return rodrigues_torch(r).numpy()
 
 
 def lbs(model: SMALModel, betas, pose) -> np.ndarray:
-    """Posed vertices of the model (SMPL-style linear blend skinning).
+    """Posed vertices of the model (SMPL-style linear blend skinning), numpy in and out.
 
-    1. shape: ``v_s = v_template + shapedirs[..., :len(β)] · β``;
-    2. joints: ``J = J_regressor · v_s``;
-    3. pose correctives: ``v_p = v_s + posedirs · vec(R_j − I, j ≥ 1)``;
-    4. chain: ``G_root = [R_root | J_root]``, ``G_j = G_parent · [R_j | J_j − J_parent]``;
-    5. skinning: ``v = Σ_j w_j G_j [I | −J_j] [v_p; 1]`` (each joint moves the rest-pose
-       vertices relative to its rest position).
+    The maths (shape blend, joint regression, pose correctives, kinematic chain, skinning)
+    is :func:`spec2shape.geometry.skinning.blend_skinning`, evaluated here in float64.
 
     Parameters
     ----------
@@ -368,46 +359,27 @@ def lbs(model: SMALModel, betas, pose) -> np.ndarray:
     -------
     ndarray, float64, shape (n, 3)
     """
+    import torch
+
+    from ..geometry.skinning import blend_skinning
+
     betas = np.asarray(betas, dtype=np.float64).ravel()
     pose = np.asarray(pose, dtype=np.float64)
-    J = model.n_joints
-    if betas.size > model.n_betas:
-        raise ValueError(
-            f"lbs: {betas.size} betas for a model with {model.n_betas} shape directions"
-        )
-    if pose.shape != (J, 3):
-        raise ValueError(f"lbs: pose must have shape ({J}, 3), found {pose.shape}")
-    v_shaped = model.v_template + model.shapedirs[:, :, : betas.size] @ betas
-    joints = model.J_regressor @ v_shaped
-    R = rodrigues(pose)
-    v_posed = v_shaped
-    if model.posedirs is not None:
-        v_posed = v_shaped + model.posedirs @ (R[1:] - np.eye(3)).reshape(-1)
-    G = np.zeros((J, 4, 4))
-    for j in _topological_order(model.parents):
-        local = np.eye(4)
-        local[:3, :3] = R[j]
-        p = model.parents[j]
-        local[:3, 3] = joints[j] - (joints[p] if p >= 0 else 0.0)
-        G[j] = G[p] @ local if p >= 0 else local
-    # Remove the rest pose: A_j = G_j · [I | −J_j].
-    A = G.copy()
-    A[:, :3, 3] -= np.einsum("jab,jb->ja", G[:, :3, :3], joints)
-    T = (model.weights @ A.reshape(J, 16)).reshape(-1, 4, 4)
-    return np.einsum("nab,nb->na", T[:, :3, :3], v_posed) + T[:, :3, 3]
-
-
-def _topological_order(parents: np.ndarray) -> list[int]:
-    """Joints ordered so every parent precedes its children."""
-    children: dict[int, list[int]] = {}
-    for j, p in enumerate(parents):
-        children.setdefault(int(p), []).append(j)
-    order, stack = [], list(children.get(-1, []))
-    while stack:
-        j = stack.pop()
-        order.append(j)
-        stack.extend(children.get(j, []))
-    return order
+    if pose.shape != (model.n_joints, 3):
+        raise ValueError(f"lbs: pose must have shape ({model.n_joints}, 3), found {pose.shape}")
+    arrays = [
+        torch.as_tensor(a) if a is not None else None
+        for a in (model.v_template, model.shapedirs, model.posedirs)
+    ]
+    v = blend_skinning(
+        *arrays,
+        torch.as_tensor(model.J_regressor),
+        torch.as_tensor(model.weights),
+        model.parents.tolist(),
+        torch.as_tensor(betas)[None],
+        torch.as_tensor(pose)[None],
+    )
+    return v[0].numpy()
 
 
 # --------------------------------------------------------------------------------------------
