@@ -109,7 +109,9 @@ def blend_skinning(
     if b > shapedirs.shape[2]:
         raise ValueError(f"lbs: {b} betas for a model with {shapedirs.shape[2]} shape directions")
     if pose.shape != (B, n_joints, 3):
-        raise ValueError(f"lbs: pose must have shape ({B}, {n_joints}, 3), found {tuple(pose.shape)}")
+        raise ValueError(
+            f"lbs: pose must have shape ({B}, {n_joints}, 3), found {tuple(pose.shape)}"
+        )
     v_shaped = v_template + torch.einsum("ncb,kb->knc", shapedirs[:, :, :b], betas)
     joints = torch.einsum("jn,knc->kjc", J_regressor, v_shaped)
     R = rodrigues(pose)
