@@ -139,7 +139,7 @@ def test_pca_rank_and_size_errors(blend):
         _model("pca", 3).encode(torch.zeros(1, N_VERTICES, 3))
 
 
-def _cfg(out: Path, *overrides: str):
+def train_cfg(out: Path, *overrides: str):
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         return compose(
             "train",
@@ -154,8 +154,8 @@ def _cfg(out: Path, *overrides: str):
 
 def test_ict_basis_config_reads_latent_size_from_the_file(tmp_path):
     path, truth = _blendshape_file(tmp_path / "blend.h5")
-    cfg = _cfg(tmp_path / "run", "model=ict_basis", f"data.path={path}", "trainer.max_epochs=2",
-               "callbacks=model_checkpoint", "test=false")  # fmt: skip
+    cfg = train_cfg(tmp_path / "run", "model=ict_basis", f"data.path={path}",
+                    "trainer.max_epochs=2", "callbacks=model_checkpoint", "test=false")  # fmt: skip
     train(cfg)
     assert cfg.model.latent_dim == 7
     run = load_trained(tmp_path / "run" / "checkpoints" / "last.ckpt")
@@ -167,7 +167,7 @@ def test_ict_basis_config_reads_latent_size_from_the_file(tmp_path):
 
 def test_pi_trains_on_the_pca_latent_of_the_synthetic_default(tmp_path):
     # The synthetic default (conf/data/synthetic.yaml), generated small into tmp_path.
-    cfg = _cfg(
+    cfg = train_cfg(
         tmp_path / "run", "model=pca", "model.latent_dim=6", f"data.path={tmp_path / 'syn.h5'}",
         "data.prepare.n_shapes=24", "data.prepare.poses_per_style=3", "data.prepare.K=8",
         "data.prepare.workers=1", "trainer.max_epochs=8", "callbacks=model_checkpoint",

@@ -56,7 +56,7 @@ class _FakeChumpy:
         del sys.modules["chumpy"], sys.modules["chumpy.ch"]
 
 
-def _toy_model_arrays(seed=0):
+def toy_model_arrays(seed=0):
     """A 3-joint chain (root -> 1 -> 2) on a 42-vertex sphere, one-hot weights by x."""
     rng = np.random.default_rng(seed)
     sphere = trimesh.creation.icosphere(subdivisions=1)
@@ -78,7 +78,7 @@ def _toy_model_arrays(seed=0):
     }, part
 
 
-def _write_model(path, arrays):
+def write_model(path, arrays):
     with _FakeChumpy() as ch:
         payload = {
             k: ch.Ch(a) if k in ("v_template", "shapedirs", "posedirs", "weights") else a
@@ -87,7 +87,7 @@ def _write_model(path, arrays):
         path.write_bytes(pickle.dumps(payload, protocol=2))
 
 
-def _write_families(path, n_betas=4, n_families=2):
+def write_families(path, n_betas=4, n_families=2):
     rng = np.random.default_rng(7)
     means = rng.normal(0, 1, (n_families, n_betas))
     A = rng.normal(0, 0.3, (n_families, n_betas, n_betas))
@@ -107,8 +107,8 @@ def _write_families(path, n_betas=4, n_families=2):
 
 @pytest.fixture()
 def model_file(tmp_path):
-    arrays, part = _toy_model_arrays()
-    _write_model(tmp_path / "smal_CVPR2017.pkl", arrays)
+    arrays, part = toy_model_arrays()
+    write_model(tmp_path / "smal_CVPR2017.pkl", arrays)
     return tmp_path / "smal_CVPR2017.pkl", arrays, part
 
 
@@ -127,7 +127,7 @@ def test_loads_without_chumpy(model_file):
 
 
 def test_derived_chumpy_object_is_reported(tmp_path):
-    arrays, _ = _toy_model_arrays()
+    arrays, _ = toy_model_arrays()
     with _FakeChumpy() as ch:
         arrays["v_template"] = ch.Select(np.zeros(3))
         (tmp_path / "m.pkl").write_bytes(pickle.dumps(arrays, protocol=2))
@@ -189,7 +189,7 @@ def test_lbs_single_and_chained_rotations(model_file):
 
 
 def test_family_sampling_statistics(tmp_path):
-    means, covs = _write_families(tmp_path / "d.pkl")
+    means, covs = write_families(tmp_path / "d.pkl")
     m, c = smal.load_smal_families(tmp_path / "d.pkl")
     np.testing.assert_array_equal(m, means)
     rng = np.random.default_rng(0)
@@ -211,7 +211,7 @@ def test_poses_are_bounded_with_fixed_root():
 def test_generate_families_splits_and_test_variance(model_file, tmp_path):
     path, _, _ = model_file
     model = smal.load_smal_model(path)
-    means, covs = _write_families(tmp_path / "d.pkl")
+    means, covs = write_families(tmp_path / "d.pkl")
     options = dict(
         n_shapes=801, test_cov_scale=9.0, fractions=(0.5, 0.0, 0.5), seed=2, progress=False
     )
@@ -229,7 +229,7 @@ def test_generate_families_splits_and_test_variance(model_file, tmp_path):
 
 def test_prepare_smal_end_to_end(model_file, tmp_path):
     path, _, _ = model_file
-    _write_families(tmp_path / "smal_CVPR2017_data.pkl")
+    write_families(tmp_path / "smal_CVPR2017_data.pkl")
     out = smal.prepare_smal(
         path,
         tmp_path / "smal_CVPR2017_data.pkl",

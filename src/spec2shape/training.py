@@ -6,7 +6,8 @@ datamodule before instantiating the model, so its sub-network configs (which int
 ``${..n_vertices}``) and its saved hyper-parameters hold the real values. ``k`` goes the
 other way: it is a model option and ``conf/train.yaml`` sets ``data.k: ${model.k}``; a
 mismatch (e.g. a command-line ``data.k=…``) is an error. A ``latent_dim`` of ``null``
-(``model=ict_basis``) is the number of coefficients of the file's stored linear model.
+(``model=ict_basis``, ``model=smal_params``) is the latent size of the model stored in the
+file, as the decoder class reads it (``latent_dim_from_data``).
 """
 
 from __future__ import annotations
@@ -146,11 +147,16 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
     if "latent_dim" in cfg.model and (
         OmegaConf.is_missing(cfg.model, "latent_dim") or cfg.model.latent_dim is None
     ):
-        # A latent given by the data: the coefficients of the file's stored linear model.
-        from spec2shape.data.linear_model import read_linear_model
-
+        # A latent given by the data (the coefficients of the file's stored linear model, the
+        # SMAL parameters): the decoder class reads its size from the file.
+        decoder = hydra.utils.get_class(cfg.model.decoder._target_)
+        if not hasattr(decoder, "latent_dim_from_data"):
+            raise ValueError(
+                f"model.latent_dim=null needs a decoder whose latent is given by the data "
+                f"(model=ict_basis, model=smal_params); {cfg.model.decoder._target_} is not."
+            )
         with open_dict(cfg):
-            cfg.model.latent_dim = read_linear_model(datamodule.path).size
+            cfg.model.latent_dim = int(decoder.latent_dim_from_data(datamodule.path))
     if int(cfg.model.k) != int(datamodule.k):
         raise ValueError(
             f"model.k={cfg.model.k} but data.k={datamodule.k}; set model.k only (data.k "

@@ -199,6 +199,9 @@ class SpectralAutoencoder(pl.LightningModule):
         self.pi = hydra.utils.instantiate(pi)
         # No ρ parameters at all in the ablation (not merely an unused module).
         self.rho = hydra.utils.instantiate(rho) if use_rho else None
+        # A fitting encoder (models.components.smal) decodes with the model's decoder.
+        if hasattr(self.encoder, "attach_decoder"):
+            self.encoder.attach_decoder(self.decoder)
         self._check_interfaces()
 
         # Per-eigenvalue statistics of the training spectra (see module docstring).
@@ -325,8 +328,12 @@ class SpectralAutoencoder(pl.LightningModule):
     def _as_input(self, x: Any) -> torch.Tensor:
         return torch.as_tensor(x, dtype=self.dtype, device=self.device)
 
-    def _encode(self, x: torch.Tensor) -> torch.Tensor:
-        return self.encoder((x - self.shape_offset) / self.shape_scale)
+    def _encode(self, x: torch.Tensor, rows: torch.Tensor | None = None) -> torch.Tensor:
+        x = (x - self.shape_offset) / self.shape_scale
+        if rows is not None and getattr(self.encoder, "accepts_rows", False):
+            # Parametric latents with stored per-shape parameters (the batch's file rows).
+            return self.encoder(x, rows=rows)
+        return self.encoder(x)
 
     def _decode(self, z: torch.Tensor) -> torch.Tensor:
         return self.shape_offset + self.shape_scale * self.decoder(z)
@@ -433,7 +440,7 @@ class SpectralAutoencoder(pl.LightningModule):
                 f"batch 'evals' has shape {tuple(lam.shape)} but the model uses k={hp.k} "
                 "eigenvalues; set data.k to model.k (the default config interpolates it)."
             )
-        z = self._encode(x)
+        z = self._encode(x, batch.get("index"))
         terms = {"recon": self._recon_objective(self._decode(z), x).mean()}
         z_target = z.detach() if hp.detach_latent else z
         # Eigenvalues in 1/data_unit² → 1/objective_unit²: divide by c².
@@ -538,7 +545,8 @@ class SpectralAutoencoder(pl.LightningModule):
         terms["sfs_error"] = self.reconstruction_error(self.shape_from_spectrum(lam), x).mean()
         if self.rho is not None:
             # Σ_i |λ̂_i − λ_i| / λ_i per shape (λ1..λk > 0), mean over the batch.
-            rel = (self.spectrum_from_shape(x) - lam).abs() / lam
+            # ρ(E(X)), E given the batch's file rows as in the loss.
+            rel = (self.latent_to_spectrum(self._encode(x, batch.get("index"))) - lam).abs() / lam
             terms["spectrum_error"] = rel.sum(dim=-1).mean()
         for name, value in terms.items():
             self.log(

@@ -513,7 +513,10 @@ def prepare_smal(
     spectra: bool = True,
     progress: bool = True,
 ) -> Path:
-    """Generate the SMAL dataset file, then its spectra (resumes if ``out`` exists).
+    """Generate the SMAL dataset file with its ``smal_model/`` group, then its spectra.
+
+    An existing ``out`` is resumed (its missing spectra computed); one without the
+    ``smal_model/`` group (made before it was stored) gets it from ``model_path``.
 
     Parameters
     ----------
@@ -531,6 +534,7 @@ def prepare_smal(
     -------
     Path
     """
+    from ..data.smal_model import has_smal_model, write_smal_model
     from ..data.store import write_dataset
 
     out = Path(out)
@@ -586,5 +590,10 @@ def prepare_smal(
             },
             overwrite=overwrite,
         )
+        write_smal_model(out, model, source=str(Path(model_path).resolve()))
 
+    if out.exists() and not overwrite and not has_smal_model(out):
+        # A file prepared before the model was stored: add it (checked against the shapes).
+        log.info("%s: storing the SMAL model (%s) for the SMAL latent", out, model_path)
+        write_smal_model(out, load_smal_model(model_path), str(Path(model_path).resolve()))
     return build_or_resume(out, build, overwrite, order, workers, progress, spectra)

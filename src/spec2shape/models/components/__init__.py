@@ -3,6 +3,7 @@
 from .linear import LinearDecoder, LinearEncoder
 from .mlp import MeshDecoder, MeshEncoder, SpectralMLP
 from .pointnet import PointNetEncoder
+from .smal import SMALDecoder, SMALEncoder
 
 __all__ = [
     "LinearDecoder",
@@ -10,5 +11,7 @@ __all__ = [
     "MeshDecoder",
     "MeshEncoder",
     "PointNetEncoder",
+    "SMALDecoder",
+    "SMALEncoder",
     "SpectralMLP",
 ]

@@ -115,6 +115,13 @@ class LinearDecoder(_LinearMap):
         super().__init__(n_vertices, dim, latent_dim, basis)
         self.register_buffer("weight", torch.zeros(self.latent_dim, self.n_vertices * self.dim))
 
+    @staticmethod
+    def latent_dim_from_data(path) -> int:
+        """Number of coefficients of the linear model stored in the dataset file ``path``."""
+        from spec2shape.data.linear_model import read_linear_model
+
+        return read_linear_model(path).size
+
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         self._check_fitted()
         if z.ndim != 2 or z.shape[1] != self.latent_dim:
