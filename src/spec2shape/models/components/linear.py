@@ -38,6 +38,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from .fixed import FixedModel
+
 log = logging.getLogger(__name__)
 
 __all__ = ["BASES", "LinearDecoder", "LinearEncoder", "pca_basis"]
@@ -73,26 +75,18 @@ def pca_basis(shapes: np.ndarray, n_components: int) -> tuple[np.ndarray, np.nda
     return mean, vt * signs[:, None]
 
 
-class _LinearMap(nn.Module):
+class _LinearMap(FixedModel):
+    unfitted = "has no basis yet: it is fitted from the training data"
+
     def __init__(self, n_vertices: int, dim: int, latent_dim: int, basis: str):
-        super().__init__()
         if basis not in BASES:
             raise ValueError(f"linear latent: basis must be one of {BASES}, got {basis!r}.")
-        for name, value in (("n_vertices", n_vertices), ("dim", dim), ("latent_dim", latent_dim)):
-            if int(value) != value or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}.")
-        self.n_vertices, self.dim, self.latent_dim = int(n_vertices), int(dim), int(latent_dim)
+        super().__init__(n_vertices, dim, latent_dim)
         self.basis = basis
         self.register_buffer("mean", torch.zeros(self.n_vertices * self.dim))
-        self.register_buffer("fitted", torch.zeros((), dtype=torch.bool))
 
-    def _check_fitted(self) -> None:
-        if not bool(self.fitted):
-            raise RuntimeError(
-                f"{type(self).__name__} ({self.basis}) has no basis yet: it is fitted from the "
-                "training data when training starts (SpectralAutoencoder.setup) and restored "
-                "from checkpoints; call fit_to_data(datamodule, offset, scale) to use it alone."
-            )
+    def _name(self) -> str:
+        return f"{type(self).__name__} ({self.basis})"
 
     def extra_repr(self) -> str:
         return f"basis={self.basis}, n_vertices={self.n_vertices}, latent_dim={self.latent_dim}"

@@ -45,6 +45,8 @@ from torch import nn
 
 from spec2shape.geometry.skinning import blend_skinning
 
+from .fixed import FixedModel
+
 log = logging.getLogger(__name__)
 
 __all__ = ["SMALDecoder", "SMALEncoder"]
@@ -52,8 +54,15 @@ __all__ = ["SMALDecoder", "SMALEncoder"]
 _MODEL_BUFFERS = ("v_template", "shapedirs", "posedirs", "J_regressor", "weights")
 
 
-class _DataSizedBuffers(nn.Module):
+class _DataSizedBuffers(FixedModel):
     """Buffers whose sizes come from the data: loading a checkpoint resizes them first."""
+
+    unfitted = "has no SMAL model yet: it is read from the dataset file"
+
+    def __init__(self, n_vertices: int, dim: int, latent_dim: int):
+        if dim != 3:
+            raise ValueError(f"the SMAL latent decodes 3-D vertices, got dim={dim}.")
+        super().__init__(n_vertices, dim, latent_dim)
 
     def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
         for name, buffer in self._buffers.items():
@@ -61,23 +70,6 @@ class _DataSizedBuffers(nn.Module):
             if buffer is not None and stored is not None and stored.shape != buffer.shape:
                 self._buffers[name] = buffer.new_empty(stored.shape)
         super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)
-
-    def _check_sizes(self, n_vertices: int, dim: int, latent_dim: int) -> None:
-        for name, value in (("n_vertices", n_vertices), ("latent_dim", latent_dim)):
-            if int(value) != value or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}.")
-        if dim != 3:
-            raise ValueError(f"the SMAL latent decodes 3-D vertices, got dim={dim}.")
-        self.n_vertices, self.dim, self.latent_dim = int(n_vertices), 3, int(latent_dim)
-        self.register_buffer("fitted", torch.zeros((), dtype=torch.bool))
-
-    def _check_fitted(self) -> None:
-        if not bool(self.fitted):
-            raise RuntimeError(
-                f"{type(self).__name__} has no SMAL model yet: it is read from the dataset "
-                "file when training starts (SpectralAutoencoder.setup) and restored from "
-                "checkpoints; call fit_to_data(datamodule, offset, scale) to use it alone."
-            )
 
 
 class SMALDecoder(_DataSizedBuffers):
@@ -92,8 +84,7 @@ class SMALDecoder(_DataSizedBuffers):
     """
 
     def __init__(self, n_vertices: int, dim: int, latent_dim: int):
-        super().__init__()
-        self._check_sizes(n_vertices, dim, latent_dim)
+        super().__init__(n_vertices, dim, latent_dim)
         for name in _MODEL_BUFFERS:
             self.register_buffer(name, torch.zeros(0))
         self.register_buffer("parents", torch.zeros(0, dtype=torch.int64))
@@ -206,8 +197,7 @@ class SMALEncoder(_DataSizedBuffers):
     def __init__(
         self, n_vertices: int, dim: int, latent_dim: int, fit_steps: int = 30, tolerance=1e-4
     ):
-        super().__init__()
-        self._check_sizes(n_vertices, dim, latent_dim)
+        super().__init__(n_vertices, dim, latent_dim)
         if int(fit_steps) != fit_steps or fit_steps < 0 or not tolerance > 0:
             raise ValueError(
                 f"fit_steps must be an integer >= 0 and tolerance > 0, got {fit_steps!r}, "
