@@ -90,7 +90,10 @@ class SpectralAutoencoder(pl.LightningModule):
         ``SpectralAutoencoder.load_from_checkpoint(path)`` rebuilds the model without the
         Hydra run directory. Expected interfaces: the encoder maps ``(B, n, d)`` to
         ``(B, latent_dim)``, the decoder ``(B, latent_dim)`` to ``(B, n_vertices, d)``,
-        π ``(B, k) → (B, latent_dim)`` and ρ ``(B, latent_dim) → (B, k)``.
+        π ``(B, k) → (B, latent_dim)`` and ρ ``(B, latent_dim) → (B, k)``. An encoder with
+        ``accepts_rows = True`` (the SMAL latent) also gets the batch's file rows
+        (``rows=batch["index"]``) in the loss and ``spectrum_error``; one with
+        ``attach_decoder`` is given the decoder.
     optimizer : mapping, optional
         Hydra config of the optimizer *without* ``params`` (e.g. ``_partial_: true``);
         default Adam, lr 1e-4 (the paper's).
