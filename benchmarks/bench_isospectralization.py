@@ -11,7 +11,8 @@ split, always the same ones) and every input resolution (full and the dataset's 
 runs the methods of :mod:`spec2shape.evaluation.spectral_refinement` and records error and
 wall time per shape in a JSON-lines log. Killing and rerunning with the same arguments
 continues where it stopped (records already in the log are skipped; a different setting
-needs a different ``--log``). Then writes ``<report-dir>/<name>.md`` and ``.csv``.
+needs a different ``--log``). Then writes ``<report-dir>/<name>.md`` and ``.csv``, and
+every record behind them to ``<name>_records.csv``.
 
     python benchmarks/bench_isospectralization.py --layer-timing --data <file>.h5
 
@@ -24,6 +25,7 @@ median of ``--repeats``.
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import logging
 import pickle
@@ -239,6 +241,14 @@ def main(argv=None) -> None:
         name=args.name,
         header=header,
     )
+    # Every record behind the tables, one row each; "model" numbers the runs (this log = 0).
+    fields = ["model", "shape", "column", "method", "error", "seconds", "spectrum_error"]
+    with open(path.with_name(f"{args.name}_records.csv"), "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fields, extrasaction="ignore")
+        writer.writeheader()
+        for i, run_records in enumerate(runs):
+            for r in sorted(run_records, key=ResultLog.key):
+                writer.writerow({"model": i, **r})
     print(path.read_text())
 
 
