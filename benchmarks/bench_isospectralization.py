@@ -89,6 +89,31 @@ def layer_timing(path: str, repeats: int) -> str:
     return "\n".join(rows)
 
 
+def log_paths(args) -> list[str]:
+    return [args.log, *args.extra_logs, *args.seed_logs]
+
+
+def logged_runs(records: list[dict], args) -> list[list[dict]]:
+    """One record list per trained model: this log (+ ``--extra-logs``), then each
+    ``--seed-logs`` item (a model's logs joined by commas)."""
+    runs = [records + [r for extra in args.extra_logs for r in ResultLog(extra).records]]
+    runs += [
+        [r for path in item.split(",") for r in ResultLog(path).records] for item in args.seed_logs
+    ]
+    return runs
+
+
+def write_records(path: Path, runs: list[list[dict]]) -> None:
+    """Every record behind the tables, one row each; ``model`` numbers the runs (0 = --log)."""
+    fields = ["model", "shape", "column", "method", "error", "seconds", "spectrum_error"]
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fields, extrasaction="ignore")
+        writer.writeheader()
+        for i, run_records in enumerate(runs):
+            for r in sorted(run_records, key=ResultLog.key):
+                writer.writerow({"model": i, **r})
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--ckpt", default=None)
@@ -133,6 +158,12 @@ def main(argv=None) -> None:
         "(a model's logs joined by commas): the report gives mean ± std over the models",
     )
     p.add_argument("--name", default="isospectralization")
+    p.add_argument(
+        "--report-only",
+        action="store_true",
+        help="compute nothing: re-make the tables from --log, --extra-logs and --seed-logs "
+        "(--columns default: every column in the logs)",
+    )
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     torch.set_num_threads(1)
@@ -140,6 +171,28 @@ def main(argv=None) -> None:
         if not args.data:
             p.error("--layer-timing needs --data")
         print(layer_timing(args.data, args.repeats))
+        return
+
+    if args.report_only:
+        runs = logged_runs(ResultLog(args.log).records, args)
+        variants = {r["column"] for run_ in runs for r in run_} - {"full"}
+        columns = args.columns or resolution_columns(sorted(variants))
+        header = (
+            f"# Isospectralization, hybrid and latent refinement on ICT-FaceKit "
+            f"(`benchmarks/bench_isospectralization.py --report-only`)\n\n"
+            f"Tables re-made from the logs {', '.join(log_paths(args))} "
+            f"({len(runs)} model(s)); the settings of each are in its `.settings.json`."
+        )
+        path = write_refinement_report(
+            runs,
+            args.report_dir,
+            columns,
+            length_unit_m=args.length_unit_m,
+            name=args.name,
+            header=header,
+        )
+        write_records(path.with_name(f"{args.name}_records.csv"), runs)
+        print(path.read_text())
         return
 
     run = load_trained(args.ckpt) if args.ckpt else None
@@ -216,11 +269,8 @@ def main(argv=None) -> None:
         spectrum_order=args.spectrum_order,
     )
     elapsed = time.perf_counter() - start
-    logs = ", ".join([args.log, *args.extra_logs, *args.seed_logs])
-    runs = [records + [r for extra in args.extra_logs for r in ResultLog(extra).records]]
-    runs += [
-        [r for path in item.split(",") for r in ResultLog(path).records] for item in args.seed_logs
-    ]
+    logs = ", ".join(log_paths(args))
+    runs = logged_runs(records, args)
     header = (
         f"# Isospectralization, hybrid and latent refinement on ICT-FaceKit "
         f"(`benchmarks/bench_isospectralization.py`)\n\n"
@@ -241,14 +291,7 @@ def main(argv=None) -> None:
         name=args.name,
         header=header,
     )
-    # Every record behind the tables, one row each; "model" numbers the runs (this log = 0).
-    fields = ["model", "shape", "column", "method", "error", "seconds", "spectrum_error"]
-    with open(path.with_name(f"{args.name}_records.csv"), "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fields, extrasaction="ignore")
-        writer.writeheader()
-        for i, run_records in enumerate(runs):
-            for r in sorted(run_records, key=ResultLog.key):
-                writer.writerow({"model": i, **r})
+    write_records(path.with_name(f"{args.name}_records.csv"), runs)
     print(path.read_text())
 
 
