@@ -114,6 +114,20 @@ def write_records(path: Path, runs: list[list[dict]]) -> None:
                 writer.writerow({"model": i, **r})
 
 
+def write_reports(args, runs: list[list[dict]], columns, header: str) -> None:
+    """``<report-dir>/<name>.md`` / ``.csv`` and ``<name>_records.csv``; prints the Markdown."""
+    path = write_refinement_report(
+        runs,
+        args.report_dir,
+        columns,
+        length_unit_m=args.length_unit_m,
+        name=args.name,
+        header=header,
+    )
+    write_records(path.with_name(f"{args.name}_records.csv"), runs)
+    print(path.read_text())
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--ckpt", default=None)
@@ -183,16 +197,7 @@ def main(argv=None) -> None:
             f"Tables re-made from the logs {', '.join(log_paths(args))} "
             f"({len(runs)} model(s)); the settings of each are in its `.settings.json`."
         )
-        path = write_refinement_report(
-            runs,
-            args.report_dir,
-            columns,
-            length_unit_m=args.length_unit_m,
-            name=args.name,
-            header=header,
-        )
-        write_records(path.with_name(f"{args.name}_records.csv"), runs)
-        print(path.read_text())
+        write_reports(args, runs, columns, header)
         return
 
     run = load_trained(args.ckpt) if args.ckpt else None
@@ -283,16 +288,7 @@ def main(argv=None) -> None:
         f"{args.latent_lr}). Machine: {platform.processor() or platform.machine()}, torch "
         f"{torch.__version__}, one thread; this invocation {elapsed:.0f} s."
     )
-    path = write_refinement_report(
-        runs,
-        args.report_dir,
-        columns,
-        length_unit_m=args.length_unit_m,
-        name=args.name,
-        header=header,
-    )
-    write_records(path.with_name(f"{args.name}_records.csv"), runs)
-    print(path.read_text())
+    write_reports(args, runs, columns, header)
 
 
 if __name__ == "__main__":

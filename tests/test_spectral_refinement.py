@@ -182,3 +182,40 @@ def test_hybrid_config_is_the_hybrids_own(tiny, tmp_path):
         assert by[(s, "iso_hybrid")] == pytest.approx(by[(s, "ours")], rel=1e-12)
         mean_error = ((inputs["mean_shape"] - inputs["truth"][s]) ** 2).sum(1).mean()
         assert by[(s, "iso_mean")] != pytest.approx(mean_error, rel=1e-9)  # iso_mean moved
+
+
+def test_bench_report_only_remakes_the_tables_from_logs(tmp_path, capsys):
+    """--report-only loads no model: seed logs are aggregated, columns read from the logs."""
+    import importlib.util
+    from pathlib import Path
+
+    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_isospectralization.py"
+    spec = importlib.util.spec_from_file_location("bench_iso", bench)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    logs = []
+    for i, errors in enumerate([(1.0, 2.0), (3.0, 4.0)]):
+        log = sr.ResultLog(tmp_path / f"s{i}.jsonl")
+        for column, e in zip(["res200", "full"], errors, strict=True):
+            log.append({"shape": 1, "column": column, "method": "ours", "error": e, "seconds": 1.0})
+        logs.append(str(log.path))
+    module.main(
+        [
+            "--report-only",
+            "--log",
+            logs[0],
+            "--seed-logs",
+            logs[1],
+            "--report-dir",
+            str(tmp_path),
+            "--length-unit-m",
+            "1",
+            "--name",
+            "r",
+        ]
+    )
+    text = (tmp_path / "r.md").read_text()
+    # full: (2 + 4) / 2 = 3, std √2; res200: 2 ± √2; columns ordered full first.
+    assert f"| Ours D(π(λ)) (n=2) | {3e5:.2f} ± {np.sqrt(2) * 1e5:.2f} | {2e5:.2f} ± " in text
+    rows = (tmp_path / "r_records.csv").read_text().splitlines()
+    assert len(rows) == 5 and rows[0].startswith("model,shape,column")
