@@ -95,7 +95,14 @@ def log_paths(args) -> list[str]:
 
 def logged_runs(records: list[dict], args) -> list[list[dict]]:
     """One record list per trained model: this log (+ ``--extra-logs``), then each
-    ``--seed-logs`` item (a model's logs joined by commas)."""
+    ``--seed-logs`` item (a model's logs joined by commas). A log that does not exist is an
+    error (a mistyped path would otherwise count as a model without records)."""
+    extra = [*args.extra_logs, *(path for item in args.seed_logs for path in item.split(","))]
+    missing = [path for path in extra if not Path(path).is_file()]
+    if missing:
+        raise SystemExit(
+            f"no such result log: {', '.join(missing)}; check --extra-logs/--seed-logs."
+        )
     runs = [records + [r for extra in args.extra_logs for r in ResultLog(extra).records]]
     runs += [
         [r for path in item.split(",") for r in ResultLog(path).records] for item in args.seed_logs
@@ -188,6 +195,10 @@ def main(argv=None) -> None:
         return
 
     if args.report_only:
+        if not Path(args.log).is_file():
+            raise SystemExit(
+                f"--report-only: no such result log {args.log}; pass an existing --log."
+            )
         runs = logged_runs(ResultLog(args.log).records, args)
         variants = {r["column"] for run_ in runs for r in run_} - {"full"}
         columns = args.columns or resolution_columns(sorted(variants))

@@ -219,3 +219,9 @@ def test_bench_report_only_remakes_the_tables_from_logs(tmp_path, capsys):
     assert f"| Ours D(π(λ)) (n=2) | {3e5:.2f} ± {np.sqrt(2) * 1e5:.2f} | {2e5:.2f} ± " in text
     rows = (tmp_path / "r_records.csv").read_text().splitlines()
     assert len(rows) == 5 and rows[0].startswith("model,shape,column")
+    with pytest.raises(SystemExit, match="no such result log: .*missing.jsonl"):
+        module.main(
+            ["--report-only", "--log", logs[0], "--seed-logs", str(tmp_path / "missing.jsonl")]
+        )
+    with pytest.raises(SystemExit, match="no such result log"):
+        module.main(["--report-only", "--log", str(tmp_path / "none.jsonl")])
