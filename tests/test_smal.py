@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import open_dataset
+from spec2shape.geometry import smal as body
 from spec2shape.sources import smal
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,7 +118,7 @@ def test_loads_without_chumpy(model_file):
     assert "chumpy" not in sys.modules
     with pytest.raises(ModuleNotFoundError):
         pickle.loads(path.read_bytes(), encoding="latin1")  # plain pickle needs chumpy
-    model = smal.load_smal_model(path)
+    model = body.load_smal_model(path)
     assert "chumpy" not in sys.modules
     np.testing.assert_array_equal(model.v_template, arrays["v_template"])
     np.testing.assert_array_equal(model.shapedirs, arrays["shapedirs"])
@@ -132,41 +133,41 @@ def test_derived_chumpy_object_is_reported(tmp_path):
         arrays["v_template"] = ch.Select(np.zeros(3))
         (tmp_path / "m.pkl").write_bytes(pickle.dumps(arrays, protocol=2))
     with pytest.raises(ValueError, match=r"v_template.*chumpy\.ch\.Select"):
-        smal.load_smal_model(tmp_path / "m.pkl")
+        body.load_smal_model(tmp_path / "m.pkl")
 
 
 def test_missing_files_name_the_source(tmp_path):
     with pytest.raises(FileNotFoundError, match="smal.is.tue.mpg.de"):
-        smal.load_smal_model(tmp_path / "smal_CVPR2017.pkl")
+        body.load_smal_model(tmp_path / "smal_CVPR2017.pkl")
     (tmp_path / "x.pkl").write_bytes(pickle.dumps({"v_template": np.zeros((3, 3))}))
     with pytest.raises(ValueError, match="missing"):
-        smal.load_smal_model(tmp_path / "x.pkl")
+        body.load_smal_model(tmp_path / "x.pkl")
 
 
 def test_rodrigues_matches_scipy():
     rng = np.random.default_rng(0)
     r = np.concatenate([rng.normal(size=(50, 3)), [[0, 0, 0], [1e-9, 0, 0], [0, 0, np.pi]]])
-    np.testing.assert_allclose(smal.rodrigues(r), Rotation.from_rotvec(r).as_matrix(), atol=1e-13)
+    np.testing.assert_allclose(body.rodrigues(r), Rotation.from_rotvec(r).as_matrix(), atol=1e-13)
 
 
 def test_lbs_identity_pose_is_shape_space(model_file):
     path, arrays, _ = model_file
-    model = smal.load_smal_model(path)
+    model = body.load_smal_model(path)
     betas = np.array([0.5, -1.0, 2.0])  # fewer betas than shape directions
     expected = arrays["v_template"] + arrays["shapedirs"][:, :, :3] @ betas
-    np.testing.assert_allclose(smal.lbs(model, betas, np.zeros((3, 3))), expected, atol=1e-12)
+    np.testing.assert_allclose(body.lbs(model, betas, np.zeros((3, 3))), expected, atol=1e-12)
 
 
 def test_lbs_single_and_chained_rotations(model_file):
     path, arrays, part = model_file
-    model = smal.load_smal_model(path)
-    no_pd = smal.SMALModel(**{**model.__dict__, "posedirs": None})
+    model = body.load_smal_model(path)
+    no_pd = body.SMALModel(**{**model.__dict__, "posedirs": None})
     v = arrays["v_template"]
     J = np.stack([v[part == j].mean(0) for j in range(3)])
     # 90 degrees about z at joint 1: its vertices (and its child's) turn about J1.
     pose = np.zeros((3, 3))
     pose[1] = [0, 0, np.pi / 2]
-    out = smal.lbs(no_pd, np.zeros(0), pose)
+    out = body.lbs(no_pd, np.zeros(0), pose)
     i1 = np.flatnonzero(part == 1)[0]
     d = v[i1] - J[1]
     np.testing.assert_allclose(out[i1], J[1] + [-d[1], d[0], d[2]], atol=1e-12)
@@ -176,13 +177,13 @@ def test_lbs_single_and_chained_rotations(model_file):
     # Chain: joint 2 also turns by 90 degrees: its vertices turn by 180 about J2, carried
     # by joint 1: x = J1 + Rz90 (J2 - J1) + Rz180 (v - J2).
     pose[2] = [0, 0, np.pi / 2]
-    out = smal.lbs(no_pd, np.zeros(0), pose)
+    out = body.lbs(no_pd, np.zeros(0), pose)
     rz180 = np.diag([-1.0, -1.0, 1.0])
     expected = J[1] + RZ90 @ (J[2] - J[1]) + (v[i2] - J[2]) @ rz180.T
     np.testing.assert_allclose(out[i2], expected, atol=1e-12)
     # Pose blend shapes: root-weighted vertices move by posedirs . vec(R_j - I).
     pose[2] = 0
-    out_pd = smal.lbs(model, np.zeros(0), pose)
+    out_pd = body.lbs(model, np.zeros(0), pose)
     feature = np.concatenate([(RZ90 - np.eye(3)).ravel(), np.zeros(9)])
     i0 = part == 0
     np.testing.assert_allclose(out_pd[i0], v[i0] + arrays["posedirs"][i0] @ feature, atol=1e-12)
@@ -190,7 +191,7 @@ def test_lbs_single_and_chained_rotations(model_file):
 
 def test_family_sampling_statistics(tmp_path):
     means, covs = write_families(tmp_path / "d.pkl")
-    m, c = smal.load_smal_families(tmp_path / "d.pkl")
+    m, c = body.load_smal_families(tmp_path / "d.pkl")
     np.testing.assert_array_equal(m, means)
     rng = np.random.default_rng(0)
     for scale in (1.0, 4.0):
@@ -210,7 +211,7 @@ def test_poses_are_bounded_with_fixed_root():
 
 def test_generate_families_splits_and_test_variance(model_file, tmp_path):
     path, _, _ = model_file
-    model = smal.load_smal_model(path)
+    model = body.load_smal_model(path)
     means, covs = write_families(tmp_path / "d.pkl")
     options = dict(
         n_shapes=801, test_cov_scale=9.0, fractions=(0.5, 0.0, 0.5), seed=2, progress=False
@@ -239,7 +240,7 @@ def test_prepare_smal_end_to_end(model_file, tmp_path):
         seed=1,
         progress=False,
     )
-    model = smal.load_smal_model(path)
+    model = body.load_smal_model(path)
     with open_dataset(out) as ds:
         assert ds.n_shapes == 20 and ds.K == 4
         fam = ds.labels["family"]
@@ -247,7 +248,7 @@ def test_prepare_smal_end_to_end(model_file, tmp_path):
         betas, pose = ds.factors["betas"], ds.factors["pose"]
         for i in (0, 13):
             np.testing.assert_allclose(
-                ds.vertices(i), smal.lbs(model, betas[i], pose[i]), rtol=1e-6, atol=1e-6
+                ds.vertices(i), body.lbs(model, betas[i], pose[i]), rtol=1e-6, atol=1e-6
             )
         ev = ds.evals
         assert np.isfinite(ev).all() and np.all(np.diff(ev, axis=1) >= 0)

@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 from spec2shape.checkpoints import load_trained
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.smal_model import GROUP, has_smal_model, read_smal_model
+from spec2shape.geometry import smal as body
 from spec2shape.geometry.skinning import blend_skinning
 from spec2shape.models.components import SMALDecoder, SMALEncoder
 from spec2shape.sources import smal
@@ -98,10 +99,10 @@ def test_skinning_matches_a_homogeneous_reference_batched():
         np.testing.assert_allclose(out[i], _homogeneous_reference(t, parents, betas[i], pose[i]),
                                    rtol=0, atol=1e-12)  # fmt: skip
     # The numpy entry point of dataset generation is the same computation.
-    model = smal.SMALModel(**{k: t[k].numpy() for k in ("v_template", "shapedirs", "posedirs",
+    model = body.SMALModel(**{k: t[k].numpy() for k in ("v_template", "shapedirs", "posedirs",
                               "J_regressor", "weights")}, faces=np.zeros((0, 3), int),
                            parents=np.array(parents))  # fmt: skip
-    np.testing.assert_allclose(smal.lbs(model, betas[2], pose[2]), out[2], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(body.lbs(model, betas[2], pose[2]), out[2], rtol=0, atol=1e-14)
 
 
 def test_skinning_gradcheck_including_the_rest_pose():

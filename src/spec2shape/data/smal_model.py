@@ -27,7 +27,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..sources.smal import SMALModel, lbs
+from ..geometry.smal import SMALModel, lbs
 
 __all__ = ["GROUP", "FACTOR_NAMES", "StoredSMAL", "has_smal_model", "read_smal_model"]
 __all__ += ["write_smal_model"]

@@ -1,6 +1,6 @@
 """Linear blend skinning of SMPL-layout models (SMAL), in torch: differentiable and batched.
 
-The one implementation of the skinning maths: the numpy ``spec2shape.sources.smal.lbs``
+The one implementation of the skinning maths: the numpy ``spec2shape.geometry.smal.lbs``
 (dataset generation) and the SMAL latent decoder (``models.components.smal``) both call
 :func:`blend_skinning`. For shape coefficients β (b,) and joint rotations r (J, 3):
 
