@@ -271,3 +271,27 @@ def test_data_configs_compose(name, tmp_path):
     d = 3 if name == "synthetic" else 2
     assert batch["vertices"].shape[1:] == (dm.n_vertices, d)
     assert batch["evals"].shape[1] == 8
+
+
+def test_files_written_under_the_old_generator_name_are_reused(tmp_path):
+    import numpy as np
+
+    from spec2shape.data.store import write_dataset
+    from spec2shape.sources.synthetic import matches_existing
+
+    path = tmp_path / "old.h5"
+    tri = np.array([[0, 1, 2]])
+    write_dataset(
+        path,
+        vertices=np.eye(3, dtype=np.float32)[None],
+        faces=tri,
+        split=["train"],
+        K=1,
+        attrs={
+            "generator": "spec2shape.datasets.synthetic.prepare_synthetic",
+            "parameters": {"a": 1},
+        },
+    )
+    assert matches_existing(path, "spec2shape.sources.synthetic.prepare_synthetic", {"a": 1})
+    with pytest.raises(ValueError, match="different parameters"):
+        matches_existing(path, "spec2shape.sources.synthetic.prepare_synthetic", {"a": 2})
