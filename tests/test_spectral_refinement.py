@@ -8,8 +8,8 @@ import torch
 import trimesh
 
 import spec2shape.evaluation.spectral_refinement as sr
-from spec2shape.apps.latent_refinement import refine_latent
 from spec2shape.baselines import IsospectralizationConfig
+from spec2shape.baselines.latent_refinement import refine_latent
 from spec2shape.models import SpectralAutoencoder
 from spec2shape.spectral import mesh_spectrum
 

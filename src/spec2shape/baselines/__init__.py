@@ -1,9 +1,14 @@
-"""Optimisation baselines that recover a shape from its spectrum without a learned model."""
+"""Optimisation baselines that recover a shape from its spectrum by gradient descent through
+the differentiable spectrum layer (:mod:`spec2shape.spectral.autograd`): isospectralization
+of a mesh (Cosmo et al. 2019) and test-time refinement of a trained decoder's latent code.
+"""
 
 from .isospectralization import (
     IsospectralizationConfig,
     IsospectralizationResult,
     isospectralize,
 )
+from .latent_refinement import refine_latent
 
 __all__ = ["IsospectralizationConfig", "IsospectralizationResult", "isospectralize"]
+__all__ += ["refine_latent"]

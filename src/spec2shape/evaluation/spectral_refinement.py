@@ -8,7 +8,7 @@ full-resolution shape ``s`` (the super-resolution protocol of Table 1). Methods:
 * ``iso_mean`` — isospectralization (:func:`spec2shape.baselines.isospectralize`) of the
   training mean shape on the decoder's full-resolution template;
 * ``iso_hybrid`` — the same started from ``D(π(μ))`` (its time includes the forward pass);
-* ``latent`` — test-time latent refinement (:func:`spec2shape.apps.latent_refinement.
+* ``latent`` — test-time latent refinement (:func:`spec2shape.baselines.latent_refinement.
   refine_latent`) from ``π(μ)``.
 
 Discretisation. The targets are cubic-FEM spectra, the optimisers use the linear lumped
@@ -40,8 +40,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from spec2shape.apps.latent_refinement import refine_latent
 from spec2shape.baselines.isospectralization import IsospectralizationConfig, isospectralize
+from spec2shape.baselines.latent_refinement import refine_latent
 from spec2shape.evaluation.report import format_markdown_table, write_table
 from spec2shape.spectral.api import mesh_spectrum
 from spec2shape.spectral.autograd import fem_eigenvalues
