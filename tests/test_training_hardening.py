@@ -47,8 +47,8 @@ def test_summary_prints_the_nn_baseline_hand_computed():
     import torch
     from pytorch_lightning.utilities.parsing import AttributeDict
 
+    from spec2shape.evaluation.summary import test_summary
     from spec2shape.models import SpectralAutoencoder
-    from spec2shape.training import test_summary
 
     n = 4
     model = SimpleNamespace(hparams=AttributeDict(recon="mse"))

@@ -13,84 +13,20 @@ file, as the decoder class reads it (``latent_dim_from_data``).
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable, Mapping
-from typing import Any
 
 import hydra.utils
-import numpy as np
 import pytorch_lightning as pl
 import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 from pytorch_lightning.loggers import TensorBoardLogger
 
 from spec2shape.checkpoints import read_checkpoint
+from spec2shape.config import instantiate_collection
+from spec2shape.evaluation.summary import test_summary
 
 log = logging.getLogger(__name__)
 
-__all__ = ["train", "instantiate_collection", "test_summary"]
-
-
-def test_summary(metrics: Mapping[str, float], datamodule, model) -> str:
-    """The headline test metrics with their units and the NN baseline beside them.
-
-    ``test/sfs_error`` is in the data's units (length² for meshes and squared Chamfer,
-    length for the unsquared Chamfer the PointNet model trains with); the Table-1 entries
-    of :class:`~spec2shape.evaluation.callbacks.ShapeFromSpectrumTable` are length².
-    """
-    unit = getattr(datamodule, "length_unit", None) or "data unit"
-    hp = model.hparams
-    squared = hp.get("recon", "mse") == "mse" or hp.get("chamfer_squared", False)
-    lines = ["test metrics:"]
-    if "test/sfs_error" in metrics:
-        lines.append(
-            f"  shape from spectrum D(π(λ)): {metrics['test/sfs_error']:.4g} "
-            f"{unit}{'²' if squared else ''}"
-        )
-    full_ours = metrics.get("test/sfs_table/full/model")
-    full_nn = metrics.get("test/sfs_table/full/nn_spectrum")
-    if full_ours is not None and full_nn is not None:
-        lines.append(
-            f"  Table 1, full resolution: ours {full_ours:.4g} {unit}², "
-            f"NN (spectrum) {full_nn:.4g} {unit}²"
-        )
-    elif "test/sfs_error" in metrics:
-        nn = nn_spectrum_test_error(datamodule, model)
-        if nn is not None:
-            lines.append(
-                f"  NN baseline (training shape of the nearest spectrum), same metric: "
-                f"{nn:.4g} {unit}{'²' if squared else ''}"
-            )
-    if "test/spectrum_error" in metrics:
-        lines.append(
-            f"  spectrum from shape ρ(E(X)): Σ_i |λ̂_i − λ_i| / λ_i = "
-            f"{metrics['test/spectrum_error']:.4g} (unit-free)"
-        )
-    return "\n".join(lines)
-
-
-def nn_spectrum_test_error(datamodule, model) -> float | None:
-    """``test/sfs_error``'s metric for Table 1's NN row: each test shape answered by the
-    training shape whose spectrum is nearest (``evaluation.baselines``); None without a
-    test split or training shapes of the test shapes' kind."""
-    from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
-
-    try:
-        train_x = torch.as_tensor(np.asarray(datamodule.train_shapes()), dtype=torch.float32)
-        train_evals = np.asarray(datamodule.train_evals())
-        loader = datamodule.test_dataloader()
-    except (AttributeError, RuntimeError, ValueError):
-        return None
-    errors = []
-    with torch.no_grad():
-        for batch in loader if isinstance(loader, Iterable) else []:
-            x = batch.get("vertices", batch.get("points"))
-            if x is None or x.shape[-1] != train_x.shape[-1]:
-                return None
-            answer = train_x[nearest_neighbor_spectrum(train_evals, batch["evals"])]
-            if model.hparams.get("recon", "mse") == "mse" and answer.shape != x.shape:
-                return None
-            errors.append(model.reconstruction_error(answer.to(x), x))
-    return float(torch.cat(errors).mean()) if errors else None
+__all__ = ["train"]
 
 
 def _not_a_cloud_tip(record: logging.LogRecord) -> bool:
@@ -101,26 +37,6 @@ def _not_a_cloud_tip(record: logging.LogRecord) -> bool:
 # Lightning logs these tips through its rank-zero loggers on every Trainer construction.
 for _name in ("pytorch_lightning.utilities.rank_zero", "lightning_fabric.utilities.rank_zero"):
     logging.getLogger(_name).addFilter(_not_a_cloud_tip)
-
-
-def instantiate_collection(cfg: Mapping | None, what: str) -> list[Any]:
-    """Instantiate every entry with a ``_target_`` of a config mapping (callbacks, loggers).
-
-    ``None`` or an empty mapping gives ``[]``; an entry without ``_target_`` is an error
-    naming it.
-    """
-    if not cfg:
-        return []
-    objects = []
-    for name, entry in cfg.items():
-        if not isinstance(entry, Mapping) or "_target_" not in entry:
-            raise ValueError(
-                f"{what}.{name}: expected a config with a _target_, got {entry!r}; check "
-                f"conf/{what}/."
-            )
-        log.info("Instantiating %s <%s>", what, entry["_target_"])
-        objects.append(hydra.utils.instantiate(entry))
-    return objects
 
 
 def _set_model_sizes(cfg: DictConfig, datamodule) -> None:

@@ -97,7 +97,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     ValueError
         Unreadable checkpoint, or data whose k differs from the model's.
     """
-    from spec2shape.training import instantiate_collection, test_summary
+    from spec2shape.config import instantiate_collection
+    from spec2shape.evaluation.summary import test_summary
 
     if not str(cfg.get("ckpt_path") or ""):
         raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
