@@ -31,9 +31,9 @@ import time
 import numpy as np
 import torch
 
-from spec2shape.checkpoints import load_trained
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
+from spec2shape.runs.checkpoints import load_trained
 
 
 def _free_port() -> int:

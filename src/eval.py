@@ -18,7 +18,7 @@ os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
 
 @hydra.main(config_path="../conf", config_name="eval", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    from spec2shape.evaluation.run import evaluate
+    from spec2shape.evaluate import evaluate
 
     evaluate(cfg)
 

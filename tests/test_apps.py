@@ -17,16 +17,16 @@ from omegaconf import OmegaConf
 
 from run_dirs import save_run
 from spec2shape.apps import editing, exploration
-from spec2shape.apps.inputs import RunData, load_shape, load_spectrum, write_eigenvalues
 from spec2shape.apps.matching import match_from_spectrum
 from spec2shape.apps.point_spectrum import estimate_point_spectrum
 from spec2shape.apps.run import apply
 from spec2shape.apps.shape_from_spectrum import decode_spectrum, encode_shape, super_resolve
 from spec2shape.apps.style_transfer import style_transfer
-from spec2shape.checkpoints import load_trained
 from spec2shape.data.store import write_dataset
 from spec2shape.geometry.io import save_mesh
 from spec2shape.models import SpectralAutoencoder
+from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs.inputs import RunData, load_shape, load_spectrum, write_eigenvalues
 from spec2shape.spectral import mesh_spectrum
 
 MLP = "spec2shape.models.components.mlp."

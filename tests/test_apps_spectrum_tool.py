@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from spec2shape.apps.inputs import read_eigenvalues
 from spec2shape.apps.spectrum_tool import main
 from spec2shape.geometry.io import save_mesh
+from spec2shape.runs.inputs import read_eigenvalues
 
 
 def test_sphere_eigenvalues_written_as_npy_and_txt(tmp_path):

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import torch
 
-from spec2shape.apps.inputs import RunData
 from spec2shape.apps.style_eval import GENERATOR, evaluate_style_transfer, synthetic_tube
 from spec2shape.data.store import write_dataset
 from spec2shape.models import SpectralAutoencoder
+from spec2shape.runs.inputs import RunData
 from spec2shape.sources.synthetic.tubes import SyntheticConfig, generate_synthetic
 
 MLP = "spec2shape.models.components.mlp."

@@ -8,9 +8,9 @@ import torch
 import trimesh
 
 from run_dirs import save_run
-from spec2shape.checkpoints import load_trained, read_checkpoint
 from spec2shape.data.store import write_dataset
 from spec2shape.models import SpectralAutoencoder
+from spec2shape.runs.checkpoints import load_trained, read_checkpoint
 
 MLP = "spec2shape.models.components.mlp."
 N, K, LATENT = 42, 4, 3

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 import torch
 
-from spec2shape.checkpoints import load_trained
 from spec2shape.evaluation.metrics import per_shape_squared_error
+from spec2shape.runs.checkpoints import load_trained
 from spec2shape.training import train
 from test_training import ROOT, read_csv_metrics, tiny_cfg, write_tiny_dataset
 

@@ -24,6 +24,7 @@ from torch import nn
 
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import write_dataset
+from spec2shape.evaluate import evaluate
 from spec2shape.evaluation.callbacks import (
     ReconstructionMetrics,
     ShapeFromSpectrumTable,
@@ -31,7 +32,6 @@ from spec2shape.evaluation.callbacks import (
     plot_cumulative_curves,
 )
 from spec2shape.evaluation.report import read_results_csv, write_table
-from spec2shape.evaluation.run import evaluate
 from spec2shape.training import train
 
 # Unit-sphere Laplace–Beltrami eigenvalues l(l+1), multiplicity 2l+1: λ1..λ9.

@@ -23,11 +23,11 @@ from PIL import Image
 
 from run_dirs import save_run
 from spec2shape.apps.editing import Band, edit_spectrum, low_pass
-from spec2shape.checkpoints import load_trained
 from spec2shape.explorer import ExplorerSession, load_shape_file
 from spec2shape.explorer.app import ExplorerApp, displacement_colors
 from spec2shape.explorer.browser import find_chromium, headless_page, slider, status_update
 from spec2shape.geometry.io import load_mesh, save_mesh
+from spec2shape.runs.checkpoints import load_trained
 from spec2shape.spectral import mesh_spectrum, point_cloud_spectrum
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,11 +9,11 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 
-from spec2shape.checkpoints import load_trained
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.linear_model import read_linear_model, write_linear_model
 from spec2shape.data.store import write_dataset
 from spec2shape.models.spectral_ae import SpectralAutoencoder
+from spec2shape.runs.checkpoints import load_trained
 from spec2shape.training import train
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,12 +10,12 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from spec2shape.checkpoints import load_trained
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.smal_model import GROUP, has_smal_model, read_smal_model
 from spec2shape.geometry import smal as body
 from spec2shape.geometry.skinning import blend_skinning
 from spec2shape.models.components import SMALDecoder, SMALEncoder
+from spec2shape.runs.checkpoints import load_trained
 from spec2shape.sources import smal
 from spec2shape.training import train
 from test_linear_latent import train_cfg

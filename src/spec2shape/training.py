@@ -20,9 +20,9 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 from pytorch_lightning.loggers import TensorBoardLogger
 
-from spec2shape.checkpoints import read_checkpoint
 from spec2shape.config import instantiate_collection
 from spec2shape.evaluation.summary import test_summary
+from spec2shape.runs.checkpoints import read_checkpoint
 
 log = logging.getLogger(__name__)
 
@@ -101,7 +101,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
     ------
     FileNotFoundError, ValueError
         ``ckpt_path`` (resume) missing, truncated or not a Lightning checkpoint
-        (:func:`spec2shape.checkpoints.read_checkpoint`), checked before anything else.
+        (:func:`spec2shape.runs.checkpoints.read_checkpoint`), checked before anything else.
     """
     ckpt_path = cfg.get("ckpt_path") if cfg.get("train", True) else None
     if ckpt_path:

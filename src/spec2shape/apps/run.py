@@ -19,13 +19,13 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from scipy.spatial import cKDTree
 
-from spec2shape.checkpoints import TrainedRun, load_trained
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
 from spec2shape.geometry.remesh import decimate
+from spec2shape.runs.checkpoints import TrainedRun, load_trained
 from spec2shape.spectral import mesh_spectrum
 
+from ..runs.inputs import RunData, Spectrum, load_shape, load_spectrum
 from . import editing, exploration, matching, point_spectrum, style_eval, style_transfer
-from .inputs import RunData, Spectrum, load_shape, load_spectrum
 from .outputs import Outputs
 from .render import Panel, plot_curves, plot_spectra, render_panels
 from .shape_from_spectrum import (

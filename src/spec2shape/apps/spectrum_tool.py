@@ -17,7 +17,7 @@ from pathlib import Path
 from spec2shape.geometry.io import load_mesh
 from spec2shape.spectral import mesh_spectrum
 
-from .inputs import write_eigenvalues
+from ..runs.inputs import write_eigenvalues
 
 log = logging.getLogger(__name__)
 

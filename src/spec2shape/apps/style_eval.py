@@ -28,7 +28,7 @@ import numpy as np
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
 from spec2shape.sources.synthetic.tubes import TubePose, TubeStyle, tube_vertices
 
-from .inputs import RunData
+from ..runs.inputs import RunData
 from .shape_from_spectrum import decode_spectrum, recomputed_spectrum, spectral_error
 from .style_transfer import style_transfer
 

@@ -1,6 +1,6 @@
 """``python src/explore.py ckpt_path=…``: load a trained run and serve its explorer page.
 
-The run comes from :func:`spec2shape.checkpoints.load_trained` (errors name a missing or
+The run comes from :func:`spec2shape.runs.checkpoints.load_trained` (errors name a missing or
 foreign checkpoint), its dataset from the run's saved config (``data.<key>=…`` overrides,
 e.g. ``data.path=<file>.h5`` when the file moved; a missing file fails with the command
 that creates it). Extra page actions are Hydra objects under ``explore.actions``
@@ -18,9 +18,9 @@ from pathlib import Path
 import hydra.utils
 from omegaconf import DictConfig, OmegaConf
 
-from spec2shape.checkpoints import load_trained
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
+from spec2shape.runs.checkpoints import load_trained
 
 log = logging.getLogger(__name__)
 

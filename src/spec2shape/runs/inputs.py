@@ -124,7 +124,7 @@ class RunData:
 
     @classmethod
     def of_run(cls, run) -> RunData:
-        """The dataset a :class:`~spec2shape.checkpoints.TrainedRun` was trained on."""
+        """The dataset a :class:`~spec2shape.runs.checkpoints.TrainedRun` was trained on."""
         return cls.open(run.data_config().path, run.k)
 
     @property

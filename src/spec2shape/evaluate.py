@@ -22,7 +22,7 @@ import hydra.utils
 import pytorch_lightning as pl
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from spec2shape.checkpoints import find_run_config, load_trained
+from spec2shape.runs.checkpoints import find_run_config, load_trained
 
 log = logging.getLogger(__name__)
 
