@@ -1,0 +1,87 @@
+"""What every application driver shares: the :class:`Context` (run, data, output writer) and
+the per-vertex error helpers used in panels and JSON numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from spec2shape.geometry.remesh import decimate
+from spec2shape.runs.checkpoints import TrainedRun
+from spec2shape.spectral import mesh_spectrum
+
+from ...runs.inputs import RunData, Spectrum, load_spectrum
+from ..outputs import Outputs
+from ..render import Panel
+from ..shape_from_spectrum import recomputed_spectrum
+
+
+@dataclass
+class Context:
+    """What every driver needs: the run, its data, the output writer."""
+
+    run: TrainedRun
+    data: RunData
+    out: Outputs
+
+    @property
+    def model(self):
+        return self.run.model
+
+    @property
+    def k(self) -> int:
+        return self.run.k
+
+    @property
+    def faces(self) -> np.ndarray | None:
+        """Connectivity of the decoder's output (None for point-cloud models)."""
+        return self.data.faces if self.run.mode == "mesh" else None
+
+    def spectrum(self, spec, decimate_to: int | None = None, name: str = "input") -> Spectrum:
+        """A spectrum input; with ``decimate_to`` the input mesh is decimated first."""
+        s = load_spectrum(spec, self.k, self.data)
+        if decimate_to:
+            if s.vertices is None:
+                raise ValueError(f"{name}={spec!r}: decimate needs a mesh input, not eigenvalues.")
+            v, f = decimate(s.vertices, s.faces, int(decimate_to), source=str(spec))
+            evals = mesh_spectrum(
+                v,
+                f,
+                k=self.k,
+                order=self.data.order,
+                normalize=self.data.normalize,
+                component="largest",
+            )
+            s = Spectrum(evals, f"{s.name} decimated to {len(v)} vertices", v, f, s.row)
+        return s
+
+    def fem(self, vertices) -> np.ndarray | None:
+        if self.faces is None:
+            return None
+        return recomputed_spectrum(
+            vertices, self.faces, self.k, self.data.order, self.data.normalize
+        )
+
+
+def distance(pred, truth, mode: str) -> np.ndarray:
+    """Per-vertex distance to the ground truth (meshes in correspondence) or to its points."""
+    pred, truth = np.asarray(pred), np.asarray(truth)
+    if mode == "mesh" and pred.shape == truth.shape:
+        return np.linalg.norm(pred - truth, axis=1)
+    return cKDTree(truth).query(pred)[0]
+
+
+def mse(pred, truth, mode: str) -> float:
+    return float(np.mean(distance(pred, truth, mode) ** 2))
+
+
+def input_panel(title: str, s: Spectrum) -> Panel | None:
+    return None if s.vertices is None else Panel(title, s.vertices, s.faces)
+
+
+def set_if(d: dict, key: str, value) -> None:
+    if value is not None:
+        d[key] = value

@@ -1,0 +1,38 @@
+"""Driver of ``app=point_spectrum``: ρ(E(X)) of a point cloud beside the Belkin and
+local-triangulation Laplacians.
+"""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig
+
+from ...runs.inputs import load_shape, load_spectrum
+from .. import point_spectrum
+from ..render import Panel, plot_spectra, render_panels
+from .common import Context
+
+
+def run_point_spectrum(ctx: Context, cfg: DictConfig) -> dict:
+    """Application 5: ρ(E(X)) of a point cloud beside Belkin and local triangulation."""
+    if ctx.run.mode != "points":
+        raise ValueError(
+            f"app=point_spectrum needs a point-cloud (PointNet) checkpoint, {ctx.run.ckpt_path} "
+            "is a mesh model; train one with model=pointnet data.mode=points."
+        )
+    pts, _, name = load_shape(cfg.input, "points", None, ctx.data)
+    reference = None
+    if str(cfg.input).startswith("test:"):
+        reference = load_spectrum(cfg.input, ctx.k, ctx.data).evals
+    if cfg.get("reference"):
+        reference = load_spectrum(cfg.reference, ctx.k, ctx.data).evals
+    res = point_spectrum.estimate_point_spectrum(
+        ctx.model, pts, tuple(cfg.methods), reference, ctx.data.normalize
+    )
+    ctx.out.mesh("points", pts)
+    for method, ev in res["spectra"].items():
+        if ev is not None:
+            ctx.out.array(f"spectrum_{method}", ev)
+    curves = {"reference (cubic FEM of the mesh)": reference, **res["spectra"]}
+    plot_spectra(ctx.out.path("spectra.png"), curves, title=f"spectrum of {name}")
+    render_panels(ctx.out.path("panel.png"), [Panel(name, pts)])
+    return {"input": name, "n_points": len(pts), **res}
