@@ -38,7 +38,6 @@ import numpy as np
 import torch
 
 from spec2shape.baselines import IsospectralizationConfig
-from spec2shape.evaluation.report import resolution_columns
 from spec2shape.evaluation.spectral_refinement import (
     METHODS,
     ResultLog,
@@ -48,6 +47,7 @@ from spec2shape.evaluation.spectral_refinement import (
     run_refinement,
     write_refinement_report,
 )
+from spec2shape.evaluation.tables import resolution_columns
 from spec2shape.runs.checkpoints import load_trained
 
 

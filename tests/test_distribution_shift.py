@@ -12,8 +12,8 @@ import torch
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.linear_model import write_linear_model
 from spec2shape.data.store import write_dataset
-from spec2shape.evaluation.report import read_results_csv
 from spec2shape.evaluation.shift import DistributionShiftTable, aggregate_shift_tables
+from spec2shape.evaluation.tables import read_results_csv
 from test_linear_latent import linear_autoencoder
 
 N, C = 12, 5

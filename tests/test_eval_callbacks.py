@@ -31,7 +31,7 @@ from spec2shape.evaluation.callbacks import (
     SpectrumEstimationCurves,
     plot_cumulative_curves,
 )
-from spec2shape.evaluation.report import read_results_csv, write_table
+from spec2shape.evaluation.tables import read_results_csv, write_table
 from spec2shape.training import train
 
 # Unit-sphere Laplace–Beltrami eigenvalues l(l+1), multiplicity 2l+1: λ1..λ9.

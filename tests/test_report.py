@@ -11,14 +11,11 @@ import numpy as np
 import pytest
 
 from spec2shape.evaluation import paper
-from spec2shape.evaluation.report import (
+from spec2shape.evaluation.report import load_run, table1, table2, write_report
+from spec2shape.evaluation.tables import (
     choose_scale,
     format_markdown_table,
-    load_run,
     read_results_csv,
-    table1,
-    table2,
-    write_report,
     write_table,
 )
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from spec2shape.evaluation.report import read_results_csv
+from spec2shape.evaluation.tables import read_results_csv
 
 
 def scalars(run: Path) -> dict[str, list[float]]:

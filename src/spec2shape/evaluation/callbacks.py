@@ -35,7 +35,7 @@ from spec2shape.evaluation.metrics import (
     SpectrumError,
     cumulative_spectrum_error,
 )
-from spec2shape.evaluation.report import (
+from spec2shape.evaluation.tables import (
     RESULTS_CSV,
     RESULTS_JSON,
     choose_scale,

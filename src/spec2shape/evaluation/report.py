@@ -27,7 +27,6 @@ import json
 import logging
 import math
 import os
-import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,33 +35,30 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from spec2shape.evaluation import paper
+from spec2shape.evaluation.tables import (
+    RESULTS_CSV,
+    RESULTS_JSON,
+    choose_scale,
+    find_results_csv,
+    format_markdown_table,
+    read_results_csv,
+    resolution_columns,
+    resolution_of,
+)
 
 __all__ = [
-    "RESULTS_CSV",
-    "RESULTS_JSON",
     "RunResult",
-    "column_label",
-    "find_results_csv",
     "find_runs",
-    "format_markdown_table",
     "load_run",
-    "read_results_csv",
     "aggregate",
     "table1",
     "table2",
     "fig11",
     "gradient_ratios",
-    "choose_scale",
     "write_report",
-    "write_table",
 ]
 
 log = logging.getLogger(__name__)
-
-RESULTS_CSV = "shape_from_spectrum.csv"
-RESULTS_JSON = "shape_from_spectrum.json"
-
-_SCALE = 1e5  # the paper prints shape-from-spectrum errors ×1e-5
 
 
 @dataclass
@@ -102,115 +98,6 @@ class RunResult:
         return (self.k, self.use_rho, self.encoder, self.epochs, self.variant)
 
 
-def read_results_csv(path: str | os.PathLike) -> tuple[list[str], dict[str, dict[str, float]]]:
-    """Read a results CSV (first column ``method``, then one column per resolution).
-
-    Returns
-    -------
-    columns : list of str
-    rows : dict
-        method → {column → float}; empty cells become NaN.
-    """
-    path = Path(path)
-    with open(path, newline="") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = next(reader)
-        except StopIteration:
-            raise ValueError(f"{path}: empty results file; re-run the evaluation.") from None
-        if not header or header[0] != "method":
-            raise ValueError(
-                f"{path}: first header cell must be 'method', found {header[:1]}; this is not "
-                "a ShapeFromSpectrumTable results file."
-            )
-        columns = header[1:]
-        rows: dict[str, dict[str, float]] = {}
-        for line_no, row in enumerate(reader, start=2):
-            if len(row) != len(header):
-                raise ValueError(
-                    f"{path}, line {line_no}: {len(row)} cells but the header has {len(header)}."
-                )
-            try:
-                rows[row[0]] = {
-                    c: float(v) if v != "" else math.nan
-                    for c, v in zip(columns, row[1:], strict=True)
-                }
-            except ValueError as err:
-                raise ValueError(
-                    f"{path}, line {line_no}: non-numeric error value ({err})."
-                ) from None
-    return columns, rows
-
-
-def write_table(
-    path: str | os.PathLike, columns: Sequence[str], rows: dict[str, dict[str, float]]
-) -> None:
-    """Write ``rows`` (name → {column → raw value}) as a CSV with a leading ``method`` column.
-
-    Values are written with ``repr`` precision; missing entries are empty cells.
-    """
-    with open(path, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(["method", *columns])
-        for name, values in rows.items():
-            cells = []
-            for c in columns:
-                v = values.get(c)
-                cells.append("" if v is None or math.isnan(v) else repr(float(v)))
-            writer.writerow([name, *cells])
-
-
-def _resolution(column: str) -> int | None:
-    """Vertex count of a resolution column (``"res1000"`` → 1000); None for ``"full"``, 0 for a
-    name without a number."""
-    if column == "full":
-        return None
-    digits = re.findall(r"\d+", column)
-    return int(digits[-1]) if digits else 0
-
-
-def resolution_columns(variants) -> list[str]:
-    """``"full"`` followed by the variant columns from the finest to the coarsest mesh, the
-    paper's column order (full, 1000, 500, 200)."""
-    return ["full", *sorted(variants, key=lambda c: -(_resolution(c) or 0))]
-
-
-def column_label(column: str) -> str:
-    """Human-readable column header: ``full`` → "full res.", ``res500`` → "500 v"."""
-    if column == "full":
-        return "full res."
-    n = _resolution(column)
-    return f"{n} v" if n else column
-
-
-def format_markdown_table(
-    columns: Sequence[str], rows: dict[str, dict[str, float]], *, scale: float = _SCALE
-) -> str:
-    """Markdown table of errors multiplied by ``scale`` (default 1e5, i.e. printed ×1e-5).
-
-    A value may be a float or a ``(mean, std)`` pair (printed ``mean ± std``). Missing values
-    render as "–".
-    """
-    head = "| method | " + " | ".join(column_label(c) for c in columns) + " |"
-    sep = "|---|" + "---:|" * len(columns)
-    lines = [head, sep]
-    for name, values in rows.items():
-        cells = []
-        for c in columns:
-            cells.append(_cell(values.get(c), scale))
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def _cell(value, scale: float) -> str:
-    if isinstance(value, tuple):
-        mean, std = value
-        if mean is None or math.isnan(mean):
-            return "–"
-        return f"{mean * scale:.2f}" + ("" if math.isnan(std) else f" ± {std * scale:.2f}")
-    return "–" if value is None or math.isnan(value) else f"{value * scale:.2f}"
-
-
 def _hydra_cfg(run_dir: Path) -> dict:
     """The nearest ``.hydra/config.yaml`` at or above ``run_dir`` (unresolved), or {}."""
     for d in (run_dir, *run_dir.parents):
@@ -218,33 +105,6 @@ def _hydra_cfg(run_dir: Path) -> dict:
         if cfg_path.is_file():
             return OmegaConf.to_container(OmegaConf.load(cfg_path), resolve=False)
     return {}
-
-
-def find_results_csv(run_dir: str | os.PathLike) -> Path:
-    """The single ``shape_from_spectrum.csv`` at or below ``run_dir`` (or ``run_dir`` itself).
-
-    Raises
-    ------
-    ValueError
-        None found, or several (ambiguous).
-    """
-    run_dir = Path(run_dir)
-    if run_dir.is_file() and run_dir.name == RESULTS_CSV:
-        return run_dir
-    csvs = sorted(run_dir.rglob(RESULTS_CSV))
-    if not csvs:
-        raise ValueError(
-            f"{run_dir}: no {RESULTS_CSV} found below this directory; run "
-            "`python src/eval.py ckpt_path=...` (or training with the evaluation callbacks) "
-            "for this run first."
-        )
-    if len(csvs) > 1:
-        listed = ", ".join(str(c) for c in csvs)
-        raise ValueError(
-            f"{run_dir}: several {RESULTS_CSV} files below it ({listed}); pass the directory "
-            "of the one you mean."
-        )
-    return csvs[0]
 
 
 def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> RunResult:
@@ -396,7 +256,7 @@ def _paper_rows(table: dict, columns: Sequence[str], labels: dict) -> dict[str, 
     out = {}
     for key, label in labels.items():
         by_res = table.get(key, {})
-        values = {c: by_res[_resolution(c)] for c in columns if _resolution(c) in by_res}
+        values = {c: by_res[resolution_of(c)] for c in columns if resolution_of(c) in by_res}
         if values:
             out[f"{label} [paper, COMA]"] = values
     return out
@@ -495,19 +355,6 @@ def gradient_ratios(runs: Sequence[RunResult]) -> dict[str, dict[str, tuple]]:
         names = sorted({n for r in group for n in r.grad_ratios if n.endswith("_over_recon")})
         out[label] = {n: aggregate([r.grad_ratios.get(n, math.nan) for r in group]) for n in names}
     return out
-
-
-def choose_scale(values: Iterable[float]) -> float:
-    """A power of ten that prints the values as O(1) numbers: 1e5 for errors ~1e-5 (faces
-    in metres, the paper's ×1e-5), 1 for errors ~1 (unit-size synthetic shapes).
-
-    Uses the median of the positive finite values, so an exact 0 or a rounding-level
-    entry does not set the scale.
-    """
-    finite = [abs(v) for v in values if v is not None and math.isfinite(v) and v != 0]
-    if not finite:
-        return 1.0
-    return 10.0 ** (-math.floor(math.log10(float(np.median(finite)))))
 
 
 def _ours_values(rows: dict[str, dict]) -> list[float]:

@@ -31,7 +31,7 @@ import torch
 
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
 from spec2shape.evaluation.metrics import per_shape_squared_error
-from spec2shape.evaluation.report import read_results_csv, write_table
+from spec2shape.evaluation.tables import read_results_csv, write_table
 
 __all__ = ["DistributionShiftTable", "METHODS", "aggregate_shift_tables", "shift_errors"]
 

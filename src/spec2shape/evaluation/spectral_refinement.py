@@ -42,7 +42,7 @@ import torch
 
 from spec2shape.baselines.isospectralization import IsospectralizationConfig, isospectralize
 from spec2shape.baselines.latent_refinement import refine_latent
-from spec2shape.evaluation.report import format_markdown_table, write_table
+from spec2shape.evaluation.tables import format_markdown_table, write_table
 from spec2shape.spectral.api import mesh_spectrum
 from spec2shape.spectral.autograd import fem_eigenvalues
 
