@@ -1,0 +1,23 @@
+"""Lightning callbacks that reproduce the paper's evaluation (one module each).
+
+* :class:`ShapeFromSpectrumTable` — Table 1: shape-from-spectrum error of ``D(π(λ))`` and of
+  the nearest-neighbour-spectrum baseline, at full resolution and for every resolution
+  variant of the dataset (super-resolution protocol: the input is the spectrum of the
+  decimated mesh, the target the full-resolution ground truth of ``variant.source_index``).
+* :class:`SpectrumEstimationCurves` — Fig. 11: cumulative relative eigenvalue error of
+  spectra estimated from point clouds, by ρ(E(X)), by NN in latent space and by the
+  axiomatic point-cloud Laplacians (Belkin et al. 2009; local triangulation).
+* :class:`ReconstructionMetrics` — both errors accumulated with torchmetrics during
+  validation and logged once per epoch.
+
+All three run in ``trainer.test`` / ``trainer.validate`` with a
+:class:`~spec2shape.data.datamodules.SpectralDataModule` attached to the trainer
+(``trainer.test(model, datamodule=dm)``), and are what ``src/eval.py`` uses.
+"""
+
+from .reconstruction import ReconstructionMetrics
+from .shape_from_spectrum import ShapeFromSpectrumTable
+from .spectrum_curves import SpectrumEstimationCurves, plot_cumulative_curves
+
+__all__ = ["ShapeFromSpectrumTable", "SpectrumEstimationCurves", "ReconstructionMetrics"]
+__all__ += ["plot_cumulative_curves"]
