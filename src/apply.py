@@ -18,14 +18,19 @@ os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
 
 @hydra.main(config_path="../conf", config_name="apply", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    import torch
     from hydra.core.hydra_config import HydraConfig
 
-    from spec2shape.apps.run import apply
+    from spec2shape.cli import user_errors
 
-    if cfg.get("num_threads"):
-        torch.set_num_threads(int(cfg.num_threads))
-    paths = apply(cfg, HydraConfig.get().runtime.output_dir)
+    output_dir = HydraConfig.get().runtime.output_dir
+    with user_errors("apply", output_dir=output_dir, log_dir=cfg.paths.log_dir):
+        import torch
+
+        from spec2shape.apps.run import apply
+
+        if cfg.get("num_threads"):
+            torch.set_num_threads(int(cfg.num_threads))
+        paths = apply(cfg, output_dir)
     print(f"{cfg.app.name}: wrote {len(paths)} files")
     for path in paths:
         print(f"  {path}")

@@ -18,9 +18,16 @@ os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
 
 @hydra.main(config_path="../conf", config_name="eval", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    from spec2shape.evaluate import evaluate
+    from hydra.core.hydra_config import HydraConfig
 
-    evaluate(cfg)
+    from spec2shape.cli import user_errors
+
+    with user_errors(
+        "eval", output_dir=HydraConfig.get().runtime.output_dir, log_dir=cfg.paths.log_dir
+    ):
+        from spec2shape.evaluate import evaluate
+
+        evaluate(cfg)
 
 
 if __name__ == "__main__":

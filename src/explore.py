@@ -19,9 +19,16 @@ os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
 
 @hydra.main(config_path="../conf", config_name="explore", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    from spec2shape.explorer.run import serve
+    from hydra.core.hydra_config import HydraConfig
 
-    serve(cfg)
+    from spec2shape.cli import user_errors
+
+    with user_errors(
+        "explore", output_dir=HydraConfig.get().runtime.output_dir, log_dir=cfg.paths.log_dir
+    ):
+        from spec2shape.explorer.run import serve
+
+        serve(cfg)
 
 
 if __name__ == "__main__":

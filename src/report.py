@@ -16,38 +16,33 @@ by ``python src/eval.py`` / the ShapeFromSpectrumTable callback. Writes ``table1
 """
 
 import logging
-import sys
 import time
 
 from omegaconf import OmegaConf
 
+from spec2shape.cli import DEBUG_FLAG, run_main
+from spec2shape.config import check_int
+from spec2shape.errors import ConfigError
 from spec2shape.evaluation.report import write_report
 
 DEFAULTS = {"runs": None, "out_dir": None, "table1_k": 30, "length_unit_m": None}
 
 
 def main(argv: list[str]) -> int:
+    argv = [a for a in argv if a != DEBUG_FLAG]
     cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), OmegaConf.from_cli(argv))
     unknown = sorted(set(cfg) - set(DEFAULTS))
-    if unknown or cfg.runs is None:
-        print(
-            "report: expected runs=[dir_or_glob,...] and optionally out_dir=..., table1_k=..., "
-            f"length_unit_m=...; "
-            f"got unknown keys {unknown}"
-            if unknown
-            else "report: runs=[...] is required",
-            file=sys.stderr,
+    if unknown:
+        raise ConfigError(
+            f"unknown keys {unknown}; expected runs=[dir_or_glob,...] and optionally "
+            "out_dir=..., table1_k=..., length_unit_m=..."
         )
-        return 2
+    if cfg.runs is None:
+        raise ConfigError("runs=[dir_or_glob,...] is required (the run directories to merge).")
     runs = [cfg.runs] if isinstance(cfg.runs, str) else list(cfg.runs)
     out_dir = cfg.out_dir or time.strftime("outputs/report/%Y-%m-%d_%H-%M-%S")
-    try:
-        written = write_report(
-            runs, out_dir, table1_k=int(cfg.table1_k), length_unit_m=cfg.length_unit_m
-        )
-    except ValueError as err:
-        print(f"report: {err}", file=sys.stderr)
-        return 2
+    table1_k = check_int(cfg.table1_k, "table1_k")
+    written = write_report(runs, out_dir, table1_k=table1_k, length_unit_m=cfg.length_unit_m)
     print(written["report_md"].read_text())
     print(f"written: {', '.join(str(p) for p in written.values())}")
     return 0
@@ -55,4 +50,4 @@ def main(argv: list[str]) -> int:
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    sys.exit(main(sys.argv[1:]))
+    run_main("report", main)

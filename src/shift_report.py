@@ -15,28 +15,25 @@ the runs of each group, ddof=1) and writes it to ``out`` when given.
 
 import glob
 import logging
-import sys
 from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from spec2shape.cli import DEBUG_FLAG, run_main
+from spec2shape.errors import ConfigError
 from spec2shape.evaluation.shift import aggregate_shift_tables
 
 
 def main(argv: list[str]) -> int:
+    argv = [a for a in argv if a != DEBUG_FLAG]
     cfg = OmegaConf.merge(OmegaConf.create({"groups": None, "out": None}), OmegaConf.from_cli(argv))
     if not cfg.groups:
-        print("shift_report: groups={label:[dir_or_glob,...],...} is required", file=sys.stderr)
-        return 2
+        raise ConfigError("groups={label:[dir_or_glob,...],...} is required.")
     groups = {}
     for label, patterns in cfg.groups.items():
         patterns = [patterns] if isinstance(patterns, str) else list(patterns)
         groups[str(label)] = sorted(p for pat in patterns for p in (glob.glob(pat) or [pat]))
-    try:
-        _, rows, md = aggregate_shift_tables(groups)
-    except ValueError as err:
-        print(f"shift_report: {err}", file=sys.stderr)
-        return 2
+    _, rows, md = aggregate_shift_tables(groups)
     runs = {label: len(dirs) for label, dirs in groups.items()}
     text = f"Runs per group: {runs}\n\n{md}\n"
     print(text)
@@ -48,4 +45,4 @@ def main(argv: list[str]) -> int:
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    sys.exit(main(sys.argv[1:]))
+    run_main("shift_report", main)

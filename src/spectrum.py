@@ -6,8 +6,15 @@ Writes ``<name>.evals.npy`` / ``.txt`` (see spec2shape.apps.spectrum_tool) and p
 import logging
 
 from spec2shape.apps.spectrum_tool import main
+from spec2shape.cli import run_main
+
+
+def _print_written(argv: list[str]) -> int:
+    for path in main(argv):
+        print(path)
+    return 0
+
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    for path in main():
-        print(path)
+    run_main("spectrum", _print_written)

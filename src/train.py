@@ -12,9 +12,16 @@ os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
 
 @hydra.main(config_path="../conf", config_name="train", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    from spec2shape.training import train
+    from hydra.core.hydra_config import HydraConfig
 
-    train(cfg)
+    from spec2shape.cli import user_errors
+
+    with user_errors(
+        "train", output_dir=HydraConfig.get().runtime.output_dir, log_dir=cfg.paths.log_dir
+    ):
+        from spec2shape.training import train
+
+        train(cfg)
 
 
 if __name__ == "__main__":

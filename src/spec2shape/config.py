@@ -2,7 +2,9 @@
 
 Objects are built from ``_target_`` configs with :func:`hydra.utils.instantiate`, as in the
 lightning-hydra-template; this module holds what every driver needs around that, so no
-driver imports another for it.
+driver imports another for it: :func:`instantiate_collection`, and the one home of the
+checks of config values (:func:`check_int`: integers in a range, refused before any work
+starts with the key, the value found and the fix).
 """
 
 from __future__ import annotations
@@ -13,9 +15,62 @@ from typing import Any
 
 import hydra.utils
 
+from .errors import ConfigError
+
 log = logging.getLogger(__name__)
 
-__all__ = ["instantiate_collection"]
+__all__ = ["check_int", "instantiate_collection"]
+
+
+def check_int(
+    value: Any,
+    key: str,
+    *,
+    minimum: int | None = 1,
+    maximum: int | None = None,
+    fix: str = "",
+) -> int:
+    """``value`` as an int in ``[minimum, maximum]``, else a :class:`ConfigError` naming ``key``.
+
+    Accepts ints and integral strings/floats (``"30"``, ``30.0``: command-line values);
+    refuses booleans, fractions and text (``"abc"``).
+
+    Parameters
+    ----------
+    value : object
+        The config value.
+    key : str
+        Its dotted config key (``trainer.max_epochs``), or CLI flag (``--k``).
+    minimum, maximum : int or None
+        Inclusive bounds (None: unbounded).
+    fix : str
+        Appended to the message (what to pass instead).
+    """
+    number = None
+    if not isinstance(value, bool):
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = None
+    if number is None or not number.is_integer():
+        raise ConfigError(
+            f"{key}={value!r}: expected an integer{_range(minimum, maximum)}. {fix}".rstrip()
+        )
+    number = int(number)
+    if (minimum is not None and number < minimum) or (maximum is not None and number > maximum):
+        raise ConfigError(
+            f"{key}={value!r} is out of range: expected an integer{_range(minimum, maximum)}. "
+            f"{fix}".rstrip()
+        )
+    return number
+
+
+def _range(minimum: int | None, maximum: int | None) -> str:
+    if minimum is not None and maximum is not None:
+        return f" in {minimum}..{maximum}"
+    if minimum is not None:
+        return f" >= {minimum}"
+    return f" <= {maximum}" if maximum is not None else ""
 
 
 def instantiate_collection(cfg: Mapping | None, what: str) -> list[Any]:
@@ -29,7 +84,7 @@ def instantiate_collection(cfg: Mapping | None, what: str) -> list[Any]:
     objects = []
     for name, entry in cfg.items():
         if not isinstance(entry, Mapping) or "_target_" not in entry:
-            raise ValueError(
+            raise ConfigError(
                 f"{what}.{name}: expected a config with a _target_, got {entry!r}; check "
                 f"conf/{what}/."
             )

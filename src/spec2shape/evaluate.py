@@ -22,6 +22,7 @@ import hydra.utils
 import pytorch_lightning as pl
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from spec2shape.errors import InputError
 from spec2shape.runs.checkpoints import find_run_config, load_trained
 
 log = logging.getLogger(__name__)
@@ -44,14 +45,14 @@ def _restore_data(cfg: DictConfig, run_cfg: DictConfig | None, overrides: list[s
     """Replace ``cfg.data`` by the training run's data config where the policy says so."""
     data_from = cfg.get("data_from", "auto")
     if data_from not in DATA_FROM:
-        raise ValueError(f"data_from must be one of {DATA_FROM}, got {data_from!r}.")
+        raise InputError(f"data_from must be one of {DATA_FROM}, got {data_from!r}.")
     group_chosen = any(o.split("=", 1)[0].lstrip("+~") == "data" for o in overrides)
     use_run = data_from == "run" or (data_from == "auto" and not group_chosen)
     if not use_run:
         return
     if run_cfg is None or "data" not in run_cfg:
         if data_from == "run":
-            raise ValueError(
+            raise InputError(
                 f"data_from=run but no .hydra/config.yaml with a data section was found next "
                 f"to {cfg.ckpt_path}; pass data=<config> (and data.path=...) instead."
             )
@@ -101,7 +102,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     from spec2shape.evaluation.summary import test_summary
 
     if not str(cfg.get("ckpt_path") or ""):
-        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+        raise InputError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     if cfg.get("seed") is not None:
         pl.seed_everything(int(cfg.seed), workers=True)
 
@@ -120,7 +121,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         cfg.model = OmegaConf.merge(cfg.model, {"k": k, "_target_": target})
     datamodule = hydra.utils.instantiate(cfg.data)
     if int(datamodule.k) != k:
-        raise ValueError(
+        raise InputError(
             f"data.k={datamodule.k} but the checkpoint {ckpt} was trained with k={k}; drop the "
             "data.k override (it follows model.k)."
         )

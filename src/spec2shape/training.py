@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from pytorch_lightning.loggers import TensorBoardLogger
 
 from spec2shape.config import instantiate_collection
+from spec2shape.errors import InputError
 from spec2shape.evaluation.summary import test_summary
 from spec2shape.runs.checkpoints import read_checkpoint
 
@@ -46,7 +47,7 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
         "dim": datamodule.dim,
     }
     if sizes["n_vertices"] is None:
-        raise ValueError(
+        raise InputError(
             f"data ({cfg.data.get('path')}): the datamodule has no fixed number of "
             f"{'points' if mode == 'points' else 'vertices'} per shape; set data.n_points "
             "(point-cloud mode) or use a dataset whose shapes share connectivity (mesh mode)."
@@ -56,7 +57,7 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
             if OmegaConf.is_missing(cfg.model, key):
                 cfg.model[key] = int(value)
             elif cfg.model[key] != value:
-                raise ValueError(
+                raise InputError(
                     f"model.{key}={cfg.model[key]} but the dataset has {key}={value}; leave "
                     f"model.{key} at ??? so that it is taken from the data."
                 )
@@ -67,14 +68,14 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
         # SMAL parameters): the decoder class reads its size from the file.
         decoder = hydra.utils.get_class(cfg.model.decoder._target_)
         if not hasattr(decoder, "latent_dim_from_data"):
-            raise ValueError(
+            raise InputError(
                 f"model.latent_dim=null needs a decoder whose latent is given by the data "
                 f"(model=ict_basis, model=smal_params); {cfg.model.decoder._target_} is not."
             )
         with open_dict(cfg):
             cfg.model.latent_dim = int(decoder.latent_dim_from_data(datamodule.path))
     if int(cfg.model.k) != int(datamodule.k):
-        raise ValueError(
+        raise InputError(
             f"model.k={cfg.model.k} but data.k={datamodule.k}; set model.k only (data.k "
             "follows it via ${model.k} in conf/train.yaml)."
         )
@@ -144,7 +145,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
             log.info("Best-validation checkpoint: %s", best)
         which = cfg.get("test_ckpt", "last")
         if which not in ("last", "best"):
-            raise ValueError(f"test_ckpt must be 'last' or 'best', got {which!r}.")
+            raise InputError(f"test_ckpt must be 'last' or 'best', got {which!r}.")
         if which == "best" and not best:
             log.warning("no best checkpoint: testing the current weights")
         # "last": the weights after the final epoch (fixed-epoch evaluation, the protocol of

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from spec2shape.errors import InputError
+
 __all__ = ["Band", "band_pass", "decode_edit", "edit_spectrum", "low_pass"]
 
 ORDERS = ("sort", "keep", "error")
@@ -38,12 +40,12 @@ class Band:
     def check(self, k: int) -> None:
         """Raise ``ValueError`` unless ``1 <= start <= stop <= k`` and ``gain > 0``."""
         if not (1 <= self.start <= self.stop <= k):
-            raise ValueError(
+            raise InputError(
                 f"band {self.start}..{self.stop}: indices are 1-based eigenvalue numbers and "
                 f"need 1 <= start <= stop <= k = {k}."
             )
         if not (np.isfinite(self.gain) and self.gain > 0):
-            raise ValueError(
+            raise InputError(
                 f"band {self.start}..{self.stop}: gain must be a finite number > 0 "
                 f"(eigenvalues stay positive), got {self.gain}."
             )
@@ -78,12 +80,12 @@ def edit_spectrum(
     ndarray, float64, same shape as ``evals``.
     """
     if order not in ORDERS:
-        raise ValueError(f"order must be one of {ORDERS}, got {order!r}.")
+        raise InputError(f"order must be one of {ORDERS}, got {order!r}.")
     mu = np.array(evals, dtype=np.float64, copy=True)
     if mu.ndim not in (1, 2) or mu.shape[-1] < 1:
-        raise ValueError(f"evals must be (k,) or (B, k), got shape {mu.shape}.")
+        raise InputError(f"evals must be (k,) or (B, k), got shape {mu.shape}.")
     if not np.isfinite(mu).all():
-        raise ValueError("evals contain NaN or inf; pass a computed spectrum.")
+        raise InputError("evals contain NaN or inf; pass a computed spectrum.")
     k = mu.shape[-1]
     for band in bands:
         band = band if isinstance(band, Band) else Band(*band)
@@ -91,7 +93,7 @@ def edit_spectrum(
         mu[..., band.start - 1 : band.stop] *= band.gain
     unsorted = (np.diff(mu, axis=-1) < 0).any()
     if unsorted and order == "error":
-        raise ValueError(
+        raise InputError(
             "the edit makes the spectrum decreasing somewhere; use order='sort' to re-sort it "
             "or smaller gains."
         )

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from spec2shape.errors import InputError
+
 from .shape_from_spectrum import check_spectrum
 
 __all__ = ["SPACES", "bilinear", "explore_grid", "explore_path"]
@@ -40,9 +42,9 @@ def bilinear(corners, n: int) -> np.ndarray:
     """
     c = np.asarray(corners, dtype=np.float64)
     if c.ndim != 2 or c.shape[0] != 4:
-        raise ValueError(f"bilinear: corners must be (4, D), got {c.shape}.")
+        raise InputError(f"bilinear: corners must be (4, D), got {c.shape}.")
     if n < 2:
-        raise ValueError(f"bilinear: the grid needs n >= 2 points per side, got {n}.")
+        raise InputError(f"bilinear: the grid needs n >= 2 points per side, got {n}.")
     s = np.linspace(0.0, 1.0, n)
     t = s[:, None, None]
     s = s[None, :, None]
@@ -58,7 +60,7 @@ def _decode_codes(model, codes: np.ndarray, space: str) -> np.ndarray:
 
 def _check_space(space: str) -> None:
     if space not in SPACES:
-        raise ValueError(f"space must be one of {SPACES}, got {space!r}.")
+        raise InputError(f"space must be one of {SPACES}, got {space!r}.")
 
 
 @torch.no_grad()
@@ -79,7 +81,7 @@ def explore_grid(model, evals, n: int = 5, space: str = "latent") -> np.ndarray:
     _check_space(space)
     lam = check_spectrum(model, evals, "corner spectra")
     if lam.shape[0] != 4:
-        raise ValueError(f"explore_grid needs 4 corner spectra, got {lam.shape[0]}.")
+        raise InputError(f"explore_grid needs 4 corner spectra, got {lam.shape[0]}.")
     if space == "latent":
         corners = model.spectrum_to_latent(torch.as_tensor(lam, dtype=torch.float32))
         corners = corners.double().numpy()
@@ -95,7 +97,7 @@ def explore_path(model, evals_a, evals_b, steps: int = 7, space: str = "latent")
     _check_space(space)
     lam = check_spectrum(model, np.stack([evals_a, evals_b]), "path end spectra")
     if steps < 2:
-        raise ValueError(f"a path needs steps >= 2, got {steps}.")
+        raise InputError(f"a path needs steps >= 2, got {steps}.")
     t = np.linspace(0.0, 1.0, steps)[:, None]
     if space == "latent":
         with torch.no_grad():

@@ -32,6 +32,7 @@ import logging
 import numpy as np
 from scipy.spatial import cKDTree
 
+from spec2shape.errors import InputError
 from spec2shape.spectral.eigs import smallest_eigenpairs
 from spec2shape.spectral.fem import fem_matrices
 
@@ -78,7 +79,7 @@ def fmap_from_pairs(pairs, evecs_a, evecs_b, k0: int) -> np.ndarray:
     """Least-squares ``C`` with ``Φ_A[a_t, :k0] C ≈ Φ_B[b_t, :k0]`` over the pairs."""
     pairs = np.asarray(pairs)
     if len(pairs) < k0:
-        raise ValueError(f"{len(pairs)} sparse pairs cannot fix a {k0}×{k0} functional map.")
+        raise InputError(f"{len(pairs)} sparse pairs cannot fix a {k0}×{k0} functional map.")
     C, *_ = np.linalg.lstsq(evecs_a[pairs[:, 0], :k0], evecs_b[pairs[:, 1], :k0], rcond=None)
     return C
 
@@ -155,7 +156,7 @@ def icp_match(vertices_a, vertices_b, iterations: int = 100) -> tuple[np.ndarray
     va, vb = np.asarray(vertices_a, np.float64), np.asarray(vertices_b, np.float64)
     for name, x in (("A", va), ("B", vb)):
         if x.ndim != 2 or x.shape[1] != 3 or len(x) < 3 or not np.isfinite(x).all():
-            raise ValueError(f"ICP: shape {name} must be (n >= 3, 3) finite points, got {x.shape}.")
+            raise InputError(f"ICP: shape {name} must be (n >= 3, 3) finite points, got {x.shape}.")
     # threshold=-inf: exactly `iterations` steps (trimesh stops early on a cost plateau).
     matrix, aligned, _ = trimesh.registration.icp(
         va, vb, max_iterations=int(iterations), threshold=-np.inf, reflection=False, scale=False

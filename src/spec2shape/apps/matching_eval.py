@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.errors import InputError
 from spec2shape.geometry.checks import largest_component
 from spec2shape.geometry.io import clean_mesh
 from spec2shape.geometry.remesh import (
@@ -188,7 +189,7 @@ def ict_matching_set(
 
     params = data.attrs.get("parameters", {})
     if "template_vertices" not in params:
-        raise ValueError(f"{data.path}: not an ICT-FaceKit dataset (no template_vertices).")
+        raise InputError(f"{data.path}: not an ICT-FaceKit dataset (no template_vertices).")
     model = load_face_model(
         Path(raw_dir),
         region=params.get("region", "narrow"),
@@ -198,7 +199,7 @@ def ict_matching_set(
     if params.get("template_vertices"):
         model = model.to_template(int(params["template_vertices"]))
     if model.faces.shape != data.faces.shape or not np.array_equal(model.faces, data.faces):
-        raise ValueError(
+        raise InputError(
             f"{data.path}: the rebuilt ICT template differs from the file's connectivity; the "
             "file was prepared with other parameters or library versions."
         )
@@ -291,7 +292,7 @@ def evaluate_matching(
             errors["icp"][-1].mean(),
         )
     if not errors["ours"]:
-        raise ValueError(
+        raise InputError(
             f"matching evaluation: all {len(pairs)} pairs were skipped (the warnings above name "
             "each input's defect); no geodesic errors to report."
         )

@@ -15,6 +15,7 @@ import logging
 
 import numpy as np
 
+from spec2shape.errors import InputError
 from spec2shape.spectral import point_cloud_spectrum
 
 from .shape_from_spectrum import encode_shape, spectral_error
@@ -47,13 +48,13 @@ def estimate_point_spectrum(
     ``errors`` (name -> float).
     """
     if model.hparams.recon != "chamfer":
-        raise ValueError(
+        raise InputError(
             "spectrum from a point cloud needs a point-cloud (PointNet) checkpoint; this one "
             "is a mesh model whose encoder reads the training connectivity. Train one with "
             "model=pointnet data.mode=points."
         )
     if model.rho is None:
-        raise ValueError(
+        raise InputError(
             "this checkpoint has no ρ (model.use_rho=false): it cannot estimate spectra."
         )
     pts = np.asarray(points, dtype=np.float64)

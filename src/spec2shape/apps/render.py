@@ -24,6 +24,8 @@ from pathlib import Path
 
 import matplotlib
 
+from spec2shape.errors import InputError
+
 matplotlib.use("Agg")  # headless: no display needed (must precede pyplot)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
@@ -119,7 +121,7 @@ def render_panels(
     given, one colour scale ``[0, vmax]`` (default: the largest value), shown as a colour bar.
     """
     if not panels:
-        raise ValueError("render_panels: no panels to draw.")
+        raise InputError("render_panels: no panels to draw.")
     path = Path(path)
     ncols = ncols or len(panels)
     nrows = -(-len(panels) // ncols)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.errors import InputError
 from spec2shape.runs.checkpoints import load_trained
 
 from ..runs.inputs import RunData
@@ -47,10 +48,10 @@ APPS = {
 def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
     """Run ``cfg.app.name`` over ``cfg.ckpt_path``; returns the written files (JSON last)."""
     if not str(cfg.get("ckpt_path") or ""):
-        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+        raise InputError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     name = cfg.app.name
     if name not in APPS:
-        raise ValueError(f"unknown app {name!r}; choose one of {sorted(APPS)}.")
+        raise InputError(f"unknown app {name!r}; choose one of {sorted(APPS)}.")
     run = load_trained(cfg.ckpt_path)
     data = RunData.open(cfg.data_path, run.k) if cfg.get("data_path") else RunData.of_run(run)
     ctx = Context(run, data, Outputs(output_dir))

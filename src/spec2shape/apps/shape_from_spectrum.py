@@ -18,6 +18,7 @@ import logging
 import numpy as np
 import torch
 
+from spec2shape.errors import InputError
 from spec2shape.spectral import mesh_spectrum
 
 log = logging.getLogger(__name__)
@@ -37,12 +38,12 @@ def check_spectrum(model, evals, name: str = "spectrum") -> np.ndarray:
     k = int(model.hparams.k)
     lam = np.atleast_2d(np.asarray(evals, dtype=np.float64))
     if lam.ndim != 2 or lam.shape[1] != k:
-        raise ValueError(
+        raise InputError(
             f"{name}: {lam.shape[-1]} eigenvalues given, the model maps k={k}; pass λ1..λ{k} "
             f"(compute them with src/spectrum.py --k {k})."
         )
     if not np.isfinite(lam).all():
-        raise ValueError(f"{name}: eigenvalues contain NaN/inf.")
+        raise InputError(f"{name}: eigenvalues contain NaN/inf.")
     return lam
 
 

@@ -25,6 +25,7 @@ import logging
 
 import numpy as np
 
+from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
 from spec2shape.sources.synthetic.tubes import TubePose, TubeStyle, tube_vertices
 
@@ -45,7 +46,7 @@ def tube_factors(data: RunData, row: int) -> tuple[TubeStyle, TubePose]:
     need = ["style_length", "style_radius", "style_ellipticity"]
     missing = [name for name in need if name not in f]
     if missing or data.attrs.get("generator") != GENERATOR:
-        raise ValueError(
+        raise InputError(
             f"{data.path}: not a synthetic tubes dataset with stored factors (missing "
             f"{missing or 'generator attribute ' + GENERATOR}); the quantitative style-transfer "
             "evaluation needs data=synthetic."
@@ -84,7 +85,7 @@ def _check_generator(data: RunData, row: int) -> None:
     regenerated = synthetic_tube(data, row, row)
     gap = float(np.abs(regenerated - data.vertices[row]).max())
     if gap > 1e-4 * float(np.abs(data.vertices[row]).max()):
-        raise ValueError(
+        raise InputError(
             f"{data.path}: the generator no longer reproduces row {row} (max gap {gap:.3g}); "
             "the file was written by another version of the synthetic generator: rebuild it "
             "with data_prep/synthetic.py."

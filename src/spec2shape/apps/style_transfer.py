@@ -31,6 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from spec2shape.errors import InputError
+
 from .shape_from_spectrum import check_spectrum
 
 log = logging.getLogger(__name__)
@@ -99,27 +101,27 @@ def style_transfer(
     StyleTransferResult
     """
     if model.rho is None:
-        raise ValueError(
+        raise InputError(
             "style transfer needs ρ (latent → spectrum); this checkpoint was trained with "
             "model.use_rho=false."
         )
     if weighting not in WEIGHTINGS:
-        raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}.")
+        raise InputError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}.")
     if optimizer not in OPTIMIZERS:
-        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}.")
+        raise InputError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}.")
     if not (np.isfinite(w) and w >= 0) or steps < 0 or not lr > 0:
-        raise ValueError(f"need w >= 0, steps >= 0, lr > 0; got w={w}, steps={steps}, lr={lr}.")
+        raise InputError(f"need w >= 0, steps >= 0, lr > 0; got w={w}, steps={steps}, lr={lr}.")
     single = np.ndim(style_evals) == 1
     lam = torch.as_tensor(check_spectrum(model, style_evals, "style spectrum"), dtype=torch.float32)
     poses = np.asarray(pose_shape, dtype=np.float32)
     poses = poses[None] if poses.ndim == 2 else poses
     if poses.shape[0] != lam.shape[0]:
-        raise ValueError(
+        raise InputError(
             f"{lam.shape[0]} style spectra but {poses.shape[0]} pose shapes; give one of each "
             "per pair."
         )
     if optimizer == "lbfgs" and lam.shape[0] > 1:
-        raise ValueError("optimizer='lbfgs' solves one pair at a time (its line search is shared).")
+        raise InputError("optimizer='lbfgs' solves one pair at a time (its line search is shared).")
     scale = model.spectrum_std.detach() if weighting == "std" else torch.ones_like(lam[0])
     params = list(model.parameters())
     flags = [p.requires_grad for p in params]

@@ -51,6 +51,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 import torch
 
+from spec2shape.errors import InputError
 from spec2shape.geometry.checks import validate_mesh
 from spec2shape.spectral.autograd import MASS_TYPES, fem_eigenvalues
 
@@ -116,15 +117,15 @@ class IsospectralizationConfig:
 
     def __post_init__(self):
         if not self.evals or any(int(n) < 1 for n in self.evals):
-            raise ValueError(f"evals must be positive eigenvalue counts, got {self.evals!r}.")
+            raise InputError(f"evals must be positive eigenvalue counts, got {self.evals!r}.")
         if self.steps < 1 or self.checkpoint < 1:
-            raise ValueError(
+            raise InputError(
                 f"steps and checkpoint must be >= 1, got {self.steps}, {self.checkpoint}."
             )
         if not (self.lr > 0 and self.clip > 0 and self.length_unit_m > 0):
-            raise ValueError("lr, clip and length_unit_m must be positive.")
+            raise InputError("lr, clip and length_unit_m must be positive.")
         if self.mass not in MASS_TYPES:
-            raise ValueError(f"mass must be one of {MASS_TYPES}, got {self.mass!r}.")
+            raise InputError(f"mass must be one of {MASS_TYPES}, got {self.mass!r}.")
 
 
 @dataclass
@@ -246,7 +247,7 @@ def isospectralize(
     v, f = validate_mesh(vertices, faces, source="isospectralize")
     mu = np.asarray(target_evals, dtype=np.float64).ravel()
     if mu.size < max(cfg.evals) or not np.all(np.isfinite(mu)):
-        raise ValueError(
+        raise InputError(
             f"isospectralize: target_evals needs {max(cfg.evals)} finite values (the largest "
             f"stage of config.evals), got {mu.size}; pass more eigenvalues or lower the stages."
         )

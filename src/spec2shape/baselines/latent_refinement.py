@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from spec2shape.errors import InputError
 from spec2shape.spectral.autograd import fem_eigenvalues
 
 __all__ = ["LatentRefinement", "refine_latent", "relative_misfit"]
@@ -91,7 +92,7 @@ def refine_latent(
     """
     mu = torch.as_tensor(np.asarray(target_evals, dtype=np.float64).ravel())
     if not torch.all(mu > 0):
-        raise ValueError("refine_latent: target_evals must be positive (λ_1..λ_k, no zero mode).")
+        raise InputError("refine_latent: target_evals must be positive (λ_1..λ_k, no zero mode).")
     start = time.perf_counter()
     with torch.no_grad():
         if init is None:

@@ -14,6 +14,7 @@ from torch.utils.data import DataLoader
 
 from spec2shape.data.datasets import EpochSampler, MeshSpectrumDataset, PointSpectrumDataset
 from spec2shape.data.store import default_prepare_hint, open_dataset
+from spec2shape.errors import InputError, MissingFileError
 
 log = logging.getLogger(__name__)
 
@@ -85,11 +86,11 @@ class SpectralDataModule(pl.LightningDataModule):
     ):
         super().__init__()
         if points_from not in ("stored", "vertices"):
-            raise ValueError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
+            raise InputError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
         if mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+            raise InputError(f"mode must be one of {MODES}, got {mode!r}")
         if mode == "mesh" and (n_points is not None or resample_points):
-            raise ValueError("n_points / resample_points apply to mode='points' only")
+            raise InputError("n_points / resample_points apply to mode='points' only")
         self.path = Path(path)
         self._k = int(k)
         self.mode = mode
@@ -107,7 +108,7 @@ class SpectralDataModule(pl.LightningDataModule):
 
     # -- preparation -------------------------------------------------------------------------
     def _missing(self) -> FileNotFoundError:
-        return FileNotFoundError(f"dataset file {self.path} does not exist; {self.prepare_hint}")
+        return MissingFileError(f"dataset file {self.path} does not exist; {self.prepare_hint}")
 
     def prepare_data(self) -> None:
         """Create the file with ``prepare`` when it is missing, else say how to create it.
@@ -143,7 +144,7 @@ class SpectralDataModule(pl.LightningDataModule):
             raise self._missing()
         with open_dataset(self.path, prepare_hint=self.prepare_hint) as ds:
             if self.mode == "mesh" and not ds.shared_faces:
-                raise ValueError(
+                raise InputError(
                     f"{self.path}: shapes do not share connectivity (ragged "
                     "storage); mesh mode needs one faces array, use mode='points'"
                 )
@@ -158,7 +159,7 @@ class SpectralDataModule(pl.LightningDataModule):
             )
             self._splits = {name: ds.split_indices(name) for name in ds.split_names}
         if "train" not in self._splits:
-            raise ValueError(
+            raise InputError(
                 f"{self.path}: field 'split': no 'train' split (found "
                 f"{sorted(self._splits)}); re-create the file with a train split"
             )
@@ -184,11 +185,11 @@ class SpectralDataModule(pl.LightningDataModule):
         if isinstance(self._n_points_arg, float):
             fraction = self._n_points_arg
             if not 0 < fraction < 1:
-                raise ValueError(f"n_points as a fraction must lie in (0, 1), got {fraction}")
+                raise InputError(f"n_points as a fraction must lie in (0, 1), got {fraction}")
             smallest = source.shape[1] if isinstance(source, np.ndarray) else min(map(len, source))
             self._n_points_arg = max(1, round(fraction * smallest))
         if self.resample_points and stored_points is None and self._n_points_arg is None:
-            raise ValueError("resample_points=True needs n_points (points drawn from vertices)")
+            raise InputError("resample_points=True needs n_points (points drawn from vertices)")
         return PointSpectrumDataset(source, self._evals64, rows, self._n_points_arg, self.seed)
 
     # -- properties of the data --------------------------------------------------------------
@@ -247,7 +248,7 @@ class SpectralDataModule(pl.LightningDataModule):
         """File rows of split ``name``, (n,) int64."""
         self._require_setup()
         if name not in self._splits:
-            raise ValueError(f"{self.path}: no {name!r} split; the file has {sorted(self._splits)}")
+            raise InputError(f"{self.path}: no {name!r} split; the file has {sorted(self._splits)}")
         return self._splits[name]
 
     def train_evals(self) -> np.ndarray:

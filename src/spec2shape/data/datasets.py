@@ -13,6 +13,8 @@ import numpy as np
 import torch
 from torch.utils.data import Dataset, Sampler
 
+from spec2shape.errors import InputError
+
 
 class MeshSpectrumDataset(Dataset):
     """Shapes in correspondence with their spectra.
@@ -78,10 +80,10 @@ class PointSpectrumDataset(Dataset):
         self.shared = isinstance(source, np.ndarray)
         counts = [source.shape[1]] if self.shared else [len(source[r]) for r in self.rows]
         if n_points is None and not self.shared:
-            raise ValueError("n_points is required when shapes have different point counts")
+            raise InputError("n_points is required when shapes have different point counts")
         self.n_points = int(n_points if n_points is not None else counts[0])
         if self.n_points > min(counts, default=self.n_points):
-            raise ValueError(
+            raise InputError(
                 f"n_points={self.n_points} exceeds the {min(counts)} points "
                 "available in the smallest shape"
             )

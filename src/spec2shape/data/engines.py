@@ -42,6 +42,8 @@ from collections.abc import Callable, Iterable, Iterator
 import numpy as np
 import threadpoolctl
 
+from spec2shape.errors import InputError
+
 log = logging.getLogger(__name__)
 
 ENGINES = ("process", "dask")
@@ -153,4 +155,4 @@ def open_engine(
     """The non-default engine named ``engine`` (``"process"`` is ``compute_spectra``'s own)."""
     if engine == "dask":
         return DaskEngine(scheduler=scheduler, workers=workers, shared_faces=shared_faces)
-    raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+    raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")

@@ -26,6 +26,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from spec2shape.errors import InputError
+
 __all__ = ["LinearModel", "read_linear_model", "write_linear_model", "GROUP"]
 
 GROUP = "linear_model"
@@ -75,7 +77,7 @@ def write_linear_model(path: str | os.PathLike, mean, modes, factor_names) -> No
     mean = np.asarray(mean, dtype=np.float64)
     modes = np.asarray(modes, dtype=np.float64)
     if mean.ndim != 2 or modes.ndim != 3 or modes.shape[1:] != mean.shape:
-        raise ValueError(
+        raise InputError(
             f"linear model: mean must be (n, d) and modes (c, n, d), got {mean.shape} and "
             f"{modes.shape}."
         )
@@ -83,11 +85,11 @@ def write_linear_model(path: str | os.PathLike, mean, modes, factor_names) -> No
         widths = []
         for name in factor_names:
             if f"factors/{name}" not in f:
-                raise ValueError(f"{path}: linear model coefficients factors/{name} missing.")
+                raise InputError(f"{path}: linear model coefficients factors/{name} missing.")
             ds = f[f"factors/{name}"]
             widths.append(1 if ds.ndim == 1 else int(np.prod(ds.shape[1:])))
         if sum(widths) != modes.shape[0]:
-            raise ValueError(
+            raise InputError(
                 f"{path}: factors {list(factor_names)} hold {sum(widths)} coefficients per "
                 f"shape but the linear model has {modes.shape[0]} modes."
             )
@@ -122,7 +124,7 @@ def read_linear_model(path: str | os.PathLike, hint: str | None = None) -> Linea
     )
     with h5py.File(path, "r") as f:
         if GROUP not in f or "mean" not in f[GROUP] or "modes" not in f[GROUP]:
-            raise ValueError(
+            raise InputError(
                 f"{path}: field '{GROUP}' (the generative linear model: mean, modes and the "
                 f"coefficients' factor_names) is missing; {fix}."
             )
@@ -134,7 +136,7 @@ def read_linear_model(path: str | os.PathLike, hint: str | None = None) -> Linea
         for name in names:
             key = f"factors/{name}"
             if key not in f:
-                raise ValueError(
+                raise InputError(
                     f"{path}: field '{key}' (coefficients of the stored linear model) is "
                     f"missing; {fix}."
                 )
@@ -144,7 +146,7 @@ def read_linear_model(path: str | os.PathLike, hint: str | None = None) -> Linea
     if coefficients.shape[1] != modes.shape[0] or (
         n_shapes is not None and coefficients.shape[0] != n_shapes
     ):
-        raise ValueError(
+        raise InputError(
             f"{path}: '{GROUP}' has {modes.shape[0]} modes but factors {names} give "
             f"coefficients of shape {coefficients.shape} for {n_shapes} shapes; {fix}."
         )

@@ -15,6 +15,8 @@ from typing import Any
 import h5py
 import numpy as np
 
+from spec2shape.errors import InputError, MissingFileError
+
 from .schema import FORMAT_NAME, LENGTH_UNITS, default_prepare_hint
 
 # Rows read per block when a whole array is scanned (NaN checks): bounds memory on big files.
@@ -85,7 +87,7 @@ class DatasetFile:
             size = self.path.stat().st_size if self.path.exists() else 0
             detail = str(err).splitlines()[0] if str(err) else type(err).__name__
             hint = prepare_hint or default_prepare_hint(self.path)
-            raise ValueError(
+            raise InputError(
                 f"{self.path} ({size} bytes) cannot be read as an HDF5 dataset file ({detail}): "
                 "it is truncated (an interrupted copy or download) or not an HDF5 file. Copy it "
                 f"again, or delete it and re-create it: {hint}"
@@ -114,7 +116,7 @@ class DatasetFile:
 
     # -- validation --------------------------------------------------------------------------
     def _error(self, field: str, message: str) -> ValueError:
-        return ValueError(f"{self.path}: field '{field}': {message}")
+        return InputError(f"{self.path}: field '{field}': {message}")
 
     def _require(self, group: h5py.Group, name: str, dtype, ndim: int) -> h5py.Dataset:
         field = f"{group.name.rstrip('/')}/{name}".lstrip("/")
@@ -355,7 +357,7 @@ class DatasetFile:
         if self.shared_faces:
             return self._f["faces"][()]
         if i is None:
-            raise ValueError(f"{self.path}: ragged storage, faces(i) needs a shape index")
+            raise InputError(f"{self.path}: ragged storage, faces(i) needs a shape index")
         return self._ragged_item(self._root, "faces", i)
 
     def load_vertices(self) -> np.ndarray | list[np.ndarray]:
@@ -401,7 +403,7 @@ class DatasetFile:
         where = f"{self.path}" + ("" if group.name == "/" else f" ({group.name})")
         K = int(g["evals"].shape[1])
         if not 1 <= k <= K:
-            raise ValueError(
+            raise InputError(
                 f"dataset {where} stores K={K} eigenvalues, k={k} requested; re-run "
                 f"`python data_prep/compute_spectra.py {self.path} --k {k} --overwrite-evals`"
                 if k > K
@@ -410,7 +412,7 @@ class DatasetFile:
         done = g["evals_done"][()]
         if not done.all():
             missing = np.nonzero(~done)[0]
-            raise ValueError(
+            raise InputError(
                 f"dataset {where}: evals not computed for {len(missing)} of {len(done)} shapes "
                 f"(first rows {missing[:10].tolist()}); run "
                 f"`python data_prep/compute_spectra.py {self.path}`"
@@ -422,7 +424,7 @@ class DatasetFile:
             listed = "; ".join(
                 f"{what} in rows {describe_rows(rows)}" for what, rows in bad.items()
             )
-            raise ValueError(
+            raise InputError(
                 f"{self.path}: field '{field}': rows flagged done hold values that are not "
                 f"eigenvalues 0 ≤ λ1 ≤ … ≤ λK: {listed}. Recompute exactly those rows with "
                 f"`python data_prep/compute_spectra.py {self.path} --recompute-invalid`"
@@ -449,11 +451,11 @@ class DatasetFile:
     def split_indices(self, name: str) -> np.ndarray:
         """Rows of split ``name`` ("train", "val", "test", ...), ascending (n_split,) int64."""
         if self._split_codes is None:
-            raise ValueError(
+            raise InputError(
                 f"{self.path}: field 'split': missing; the file stores no train/val/test assignment"
             )
         if name not in self.split_names:
-            raise ValueError(
+            raise InputError(
                 f"{self.path}: field 'split': no {name!r} split; the file has {self.split_names}"
             )
         return np.nonzero(self._split_codes == self._split_names.index(name))[0].astype(np.int64)
@@ -486,7 +488,7 @@ class DatasetFile:
     def variant(self, name: str, k: int | None = None) -> Variant:
         """Load variant ``name`` with its first ``k`` eigenvalues (all K when None)."""
         if name not in self._variants:
-            raise ValueError(
+            raise InputError(
                 f"{self.path}: field 'variants/{name}': missing; the file has "
                 f"variants {self.variant_names}"
             )
@@ -559,7 +561,7 @@ def open_dataset(path: str | os.PathLike, *, prepare_hint: str | None = None) ->
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"dataset file {path} does not exist; {prepare_hint or default_prepare_hint(path)}"
         )
     return DatasetFile(path, prepare_hint=prepare_hint)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 from importlib import metadata
 
+from spec2shape.errors import InputError
+
 FORMAT_NAME = "spec2shape-dataset"
 FORMAT_VERSION = 1
 SPLIT_NAMES = ("train", "val", "test")
@@ -18,7 +20,7 @@ LENGTH_UNITS = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001}
 def length_unit_metres(unit: str, where: str = "length_unit") -> float:
     """Metres per ``unit`` (one of :data:`LENGTH_UNITS`); a clear error names ``where``."""
     if unit not in LENGTH_UNITS:
-        raise ValueError(
+        raise InputError(
             f"{where}: unknown length unit {unit!r}; use one of {sorted(LENGTH_UNITS)} "
             "(metres per unit: " + ", ".join(f"{k}={v:g}" for k, v in LENGTH_UNITS.items()) + ")."
         )

@@ -27,6 +27,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from spec2shape.errors import InputError
+
 from ..geometry.smal import SMALModel, lbs
 
 __all__ = ["GROUP", "FACTOR_NAMES", "StoredSMAL", "has_smal_model", "read_smal_model"]
@@ -95,7 +97,7 @@ def write_smal_model(path: str | os.PathLike, model: SMALModel, source: str, che
     with h5py.File(path, "r+") as f:
         for name in FACTOR_NAMES:
             if f"factors/{name}" not in f:
-                raise ValueError(
+                raise InputError(
                     f"{path}: field 'factors/{name}' missing; the SMAL model can only be "
                     "stored in a file made by data_prep/smal.py."
                 )
@@ -106,7 +108,7 @@ def write_smal_model(path: str | os.PathLike, model: SMALModel, source: str, che
             posed = lbs(model, betas[i], pose[i])
             extent = np.ptp(stored, axis=0).max()
             if posed.shape != stored.shape or np.abs(posed - stored).max() > _CHECK_RTOL * extent:
-                raise ValueError(
+                raise InputError(
                     f"{path}: the SMAL model from {source} does not reproduce row {i} from its "
                     "factors/betas and factors/pose; store the model the file was made with."
                 )
@@ -139,7 +141,7 @@ def read_smal_model(path: str | os.PathLike) -> StoredSMAL:
         missing = [f"{GROUP}/{n}" for n in _ARRAYS if GROUP not in f or n not in f[GROUP]]
         missing += [f"factors/{n}" for n in FACTOR_NAMES if f"factors/{n}" not in f]
         if missing:
-            raise ValueError(
+            raise InputError(
                 f"{path}: field(s) {missing} missing (the SMAL latent needs the stored "
                 f"skinning model '{GROUP}' and every shape's factors/betas, factors/pose); {fix}."
             )
@@ -165,7 +167,7 @@ def read_smal_model(path: str | os.PathLike) -> StoredSMAL:
         or pose.shape != (len(betas), J, 3)
         or model.weights.shape != (n, J)
     ):
-        raise ValueError(
+        raise InputError(
             f"{path}: '{GROUP}' ({n} vertices, {J} joints, {model.n_betas} shape directions) "
             f"does not fit factors/betas {betas.shape} and factors/pose {pose.shape}; {fix}."
         )

@@ -27,6 +27,7 @@ from spec2shape.data.engines import ENGINES, open_engine
 from spec2shape.data.pool import WorkerPool
 from spec2shape.data.reader import describe_rows, invalid_evals
 from spec2shape.data.store import ShapeGroup, open_dataset, read_failures, spec2shape_version
+from spec2shape.errors import InputError
 from spec2shape.geometry.checks import check_manifold
 
 log = logging.getLogger(__name__)
@@ -110,9 +111,9 @@ def _one(
             dtype=np.float64,
         )
         if evals.shape != (k,):
-            raise ValueError(f"mesh_spectrum returned shape {evals.shape}, expected ({k},)")
+            raise InputError(f"mesh_spectrum returned shape {evals.shape}, expected ({k},)")
         if not np.isfinite(evals).all():
-            raise ValueError("mesh_spectrum returned NaN/inf eigenvalues")
+            raise InputError("mesh_spectrum returned NaN/inf eigenvalues")
         return evals, ""
     except Exception as exc:  # noqa: BLE001 - every per-shape failure is recorded, not fatal
         return None, f"{type(exc).__name__}: {exc}"
@@ -149,7 +150,7 @@ def _prepare_evals(
             wanted = (k, order, normalize)
             where = "" if group.name == "/" else f" ({group.name})"
             if stored != wanted and done.any() and not overwrite:
-                raise ValueError(
+                raise InputError(
                     f"{path}{where}: field 'evals' holds {int(done.sum())} spectra computed with "
                     f"K={stored[0]}, order={stored[1]}, normalize={stored[2]!r}; requested "
                     f"K={k}, order={order}, normalize={normalize!r}. Refusing to mix them: pass "
@@ -296,21 +297,21 @@ def compute_spectra(
     t0 = time.perf_counter()
     path = Path(path)
     if order not in (1, 2, 3):
-        raise ValueError(f"order must be 1, 2 or 3, got {order}")
+        raise InputError(f"order must be 1, 2 or 3, got {order}")
     if normalize not in _NORMALIZE:
-        raise ValueError(f"normalize must be one of {_NORMALIZE}, got {normalize!r}")
+        raise InputError(f"normalize must be one of {_NORMALIZE}, got {normalize!r}")
     if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+        raise InputError(f"workers must be >= 1, got {workers}")
     if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {ENGINES}, got {engine!r}")
+        raise InputError(f"engine must be one of {ENGINES}, got {engine!r}")
     if scheduler is not None and engine != "dask":
-        raise ValueError(f"scheduler={scheduler!r} needs engine='dask', got engine={engine!r}")
+        raise InputError(f"scheduler={scheduler!r} needs engine='dask', got engine={engine!r}")
     with open_dataset(path, prepare_hint="write it first with a data_prep script") as ds:
         groups = ds.shape_groups()
         k = ds.K if k is None else int(k)
         shared_faces = ds.faces() if ds.shared_faces else None
     if k < 1:
-        raise ValueError(f"k must be >= 1, got {k}")
+        raise InputError(f"k must be >= 1, got {k}")
     if shared_faces is not None:
         # One check for all shapes (mesh_spectrum checks ragged shapes one by one).
         check_manifold(shared_faces, source=f"{path}: field 'faces' (shared by every shape)")

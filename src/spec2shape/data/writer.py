@@ -16,6 +16,8 @@ from typing import Any
 import h5py
 import numpy as np
 
+from spec2shape.errors import InputError
+
 from .schema import (
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -31,7 +33,7 @@ def _as_float32_shapes(vertices, field: str) -> tuple[np.ndarray | list[np.ndarr
     """Return (array (N, n, d) float32, True) or (list of (n_i, d) float32, False)."""
     if isinstance(vertices, np.ndarray) and vertices.dtype != object:
         if vertices.ndim != 3:
-            raise ValueError(
+            raise InputError(
                 f"{field}: expected an (N, n, d) array (shared faces) or a list of (n_i, d) "
                 f"arrays (ragged), found shape {vertices.shape}"
             )
@@ -39,19 +41,19 @@ def _as_float32_shapes(vertices, field: str) -> tuple[np.ndarray | list[np.ndarr
     shapes = [np.asarray(v, dtype=np.float32) for v in vertices]
     for i, v in enumerate(shapes):
         if v.ndim != 2:
-            raise ValueError(f"{field}[{i}]: expected (n_i, d), found shape {v.shape}")
+            raise InputError(f"{field}[{i}]: expected (n_i, d), found shape {v.shape}")
     return shapes, False
 
 
 def _check_faces(faces: np.ndarray, n_vertices: int, field: str) -> np.ndarray:
     faces = np.asarray(faces)
     if faces.ndim != 2 or faces.shape[1] != 3:
-        raise ValueError(f"{field}: expected (m, 3) triangle indices, found shape {faces.shape}")
+        raise InputError(f"{field}: expected (m, 3) triangle indices, found shape {faces.shape}")
     if not np.issubdtype(faces.dtype, np.integer):
-        raise ValueError(f"{field}: expected integer indices, found dtype {faces.dtype}")
+        raise InputError(f"{field}: expected integer indices, found dtype {faces.dtype}")
     if faces.size and (faces.min() < 0 or faces.max() >= n_vertices):
         bad = np.unique(np.nonzero((faces < 0) | (faces >= n_vertices))[0])
-        raise ValueError(
+        raise InputError(
             f"{field}: vertex indices must lie in [0, {n_vertices}), faces {bad[:10].tolist()} "
             f"are out of range"
         )
@@ -62,20 +64,20 @@ def _check_finite(array: np.ndarray, field: str) -> None:
     bad = ~np.isfinite(array)
     if bad.any():
         rows = np.unique(np.nonzero(bad)[0])
-        raise ValueError(f"{field}: NaN/inf values in rows {rows[:10].tolist()} ({len(rows)} rows)")
+        raise InputError(f"{field}: NaN/inf values in rows {rows[:10].tolist()} ({len(rows)} rows)")
 
 
 def _write_ragged(
     group: h5py.Group, vertices: list[np.ndarray], faces: list[np.ndarray], field: str
 ) -> None:
     if len(faces) != len(vertices):
-        raise ValueError(
+        raise InputError(
             f"{field}: {len(vertices)} vertex arrays but {len(faces)} face arrays; ragged storage "
             f"needs one faces array per shape"
         )
     dims = {v.shape[1] for v in vertices}
     if len(dims) > 1:
-        raise ValueError(f"{field}: shapes mix dimensions {sorted(dims)}; one d per file")
+        raise InputError(f"{field}: shapes mix dimensions {sorted(dims)}; one d per file")
     checked = [
         _check_faces(f, len(v), f"{field}.faces[{i}]")
         for i, (v, f) in enumerate(zip(vertices, faces, strict=True))
@@ -108,7 +110,7 @@ def _write_evals(
     else:
         values = np.asarray(evals, dtype=np.float64)
         if values.shape != (n, K):
-            raise ValueError(f"{group.name}/evals: expected shape {(n, K)}, found {values.shape}")
+            raise InputError(f"{group.name}/evals: expected shape {(n, K)}, found {values.shape}")
     done = np.isfinite(values).all(axis=1)
     ds = group.create_dataset("evals", data=values)
     group.create_dataset("evals_done", data=done)
@@ -132,19 +134,19 @@ def _split_codes(split, n: int) -> tuple[np.ndarray, list[str]]:
         for name, idx in split.items():
             idx = np.asarray(idx, dtype=np.int64)
             if idx.size and (idx.min() < 0 or idx.max() >= n):
-                raise ValueError(f"split[{name!r}]: indices must lie in [0, {n})")
+                raise InputError(f"split[{name!r}]: indices must lie in [0, {n})")
             if (codes[idx] != 255).any():
-                raise ValueError(f"split[{name!r}]: some shapes are already in another split")
+                raise InputError(f"split[{name!r}]: some shapes are already in another split")
             codes[idx] = names.index(name)
         if (codes == 255).any():
             missing = np.nonzero(codes == 255)[0]
-            raise ValueError(
+            raise InputError(
                 f"split: shapes {missing[:10].tolist()} ({len(missing)}) belong to no split"
             )
         return codes, names
     labels = np.asarray(split).astype(str)
     if labels.shape != (n,):
-        raise ValueError(f"split: expected {n} split names, found shape {labels.shape}")
+        raise InputError(f"split: expected {n} split names, found shape {labels.shape}")
     names = list(SPLIT_NAMES) + sorted(set(labels.tolist()) - set(SPLIT_NAMES))
     lookup = {name: i for i, name in enumerate(names)}
     return np.array([lookup[s] for s in labels], dtype=np.uint8), names
@@ -153,7 +155,7 @@ def _split_codes(split, n: int) -> tuple[np.ndarray, list[str]]:
 def _write_per_shape(group: h5py.Group, name: str, values, n: int, field: str) -> None:
     array = np.asarray(values)
     if array.shape[:1] != (n,):
-        raise ValueError(f"{field}: expected first dimension N={n}, found shape {array.shape}")
+        raise InputError(f"{field}: expected first dimension N={n}, found shape {array.shape}")
     if array.dtype.kind in "USO":
         group.create_dataset(name, data=array.astype(str).astype(object), dtype=h5py.string_dtype())
     elif array.dtype.kind in "iub":
@@ -244,7 +246,7 @@ def write_dataset(
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
     if int(K) < 1:
-        raise ValueError(f"K: need at least one eigenvalue, found K={K}")
+        raise InputError(f"K: need at least one eigenvalue, found K={K}")
     K = int(K)
     shapes, shared = _as_float32_shapes(vertices, "vertices")
     n_shapes = len(shapes)
@@ -260,7 +262,7 @@ def write_dataset(
                 f.attrs["storage"] = "shared"
             else:
                 if isinstance(faces, np.ndarray) and faces.dtype != object and faces.ndim == 2:
-                    raise ValueError(
+                    raise InputError(
                         "faces: ragged vertices (a list) need a list of per-shape faces arrays"
                     )
                 _write_ragged(f, shapes, list(faces), "vertices")
@@ -296,14 +298,14 @@ def _write_points(f, points, point_index, n_shapes, shapes, shared) -> None:
     points = np.asarray(points, dtype=np.float32)
     d = shapes.shape[2] if shared else (shapes[0].shape[1] if shapes else 3)
     if points.ndim != 3 or points.shape[0] != n_shapes or points.shape[2] != d:
-        raise ValueError(f"points: expected (N={n_shapes}, p, d={d}), found {points.shape}")
+        raise InputError(f"points: expected (N={n_shapes}, p, d={d}), found {points.shape}")
     _check_finite(points.reshape(n_shapes, -1), "points")
     f.create_dataset("points", data=points, chunks=True)
     if point_index is not None:
         index = np.asarray(point_index)
         p = points.shape[1]
         if index.shape not in ((p,), (n_shapes, p)):
-            raise ValueError(
+            raise InputError(
                 f"point_index: expected ({p},) or ({n_shapes}, {p}), found {index.shape}"
             )
         f.create_dataset("point_index", data=index.astype(np.int64))
@@ -313,14 +315,14 @@ def _write_variant(f, name, variant, n_shapes, K, evals_meta) -> None:
     field = f"variants/{name}"
     missing = {"vertices", "faces", "source_index"} - set(variant)
     if missing:
-        raise ValueError(f"{field}: missing entries {sorted(missing)}")
+        raise InputError(f"{field}: missing entries {sorted(missing)}")
     group = f.require_group("variants").create_group(name)
     vertices = [np.asarray(v, dtype=np.float32) for v in variant["vertices"]]
     _write_ragged(group, vertices, list(variant["faces"]), field)
     source = np.asarray(variant["source_index"], dtype=np.int64)
     if source.shape != (len(vertices),):
-        raise ValueError(f"{field}/source_index: expected ({len(vertices)},), found {source.shape}")
+        raise InputError(f"{field}/source_index: expected ({len(vertices)},), found {source.shape}")
     if source.size and (source.min() < 0 or source.max() >= n_shapes):
-        raise ValueError(f"{field}/source_index: indices must lie in [0, {n_shapes})")
+        raise InputError(f"{field}/source_index: indices must lie in [0, {n_shapes})")
     group.create_dataset("source_index", data=source)
     _write_evals(group, len(vertices), K, variant.get("evals"), evals_meta)

@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from spec2shape.errors import InputError
+
 __all__ = ["nearest_neighbor_indices", "nearest_neighbor_spectrum", "nearest_neighbor_latent"]
 
 # Query rows per cdist call: 4096 × N float64 distances, e.g. 4096 × 20k = 640 MB at worst.
@@ -24,13 +26,13 @@ _CHUNK = 4096
 def _as_matrix(x, name: str) -> torch.Tensor:
     t = x if isinstance(x, torch.Tensor) else torch.as_tensor(np.asarray(x))
     if t.ndim != 2:
-        raise ValueError(
+        raise InputError(
             f"{name}: expected a 2-D array (rows, features), got shape {tuple(t.shape)}."
         )
     t = t.detach().to(dtype=torch.float64)
     if not bool(torch.isfinite(t).all()):
         rows = torch.nonzero(~torch.isfinite(t).all(dim=1)).flatten()[:10].tolist()
-        raise ValueError(f"{name}: rows {rows} contain NaN/inf; fill or drop them first.")
+        raise InputError(f"{name}: rows {rows} contain NaN/inf; fill or drop them first.")
     return t
 
 
@@ -59,9 +61,9 @@ def nearest_neighbor_indices(reference, query, *, what: str = "features") -> tor
     ref = _as_matrix(reference, f"nearest neighbour: reference {what}")
     qry = _as_matrix(query, f"nearest neighbour: query {what}")
     if ref.shape[0] == 0:
-        raise ValueError(f"nearest neighbour: the reference {what} set is empty.")
+        raise InputError(f"nearest neighbour: the reference {what} set is empty.")
     if ref.shape[1] != qry.shape[1]:
-        raise ValueError(
+        raise InputError(
             f"nearest neighbour: reference {what} have {ref.shape[1]} columns but queries have "
             f"{qry.shape[1]}; both must use the same k / latent size."
         )

@@ -27,6 +27,8 @@ from __future__ import annotations
 import torch
 from torchmetrics import Metric
 
+from spec2shape.errors import InputError
+
 __all__ = [
     "per_shape_squared_error",
     "shape_from_spectrum_error",
@@ -42,12 +44,12 @@ __all__ = [
 def _check_pair(pred: torch.Tensor, target: torch.Tensor, ndim: int, what: str) -> None:
     """Raise ``ValueError`` unless ``pred`` and ``target`` are same-shaped ``ndim``-D tensors."""
     if pred.ndim != ndim or target.ndim != ndim:
-        raise ValueError(
+        raise InputError(
             f"{what}: expected {ndim}-D tensors, got pred {tuple(pred.shape)} and target "
             f"{tuple(target.shape)}; pass batched inputs (add a leading batch axis)."
         )
     if pred.shape != target.shape:
-        raise ValueError(
+        raise InputError(
             f"{what}: pred has shape {tuple(pred.shape)} but target has {tuple(target.shape)}; "
             "both must describe the same shapes with the same number of vertices / eigenvalues."
         )
@@ -111,7 +113,7 @@ def relative_spectrum_error(pred: torch.Tensor, target: torch.Tensor) -> torch.T
     bad = ~(torch.isfinite(target) & (target > 0))
     if bool(bad.any()):
         rows = torch.nonzero(bad.any(dim=1)).flatten()[:10].tolist()
-        raise ValueError(
+        raise InputError(
             "spectrum error: ground-truth eigenvalues must be finite and > 0 (λ_1..λ_k, the "
             f"constant mode λ_0 dropped); batch rows {rows} violate this. Check that the "
             "dataset's evals are filled (compute_spectra) and exclude λ_0."
@@ -173,7 +175,7 @@ class _MeanOverShapes(Metric):
 
     def compute(self) -> torch.Tensor:
         if int(self.count) == 0:
-            raise ValueError(
+            raise InputError(
                 f"{type(self).__name__}.compute() called before any update(); feed at least "
                 "one batch first."
             )
@@ -236,14 +238,14 @@ class CumulativeSpectrumError(Metric):
     def __init__(self, k: int, **kwargs) -> None:
         super().__init__(**kwargs)
         if int(k) < 1:
-            raise ValueError(f"CumulativeSpectrumError: k must be ≥ 1, got {k}.")
+            raise InputError(f"CumulativeSpectrumError: k must be ≥ 1, got {k}.")
         self.k = int(k)
         self.add_state("total", torch.zeros(self.k, dtype=torch.float64), dist_reduce_fx="sum")
         self.add_state("count", torch.zeros((), dtype=torch.int64), dist_reduce_fx="sum")
 
     def update(self, pred: torch.Tensor, target: torch.Tensor) -> None:
         if target.ndim == 2 and target.shape[1] != self.k:
-            raise ValueError(
+            raise InputError(
                 f"CumulativeSpectrumError was built for k={self.k} eigenvalues but got "
                 f"target of shape {tuple(target.shape)}; build it with k={target.shape[1]}."
             )
@@ -253,7 +255,7 @@ class CumulativeSpectrumError(Metric):
 
     def compute(self) -> torch.Tensor:
         if int(self.count) == 0:
-            raise ValueError(
+            raise InputError(
                 "CumulativeSpectrumError.compute() called before any update(); feed at least "
                 "one batch first."
             )

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from spec2shape.errors import InputError
 from spec2shape.evaluation import paper
 from spec2shape.evaluation.tables import (
     RESULTS_CSV,
@@ -131,7 +132,7 @@ def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> 
         meta.setdefault("k", model_cfg.get("k"))
         meta.setdefault("use_rho", model_cfg.get("use_rho", True))
     if meta.get("k") is None:
-        raise ValueError(
+        raise InputError(
             f"{csv_path}: the number of eigenvalues k is unknown (no 'k' in {RESULTS_JSON} and "
             "no model.k in a .hydra/config.yaml above it); re-run the evaluation."
         )
@@ -213,7 +214,7 @@ def find_runs(patterns: Iterable[str]) -> list[Path]:
         matches = sorted(glob.glob(os.path.expanduser(str(pattern)), recursive=True))
         matches = [m for m in matches if Path(m).is_dir() or Path(m).name == RESULTS_CSV]
         if not matches:
-            raise ValueError(f"runs: {pattern!r} matches no directory; check the path or glob.")
+            raise InputError(f"runs: {pattern!r} matches no directory; check the path or glob.")
         found.extend(Path(m) for m in matches)
     return list(dict.fromkeys(found))
 
@@ -239,7 +240,7 @@ def _group(runs: Sequence[RunResult], what: str) -> list[RunResult]:
     """The runs of one configuration; an error if they differ in epochs or encoder."""
     configs = {r.config for r in runs}
     if len(configs) > 1:
-        raise ValueError(
+        raise InputError(
             f"report: the runs for {what} differ in configuration (k, ρ, encoder, epochs, "
             "options) "
             f"{sorted(map(str, configs))}; a table compares one epoch count per configuration."
@@ -273,7 +274,7 @@ def table1(runs: Sequence[RunResult], k: int = 30) -> tuple[list[str], dict[str,
     """
     at_k = [r for r in runs if r.k == k and r.encoder != "PointNetEncoder"]
     if not at_k:
-        raise ValueError(
+        raise InputError(
             f"table 1: no mesh run with k={k} among {len(runs)} runs (k found: "
             f"{sorted({r.k for r in runs})}); pass table1_k=<one of them>."
         )
@@ -301,7 +302,7 @@ def table2(runs: Sequence[RunResult]) -> tuple[list[str], dict[str, dict]]:
     """Table 2: our mesh model with ρ for every k (mean ± std over seeds), then the paper's."""
     with_rho = [r for r in runs if r.use_rho and r.encoder != "PointNetEncoder" and not r.variant]
     if not with_rho:
-        raise ValueError("table 2: no mesh run with ρ (model.use_rho=true) was given.")
+        raise InputError("table 2: no mesh run with ρ (model.use_rho=true) was given.")
     ks = sorted({r.k for r in with_rho})
     columns = _merged_columns(with_rho)
     rows = {}
@@ -325,7 +326,7 @@ def fig11(runs: Sequence[RunResult]) -> tuple[list[str], dict[str, dict]]:
     (mean ± std over the runs that computed the curves), beside the paper's faces values."""
     with_curves = [r for r in runs if r.curves]
     if not with_curves:
-        raise ValueError("fig. 11: no run holds spectrum_curves_summary.csv.")
+        raise InputError("fig. 11: no run holds spectrum_curves_summary.csv.")
     sets = sorted({s for r in with_curves for s, _ in r.curves}, reverse=True)
     methods = [m for m in FIG11_LABELS if any(m == mm for r in with_curves for _, mm in r.curves)]
     columns = [f"{s}" for s in sets] + [f"paper {s}" for s in sets]
@@ -390,7 +391,7 @@ def write_report(
     results = [load_run(d, length_unit_m) for d in dirs]
     units = {r.length_unit_m for r in results}
     if len(units) > 1:
-        raise ValueError(
+        raise InputError(
             f"report: the runs' datasets have different length units {sorted(map(str, units))}; "
             "report one dataset at a time."
         )

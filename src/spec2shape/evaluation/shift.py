@@ -29,6 +29,7 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
+from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
 from spec2shape.evaluation.metrics import per_shape_squared_error
 from spec2shape.evaluation.tables import read_results_csv, write_table
@@ -112,7 +113,7 @@ class DistributionShiftTable(pl.Callback):
             return [s for s in names if s == "test" or s.startswith("ood_")]
         missing = sorted(set(self.splits) - set(names))
         if missing:
-            raise ValueError(
+            raise InputError(
                 f"DistributionShiftTable: splits {missing} are not in the dataset (it has "
                 f"{list(names)}); prepare them (data_prep/ict_facekit.py --ood-identities / "
                 "--ood-expression-identities) or drop them from callbacks.*.splits."
@@ -126,7 +127,7 @@ class DistributionShiftTable(pl.Callback):
             return
         dm = getattr(trainer, "datamodule", None)
         if dm is None or not hasattr(dm, "train_shapes"):
-            raise ValueError(
+            raise InputError(
                 "DistributionShiftTable needs a SpectralDataModule attached to the trainer."
             )
         if getattr(dm, "mode", "mesh") != "mesh":
@@ -231,12 +232,12 @@ def aggregate_shift_tables(
         for d in dirs:
             found = sorted(Path(d).rglob(f"{RESULTS}.csv")) if Path(d).is_dir() else [Path(d)]
             if not found or not found[0].is_file():
-                raise ValueError(
+                raise InputError(
                     f"{d}: no {RESULTS}.csv below it; run `python src/eval.py ckpt_path=...` "
                     "with the DistributionShiftTable callback (callbacks=evaluation) first."
                 )
             if len(found) > 1:
-                raise ValueError(f"{d}: several {RESULTS}.csv below it ({found}); pass one.")
+                raise InputError(f"{d}: several {RESULTS}.csv below it ({found}); pass one.")
             cols, table = read_results_csv(found[0])
             sets += [c for c in cols if c not in sets]
             tables.append(table)

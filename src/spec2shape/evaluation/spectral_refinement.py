@@ -42,6 +42,7 @@ import torch
 
 from spec2shape.baselines.isospectralization import IsospectralizationConfig, isospectralize
 from spec2shape.baselines.latent_refinement import refine_latent
+from spec2shape.errors import InputError
 from spec2shape.evaluation.tables import format_markdown_table, write_table
 from spec2shape.spectral.api import mesh_spectrum
 from spec2shape.spectral.autograd import fem_eigenvalues
@@ -91,7 +92,7 @@ class ResultLog:
                 try:
                     self.records.append(json.loads(line))
                 except json.JSONDecodeError as err:
-                    raise ValueError(
+                    raise InputError(
                         f"{self.path}: line {i + 1} is not JSON ({err}); the file is not a "
                         "result log of run_refinement — move it away or pass another path."
                     ) from err
@@ -130,7 +131,7 @@ def refinement_inputs(dm, shapes: Sequence[int]) -> dict:
     test = set(int(i) for i in dm.split_indices("test"))
     bad = [int(s) for s in shapes if int(s) not in test]
     if bad:
-        raise ValueError(f"refinement_inputs: rows {bad} are not test shapes of {dm.path}.")
+        raise InputError(f"refinement_inputs: rows {bad} are not test shapes of {dm.path}.")
     data = dm._datasets["test"]
     pos = {int(r): j for j, r in enumerate(dm.split_indices("test"))}
     truth, targets = {}, {}
@@ -262,7 +263,7 @@ def run_refinement(
     methods = list(methods)
     unknown = set(methods) - set(METHODS)
     if unknown:
-        raise ValueError(f"run_refinement: unknown methods {sorted(unknown)}; use {METHODS}.")
+        raise InputError(f"run_refinement: unknown methods {sorted(unknown)}; use {METHODS}.")
     cfg = iso_config or IsospectralizationConfig()
     configs = {"iso_mean": cfg, "iso_hybrid": hybrid_config or cfg}
     store = ResultLog(out_path)

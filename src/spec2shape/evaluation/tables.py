@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.errors import InputError
+
 __all__ = [
     "RESULTS_CSV",
     "RESULTS_JSON",
@@ -54,9 +56,9 @@ def read_results_csv(path: str | os.PathLike) -> tuple[list[str], dict[str, dict
         try:
             header = next(reader)
         except StopIteration:
-            raise ValueError(f"{path}: empty results file; re-run the evaluation.") from None
+            raise InputError(f"{path}: empty results file; re-run the evaluation.") from None
         if not header or header[0] != "method":
-            raise ValueError(
+            raise InputError(
                 f"{path}: first header cell must be 'method', found {header[:1]}; this is not "
                 "a ShapeFromSpectrumTable results file."
             )
@@ -64,7 +66,7 @@ def read_results_csv(path: str | os.PathLike) -> tuple[list[str], dict[str, dict
         rows: dict[str, dict[str, float]] = {}
         for line_no, row in enumerate(reader, start=2):
             if len(row) != len(header):
-                raise ValueError(
+                raise InputError(
                     f"{path}, line {line_no}: {len(row)} cells but the header has {len(header)}."
                 )
             try:
@@ -73,7 +75,7 @@ def read_results_csv(path: str | os.PathLike) -> tuple[list[str], dict[str, dict
                     for c, v in zip(columns, row[1:], strict=True)
                 }
             except ValueError as err:
-                raise ValueError(
+                raise InputError(
                     f"{path}, line {line_no}: non-numeric error value ({err})."
                 ) from None
     return columns, rows
@@ -161,14 +163,14 @@ def find_results_csv(run_dir: str | os.PathLike) -> Path:
         return run_dir
     csvs = sorted(run_dir.rglob(RESULTS_CSV))
     if not csvs:
-        raise ValueError(
+        raise InputError(
             f"{run_dir}: no {RESULTS_CSV} found below this directory; run "
             "`python src/eval.py ckpt_path=...` (or training with the evaluation callbacks) "
             "for this run first."
         )
     if len(csvs) > 1:
         listed = ", ".join(str(c) for c in csvs)
-        raise ValueError(
+        raise InputError(
             f"{run_dir}: several {RESULTS_CSV} files below it ({listed}); pass the directory "
             "of the one you mean."
         )

@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 
 from spec2shape.apps import style_transfer as _eq8
+from spec2shape.errors import InputError
 from spec2shape.explorer.session import ExplorerSession, Shape
 from spec2shape.spectral import mesh_spectrum
 
@@ -36,13 +37,13 @@ def style_transfer(
     """
     style = session.shapes.get(session.edit.other) if session.edit.other else None
     if style is None:
-        raise ValueError(
+        raise InputError(
             "style transfer: choose the style shape under Interpolation → 'to shape' first "
             "(the current input is the pose)."
         )
     pose = session.current
     if not pose.in_template or pose.faces is None:
-        raise ValueError(
+        raise InputError(
             f"style transfer: the pose {pose.name!r} must be a mesh in the training "
             "connectivity (a test shape or a style-transfer result); pick one under Input."
         )

@@ -36,6 +36,7 @@ import trimesh
 import viser
 from matplotlib import colormaps
 
+from spec2shape.errors import InputError
 from spec2shape.explorer.session import SPACES, Decoded, ExplorerSession, as_3d
 
 log = logging.getLogger(__name__)
@@ -93,7 +94,7 @@ class ExplorerApp:
         actions: Mapping[str, Callable[[ExplorerSession], None]] | None = None,
     ):
         if up not in _CAMERA:
-            raise ValueError(f"explore.up must be one of {sorted(_CAMERA)}, got {up!r}.")
+            raise InputError(f"explore.up must be one of {sorted(_CAMERA)}, got {up!r}.")
         self.session = session
         self.save_dir = Path(save_dir)
         self.gain_range = tuple(float(g) for g in gain_range)
@@ -233,7 +234,7 @@ class ExplorerApp:
 
     def _load(self, path: str, name: str | None = None) -> None:
         if not path.strip():
-            raise ValueError("type the path of a mesh or point-cloud file on the server first.")
+            raise InputError("type the path of a mesh or point-cloud file on the server first.")
         self.session.load_file(path.strip(), name=name)
         self._sync_inputs()
 

@@ -15,6 +15,8 @@ import shutil
 import tempfile
 from collections.abc import Iterator
 
+from spec2shape.errors import MissingFileError
+
 __all__ = [
     "CHROMIUM_FLAGS",
     "find_chromium",
@@ -63,7 +65,7 @@ def headless_page(
 
     executable = find_chromium()
     if executable is None:
-        raise FileNotFoundError(
+        raise MissingFileError(
             "no chromium on PATH: install Debian's package (apt-get install -y chromium)."
         )
     with tempfile.TemporaryDirectory(prefix="spec2shape-chromium-") as profile:

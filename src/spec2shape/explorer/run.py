@@ -18,6 +18,7 @@ from pathlib import Path
 import hydra.utils
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.errors import InputError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
 from spec2shape.runs.checkpoints import load_trained
@@ -30,7 +31,7 @@ __all__ = ["build_app", "serve"]
 def build_app(cfg: DictConfig) -> ExplorerApp:
     """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking."""
     if not str(cfg.get("ckpt_path") or ""):
-        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+        raise InputError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     ex = cfg.explore
     run = load_trained(cfg.ckpt_path)
     data = cfg.get("data")

@@ -38,6 +38,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from spec2shape.apps.editing import Band, band_pass, edit_spectrum, low_pass
+from spec2shape.errors import InputError, MissingFileError
 from spec2shape.geometry.io import load_mesh, load_points, save_mesh
 
 log = logging.getLogger(__name__)
@@ -160,7 +161,7 @@ def load_shape_file(
 
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist (load a mesh or point-cloud file).")
+        raise MissingFileError(f"{path} does not exist (load a mesh or point-cloud file).")
     name = path.name.lower().removesuffix(".gz")
     faces = None
     if name.endswith(MESH_EXTENSIONS):
@@ -173,7 +174,7 @@ def load_shape_file(
     elif name.endswith(POINT_EXTENSIONS):
         vertices = load_points(path)
     else:
-        raise ValueError(
+        raise InputError(
             f"{path}: unsupported file type; load a mesh ({', '.join(MESH_EXTENSIONS)}) or a "
             f"point cloud ({', '.join(POINT_EXTENSIONS)}, or a PLY without faces)."
         )
@@ -185,7 +186,7 @@ def load_shape_file(
         else:
             evals = point_cloud_spectrum(vertices, k=k)
     except ValueError as err:
-        raise ValueError(f"{path}: cannot compute its spectrum: {err}") from err
+        raise InputError(f"{path}: cannot compute its spectrum: {err}") from err
     return Shape(path.name, np.asarray(vertices, np.float64), faces, np.asarray(evals, np.float64))
 
 
@@ -234,7 +235,7 @@ class ExplorerSession:
         self.faces = None if faces is None else np.asarray(faces, dtype=np.int64)
         self.shapes = {s.name: s for s in shapes}
         if not self.shapes:
-            raise ValueError("the explorer needs at least one input shape.")
+            raise InputError("the explorer needs at least one input shape.")
         for s in self.shapes.values():
             self._check_spectrum(s)
         self.order = order
@@ -294,7 +295,7 @@ class ExplorerSession:
     # -- inputs ------------------------------------------------------------------------------
     def _check_spectrum(self, shape: Shape) -> None:
         if shape.evals.shape != (self.k,):
-            raise ValueError(
+            raise InputError(
                 f"{shape.name}: spectrum has shape {shape.evals.shape}, the model maps k={self.k} "
                 "eigenvalues; use a dataset / file prepared with at least k eigenvalues."
             )
@@ -354,7 +355,7 @@ class ExplorerSession:
         """Run one update (module docstring) for the current input and edit."""
         edit = self.edit
         if edit.space not in SPACES:
-            raise ValueError(f"interpolation space must be one of {SPACES}, got {edit.space!r}.")
+            raise InputError(f"interpolation space must be one of {SPACES}, got {edit.space!r}.")
         mu = self.spectrum()
         other = self.shapes.get(edit.other) if edit.other else None
         t = float(np.clip(edit.t, 0.0, 1.0)) if other is not None else 0.0

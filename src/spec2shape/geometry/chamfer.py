@@ -10,21 +10,23 @@ from __future__ import annotations
 
 import torch
 
+from spec2shape.errors import InputError
+
 __all__ = ["nearest_neighbors", "chamfer_distance"]
 
 
 def _check_pair(x: torch.Tensor, y: torch.Tensor) -> None:
     if x.ndim != 3 or y.ndim != 3:
-        raise ValueError(
+        raise InputError(
             f"point sets must be batched (B, N, d) tensors, got shapes {tuple(x.shape)} and "
             f"{tuple(y.shape)}; add a batch dimension with .unsqueeze(0)."
         )
     if x.shape[0] != y.shape[0] or x.shape[2] != y.shape[2]:
-        raise ValueError(
+        raise InputError(
             f"batch size and point dimension must match, got {tuple(x.shape)} and {tuple(y.shape)}."
         )
     if x.shape[1] == 0 or y.shape[1] == 0:
-        raise ValueError(f"empty point set: shapes {tuple(x.shape)} and {tuple(y.shape)}.")
+        raise InputError(f"empty point set: shapes {tuple(x.shape)} and {tuple(y.shape)}.")
 
 
 def nearest_neighbors(x: torch.Tensor, y: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -104,7 +106,7 @@ def chamfer_distance(
         Scalar, or shape (B,) for ``reduction="none"``; differentiable.
     """
     if reduction not in ("mean", "sum", "none"):
-        raise ValueError(f"reduction must be 'mean', 'sum' or 'none', got {reduction!r}.")
+        raise InputError(f"reduction must be 'mean', 'sum' or 'none', got {reduction!r}.")
     _check_pair(x, y)
     d_xy = _pair_dist2(x, y, _nearest_index(x, y))
     d_yx = _pair_dist2(y, x, _nearest_index(y, x))

@@ -11,6 +11,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _csgraph_components
 
+from spec2shape.errors import InputError
+
 __all__ = [
     "validate_mesh",
     "degenerate_faces",
@@ -125,21 +127,21 @@ def validate_mesh(
     v = np.asarray(vertices)
     f = np.asarray(faces)
     if v.ndim != 2 or v.shape[1] not in dim:
-        raise ValueError(
+        raise InputError(
             f"{source}: vertices must have shape (n, d) with d in {tuple(dim)}, got shape "
             f"{v.shape}; pass one row of coordinates per vertex."
         )
     if not (np.issubdtype(v.dtype, np.floating) or np.issubdtype(v.dtype, np.integer)):
-        raise ValueError(f"{source}: vertices must be real numbers, got dtype {v.dtype}.")
+        raise InputError(f"{source}: vertices must be real numbers, got dtype {v.dtype}.")
     if f.ndim != 2 or f.shape[1] != 3:
-        raise ValueError(
+        raise InputError(
             f"{source}: faces must have shape (m, 3) (triangles), got shape {f.shape}; "
             "triangulate polygons first (geometry.io.load_mesh does this)."
         )
     if f.shape[0] == 0:
-        raise ValueError(f"{source}: the mesh has no faces.")
+        raise InputError(f"{source}: the mesh has no faces.")
     if not np.issubdtype(f.dtype, np.integer):
-        raise ValueError(
+        raise InputError(
             f"{source}: faces must have an integer dtype, got {f.dtype}; cast explicitly "
             "after checking the values are integral."
         )
@@ -149,21 +151,21 @@ def validate_mesh(
 
     bad_v = np.flatnonzero(~np.isfinite(v).all(axis=1))
     if bad_v.size:
-        raise ValueError(
+        raise InputError(
             f"{source}: {bad_v.size} vertices have NaN or infinite coordinates, vertex "
             f"indices {_list_indices(bad_v)}; repair or remove them."
         )
     _check_extent(v, source)
     bad_f = np.flatnonzero(((f < 0) | (f >= n)).any(axis=1))
     if bad_f.size:
-        raise ValueError(
+        raise InputError(
             f"{source}: {bad_f.size} faces reference vertex indices outside [0, {n}), face "
             f"indices {_list_indices(bad_f)} (first: {f[bad_f[0]].tolist()}); faces must use "
             "0-based indices into the vertex array."
         )
     bad_f = np.flatnonzero(degenerate_faces(v, f))
     if bad_f.size:
-        raise ValueError(
+        raise InputError(
             f"{source}: {bad_f.size} degenerate (zero-area or repeated-vertex) faces, face "
             f"indices {_list_indices(bad_f)}; remove them (geometry.io.clean_mesh) before "
             "computing spectra."
@@ -176,14 +178,14 @@ def _check_extent(v: np.ndarray, source: str) -> None:
     with np.errstate(over="ignore", invalid="ignore"):
         extent = float(np.max(v.max(axis=0) - v.min(axis=0)))
     if not np.isfinite(extent) or extent > MAX_EXTENT:
-        raise ValueError(
+        raise InputError(
             f"{source}: the coordinates span {extent:.3g} length units, more than "
             f"{MAX_EXTENT:.0e}: the FEM matrices (4th powers of edge lengths) would overflow "
             "float64. Rescale the vertices, e.g. divide them by their bounding-box diagonal "
             "(eigenvalues scale as 1/s² under a scaling by s)."
         )
     if 0 < extent < MIN_EXTENT:
-        raise ValueError(
+        raise InputError(
             f"{source}: the coordinates span only {extent:.3g} length units, less than "
             f"{MIN_EXTENT:.0e}: the FEM matrices (4th powers of edge lengths) would underflow "
             "float64 and every face would look degenerate. Rescale the vertices, e.g. divide "
@@ -308,7 +310,7 @@ def check_manifold(faces, *, source: str = "mesh") -> None:
             + (" (one reversed)" if any(_reversed(f[g[0]], f[i]) for i in g[1:]) else "")
             for g in groups
         )
-        raise ValueError(
+        raise InputError(
             f"{source}: {f.shape[0] - n_dup} faces duplicate another face (same three "
             f"vertices, in any order): {shown}{' ...' if len(groups) >= _MAX_LISTED else ''}; "
             "a duplicate counts its area twice. Remove them with "
@@ -323,7 +325,7 @@ def check_manifold(faces, *, source: str = "mesh") -> None:
             slots = order[start[u] : start[u] + counts[u]]
             p = slots[0]
             listed.append(f"({int(lo[p])}, {int(hi[p])}) in faces {(slots // 3).tolist()}")
-        raise ValueError(
+        raise InputError(
             f"{source}: {over.size} non-manifold edges shared by more than two faces: "
             f"{'; '.join(listed)}{' ...' if over.size > _MAX_LISTED else ''}; "
             f"{_NONMANIFOLD_FIX}."
@@ -339,7 +341,7 @@ def check_manifold(faces, *, source: str = "mesh") -> None:
             f"{int(b)} in faces {np.flatnonzero((f == b).any(axis=1)).tolist()}"
             for b in bad[:_MAX_LISTED]
         )
-        raise ValueError(
+        raise InputError(
             f"{source}: {bad.size} non-manifold vertices where separate surface sheets touch "
             f"at a point: vertex {listed}{' ...' if bad.size > _MAX_LISTED else ''}; "
             f"{_NONMANIFOLD_FIX}."

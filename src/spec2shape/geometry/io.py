@@ -24,6 +24,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components as _csgraph_components
 from scipy.spatial import cKDTree
 
+from spec2shape.errors import InputError, MissingFileError
+
 from .checks import degenerate_faces, manifold_fans
 
 __all__ = ["load_mesh", "load_obj_raw", "save_mesh", "load_points", "clean_mesh", "CleanReport"]
@@ -52,7 +54,7 @@ def _file_format(path, allowed: tuple[str, ...], what: str) -> tuple[str, bool]:
     ext, gz = _split_name(path)
     if ext not in allowed:
         exts = ", ".join(f".{e}" for e in allowed)
-        raise ValueError(
+        raise InputError(
             f"{os.fspath(path)}: unsupported {what} format '.{ext}'; use one of {exts} "
             "(optionally followed by .gz)."
         )
@@ -62,14 +64,14 @@ def _file_format(path, allowed: tuple[str, ...], what: str) -> tuple[str, bool]:
 def _read_bytes(path, gz: bool) -> bytes:
     path = os.fspath(path)
     if not os.path.isfile(path):
-        raise FileNotFoundError(f"No such file: {path}")
+        raise MissingFileError(f"No such file: {path}")
     with open(path, "rb") as fh:
         data = fh.read()
     if gz:
         try:
             data = gzip.decompress(data)
         except (OSError, EOFError) as err:
-            raise ValueError(f"{path}: not a valid gzip file ({err}).") from err
+            raise InputError(f"{path}: not a valid gzip file ({err}).") from err
     return data
 
 
@@ -121,7 +123,7 @@ def load_obj_raw(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
             try:
                 verts.append([float(parts[1]), float(parts[2]), float(parts[3])])
             except (IndexError, ValueError) as err:
-                raise ValueError(
+                raise InputError(
                     f"{src}:{lineno}: malformed vertex line {line.strip()!r}; expected 'v x y z'."
                 ) from err
         elif parts[0] == "f":
@@ -132,25 +134,25 @@ def load_obj_raw(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
                 try:
                     idx = int(tok.split("/", 1)[0])
                 except ValueError as err:
-                    raise ValueError(
+                    raise InputError(
                         f"{src}:{lineno}: malformed face token {tok!r}; expected an integer "
                         "vertex index before the first '/'."
                     ) from err
                 # OBJ is 1-based; negative indices count back from the latest vertex.
                 idx = idx - 1 if idx > 0 else n_now + idx
                 if idx < 0 or idx >= n_now:
-                    raise ValueError(
+                    raise InputError(
                         f"{src}:{lineno}: face index {tok!r} does not refer to one of the "
                         f"{n_now} vertices defined before this line."
                     )
                 poly.append(idx)
             if len(poly) < 3:
-                raise ValueError(
+                raise InputError(
                     f"{src}:{lineno}: face with {len(poly)} corners; a face needs at least 3."
                 )
             tris.extend(_fan(poly))
     if not tris:
-        raise ValueError(f"{src}: no 'f' lines found; the file holds no surface.")
+        raise InputError(f"{src}: no 'f' lines found; the file holds no surface.")
     return np.asarray(verts, dtype=np.float64).reshape(-1, 3), np.asarray(tris, dtype=np.int64)
 
 
@@ -190,10 +192,10 @@ def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     try:
         mesh = trimesh.load(io.BytesIO(data), file_type=ext, process=False, force="mesh")
     except Exception as err:  # trimesh raises many types on corrupt input
-        raise ValueError(f"{src}: could not be read as {ext.upper()} ({err}).") from err
+        raise InputError(f"{src}: could not be read as {ext.upper()} ({err}).") from err
     faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
     if faces.size == 0:
-        raise ValueError(
+        raise InputError(
             f"{src}: the file has no faces; it is a point cloud, read it with load_points."
         )
     return np.asarray(mesh.vertices, dtype=np.float64), faces.reshape(-1, 3)
@@ -219,7 +221,7 @@ def save_mesh(path: str | os.PathLike, vertices, faces) -> None:
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:
-        raise ValueError(
+        raise InputError(
             f"{os.fspath(path)}: save_mesh needs vertices (n, 3) and faces (m, 3), got "
             f"{v.shape} and {f.shape}."
         )
@@ -275,17 +277,17 @@ def load_points(path: str | os.PathLike) -> np.ndarray:
     elif ext == "xyz":
         pts = np.loadtxt(io.StringIO(data.decode("utf-8")), ndmin=2)
         if pts.shape[1] < 3:
-            raise ValueError(f"{src}: .xyz rows need at least 3 columns, got {pts.shape[1]}.")
+            raise InputError(f"{src}: .xyz rows need at least 3 columns, got {pts.shape[1]}.")
         pts = pts[:, :3]
     else:
         geom = trimesh.load(io.BytesIO(data), file_type="ply", process=False)
         pts = np.asarray(geom.vertices)
     pts = np.asarray(pts, dtype=np.float64)
     if pts.ndim != 2 or pts.shape[1] != 3 or pts.shape[0] == 0:
-        raise ValueError(f"{src}: expected a non-empty (p, 3) point array, got {pts.shape}.")
+        raise InputError(f"{src}: expected a non-empty (p, 3) point array, got {pts.shape}.")
     bad = np.flatnonzero(~np.isfinite(pts).all(axis=1))
     if bad.size:
-        raise ValueError(
+        raise InputError(
             f"{src}: {bad.size} points have NaN/inf coordinates (first {bad[:10].tolist()})."
         )
     return pts
@@ -392,27 +394,27 @@ def clean_mesh(
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
     if v.ndim != 2 or v.shape[1] not in (2, 3) or f.ndim != 2 or f.shape[1] != 3:
-        raise ValueError(
+        raise InputError(
             f"{source}: clean_mesh needs vertices (n, 2|3) and faces (m, 3), got {v.shape} "
             f"and {f.shape}."
         )
     if not np.issubdtype(f.dtype, np.integer):
-        raise ValueError(f"{source}: faces must have an integer dtype, got {f.dtype}.")
+        raise InputError(f"{source}: faces must have an integer dtype, got {f.dtype}.")
     f = f.astype(np.int64)
     n, m = v.shape[0], f.shape[0]
     if not np.isfinite(v).all():
         bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
-        raise ValueError(
+        raise InputError(
             f"{source}: {bad.size} vertices have NaN/inf coordinates (first "
             f"{bad[:10].tolist()}); they cannot be cleaned automatically, repair the input."
         )
     if f.size and (f.min() < 0 or f.max() >= n):
         bad = np.flatnonzero(((f < 0) | (f >= n)).any(axis=1))
-        raise ValueError(
+        raise InputError(
             f"{source}: {bad.size} faces index outside [0, {n}) (first {bad[:10].tolist()})."
         )
     if tol < 0:
-        raise ValueError(f"{source}: tol must be >= 0, got {tol}.")
+        raise InputError(f"{source}: tol must be >= 0, got {tol}.")
 
     # 1. Merge: union of all pairs within tol; each group maps to its lowest index.
     pairs = cKDTree(v).query_pairs(r=tol, output_type="ndarray")

@@ -19,6 +19,8 @@ import fast_simplification
 import numpy as np
 import trimesh
 
+from spec2shape.errors import InputError
+
 from .checks import check_manifold, connected_components, validate_mesh
 
 __all__ = ["decimate", "barycentric_coordinates", "apply_barycentric", "barycentric_transfer"]
@@ -88,7 +90,7 @@ def decimate(
     n = v.shape[0]
     target = int(target_vertices)
     if not 4 <= target < n:
-        raise ValueError(
+        raise InputError(
             f"{source}: target_vertices must be in [4, {n}) for a mesh with {n} vertices, "
             f"got {target_vertices}."
         )
@@ -166,7 +168,7 @@ def barycentric_coordinates(
     v, f = validate_mesh(full_vertices, full_faces, source="full template", dim=(3,))
     q = np.asarray(query_points, dtype=np.float64)
     if q.ndim != 2 or q.shape[1] != 3:
-        raise ValueError(f"query_points must have shape (q, 3), got {q.shape}.")
+        raise InputError(f"query_points must have shape (q, 3), got {q.shape}.")
     mesh = trimesh.Trimesh(v, f, process=False, validate=False)
     closest, _, face_idx = trimesh.proximity.closest_point(mesh, q)
     face_idx = np.asarray(face_idx, dtype=np.int64)
@@ -199,12 +201,12 @@ def apply_barycentric(shape_vertices, full_faces, face_idx, bary) -> np.ndarray:
     fi = np.asarray(face_idx, dtype=np.int64)
     b = np.asarray(bary)
     if s.ndim < 2 or s.shape[-1] != 3:
-        raise ValueError(f"shape_vertices must have shape (..., n, 3), got {s.shape}.")
+        raise InputError(f"shape_vertices must have shape (..., n, 3), got {s.shape}.")
     if fi.ndim != 1 or b.shape != (fi.size, 3):
-        raise ValueError(f"face_idx (q,) and bary (q, 3) must match, got {fi.shape} and {b.shape}.")
+        raise InputError(f"face_idx (q,) and bary (q, 3) must match, got {fi.shape} and {b.shape}.")
     corners = f[fi]  # (q, 3) vertex indices
     if corners.size and corners.max() >= s.shape[-2]:
-        raise ValueError(
+        raise InputError(
             f"full_faces reference vertex {int(corners.max())} but shapes have "
             f"{s.shape[-2]} vertices; shapes must be in correspondence with the full template."
         )

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from spec2shape.errors import InputError
+
 from .checks import validate_mesh
 
 __all__ = ["sample_surface", "sample_surface_nonuniform", "vertex_subset"]
@@ -16,7 +18,7 @@ __all__ = ["sample_surface", "sample_surface_nonuniform", "vertex_subset"]
 
 def _check_count(n, name: str = "n") -> int:
     if int(n) != n or n < 1:
-        raise ValueError(f"{name} must be a positive integer, got {n!r}.")
+        raise InputError(f"{name} must be a positive integer, got {n!r}.")
     return int(n)
 
 
@@ -91,7 +93,7 @@ def sample_surface_nonuniform(
     """
     n = _check_count(n)
     if not np.isfinite(strength) or strength < 0:
-        raise ValueError(f"strength must be a finite number >= 0, got {strength!r}.")
+        raise InputError(f"strength must be a finite number >= 0, got {strength!r}.")
     v, f = validate_mesh(vertices, faces, source="sample_surface_nonuniform", dim=(3,))
     rng = np.random.default_rng(seed)
     if direction is None:
@@ -100,12 +102,12 @@ def sample_surface_nonuniform(
         u = np.asarray(direction, dtype=np.float64).reshape(3)
     norm = np.linalg.norm(u)
     if not norm > 0:
-        raise ValueError(f"direction must be a non-zero 3-vector, got {direction!r}.")
+        raise InputError(f"direction must be a non-zero 3-vector, got {direction!r}.")
     u = u / norm
     t = v @ u
     t_min, span = t.min(), np.ptp(t)
     if span <= 0:
-        raise ValueError("sample_surface_nonuniform: the mesh has zero extent along u.")
+        raise InputError("sample_surface_nonuniform: the mesh has zero extent along u.")
 
     mesh = trimesh.Trimesh(v, f, process=False, validate=False)
     kept_pts, kept_faces, n_kept = [], [], 0
@@ -143,7 +145,7 @@ def vertex_subset(n_vertices: int, fraction: float = 0.2, seed=None) -> np.ndarr
     """
     n_vertices = _check_count(n_vertices, "n_vertices")
     if not 0 < fraction <= 1:
-        raise ValueError(f"fraction must be in (0, 1], got {fraction!r}.")
+        raise InputError(f"fraction must be in (0, 1], got {fraction!r}.")
     k = max(1, round(fraction * n_vertices))
     idx = np.random.default_rng(seed).choice(n_vertices, size=k, replace=False)
     return np.sort(idx).astype(np.int64)

@@ -24,6 +24,8 @@ from collections.abc import Sequence
 
 import torch
 
+from spec2shape.errors import InputError
+
 __all__ = ["rodrigues", "blend_skinning", "topological_order"]
 
 # Below this rotation angle (radians) Rodrigues' coefficients use their Taylor series.
@@ -107,9 +109,9 @@ def blend_skinning(
     n_joints = len(parents)
     B, b = betas.shape
     if b > shapedirs.shape[2]:
-        raise ValueError(f"lbs: {b} betas for a model with {shapedirs.shape[2]} shape directions")
+        raise InputError(f"lbs: {b} betas for a model with {shapedirs.shape[2]} shape directions")
     if pose.shape != (B, n_joints, 3):
-        raise ValueError(
+        raise InputError(
             f"lbs: pose must have shape ({B}, {n_joints}, 3), found {tuple(pose.shape)}"
         )
     v_shaped = v_template + torch.einsum("ncb,kb->knc", shapedirs[:, :, :b], betas)

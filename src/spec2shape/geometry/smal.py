@@ -34,6 +34,8 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
+from spec2shape.errors import InputError, MissingFileError
+
 __all__ = [
     "SMAL_SOURCE",
     "ChumpyFreeUnpickler",
@@ -105,7 +107,7 @@ def _resolve(obj, where: str):
     if isinstance(obj, _ChumpyStandIn):
         state = obj.state if isinstance(obj.state, dict) else {}
         if "x" not in state:
-            raise ValueError(
+            raise InputError(
                 f"{where}: a pickled {obj._origin} object without a stored value 'x' (state "
                 f"keys {sorted(state)}); only plain chumpy.Ch arrays can be read without "
                 "chumpy. Re-export the model with numpy arrays."
@@ -117,7 +119,7 @@ def _resolve(obj, where: str):
             parts = (state["data"], state["indices"], state["indptr"])
             shape = tuple(state.get("_shape", state.get("shape")))
         except (KeyError, TypeError) as err:
-            raise ValueError(
+            raise InputError(
                 f"{where}: unreadable pickled sparse matrix (state keys {sorted(state)})"
             ) from err
         cls = sp.csc_matrix if obj._origin == "csc" else sp.csr_matrix
@@ -136,13 +138,13 @@ def load_pickle(path: str | Path):
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist; expected {SMAL_SOURCE}")
+        raise MissingFileError(f"{path} does not exist; expected {SMAL_SOURCE}")
     with open(path, "rb") as fh:
         try:
             # latin1 decodes Python 2 str payloads, including numpy array buffers.
             obj = ChumpyFreeUnpickler(fh, encoding="latin1").load()
         except (pickle.UnpicklingError, EOFError, AttributeError, ImportError) as err:
-            raise ValueError(f"{path}: not a readable pickle ({err})") from err
+            raise InputError(f"{path}: not a readable pickle ({err})") from err
     return _resolve(obj, str(path))
 
 
@@ -188,12 +190,12 @@ def _parents_from_kintree(kintree: np.ndarray, where: str) -> np.ndarray:
     """Parent column of every joint from a (2, J) kinematic tree table; validates the tree."""
     kintree = np.asarray(kintree).astype(np.int64)
     if kintree.ndim != 2 or kintree.shape[0] != 2:
-        raise ValueError(f"{where}: kintree_table must have shape (2, J), found {kintree.shape}")
+        raise InputError(f"{where}: kintree_table must have shape (2, J), found {kintree.shape}")
     col_of = {int(j): c for c, j in enumerate(kintree[1])}
     parents = np.array([col_of.get(int(p), -1) for p in kintree[0]], dtype=np.int64)
     roots = np.flatnonzero(parents < 0)
     if roots.size != 1:
-        raise ValueError(
+        raise InputError(
             f"{where}: kintree_table must have exactly one root, found "
             f"{roots.size} joints without a valid parent"
         )
@@ -202,7 +204,7 @@ def _parents_from_kintree(kintree: np.ndarray, where: str) -> np.ndarray:
         while parents[k] >= 0 and steps <= parents.size:
             k, steps = parents[k], steps + 1
         if steps > parents.size:
-            raise ValueError(f"{where}: kintree_table has a cycle through joint {j}")
+            raise InputError(f"{where}: kintree_table has a cycle through joint {j}")
     return parents
 
 
@@ -217,11 +219,11 @@ def load_smal_model(path: str | Path) -> SMALModel:
     data = load_pickle(path)
     where = str(path)
     if not isinstance(data, dict):
-        raise ValueError(f"{where}: expected a dict of model arrays, found {type(data).__name__}")
+        raise InputError(f"{where}: expected a dict of model arrays, found {type(data).__name__}")
     required = ("v_template", "f", "shapedirs", "J_regressor", "weights", "kintree_table")
     missing = [k for k in required if k not in data]
     if missing:
-        raise ValueError(
+        raise InputError(
             f"{where}: keys {missing} missing (found {sorted(data)}); expected "
             f"the SMAL model file {SMAL_SOURCE}"
         )
@@ -264,7 +266,7 @@ def load_smal_model(path: str | Path) -> SMALModel:
         )
     for key, shape, ok, expected in checks:
         if not ok:
-            raise ValueError(f"{where}: {key} has shape {shape}, expected {expected}")
+            raise InputError(f"{where}: {key} has shape {shape}, expected {expected}")
     return SMALModel(v, faces, shapedirs, posedirs, reg, weights, parents)
 
 
@@ -279,7 +281,7 @@ def load_smal_families(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     data = load_pickle(path)
     if not isinstance(data, dict) or not {"cluster_means", "cluster_cov"} <= set(data):
         found = sorted(data) if isinstance(data, dict) else type(data).__name__
-        raise ValueError(
+        raise InputError(
             f"{path}: expected keys 'cluster_means' and 'cluster_cov' (found "
             f"{found}); expected {SMAL_SOURCE}"
         )
@@ -287,7 +289,7 @@ def load_smal_families(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     covs = np.stack([np.asarray(c, dtype=np.float64) for c in data["cluster_cov"]])
     F, nb = means.shape
     if covs.shape != (F, nb, nb):
-        raise ValueError(
+        raise InputError(
             f"{path}: cluster_cov has shape {covs.shape}, expected {(F, nb, nb)} "
             f"to match cluster_means {means.shape}"
         )
@@ -345,7 +347,7 @@ def lbs(model: SMALModel, betas, pose) -> np.ndarray:
     betas = np.asarray(betas, dtype=np.float64).ravel()
     pose = np.asarray(pose, dtype=np.float64)
     if pose.shape != (model.n_joints, 3):
-        raise ValueError(f"lbs: pose must have shape ({model.n_joints}, 3), found {pose.shape}")
+        raise InputError(f"lbs: pose must have shape ({model.n_joints}, 3), found {pose.shape}")
     arrays = [
         torch.as_tensor(a) if a is not None else None
         for a in (model.v_template, model.shapedirs, model.posedirs)

@@ -8,6 +8,8 @@ import pytorch_lightning as pl
 import torch
 from pytorch_lightning.loggers import TensorBoardLogger
 
+from spec2shape.errors import InputError
+
 log = logging.getLogger(__name__)
 
 __all__ = ["MeshLogger"]
@@ -36,7 +38,7 @@ class MeshLogger(pl.Callback):
     def __init__(self, every_n_epochs: int = 10, n_shapes: int = 3):
         super().__init__()
         if every_n_epochs < 1 or n_shapes < 1:
-            raise ValueError(
+            raise InputError(
                 f"every_n_epochs and n_shapes must be >= 1, got {every_n_epochs}, {n_shapes}."
             )
         self.every_n_epochs, self.n_shapes = int(every_n_epochs), int(n_shapes)

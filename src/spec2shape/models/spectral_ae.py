@@ -59,6 +59,7 @@ from pytorch_lightning.utilities import rank_zero_warn
 from torch import nn
 
 from spec2shape.data.schema import length_unit_metres
+from spec2shape.errors import InputError
 from spec2shape.geometry.chamfer import chamfer_distance
 
 log = logging.getLogger(__name__)
@@ -175,26 +176,26 @@ class SpectralAutoencoder(pl.LightningModule):
         encoder, decoder, pi, rho = _plain(encoder), _plain(decoder), _plain(pi), _plain(rho)
         optimizer, scheduler = _plain(optimizer), _plain(scheduler)
         if recon not in _RECON:
-            raise ValueError(f"model.recon must be one of {_RECON}, got {recon!r}.")
+            raise InputError(f"model.recon must be one of {_RECON}, got {recon!r}.")
         if alpha < 0 or weight_l2 < 0:
-            raise ValueError(
+            raise InputError(
                 f"model.alpha and model.weight_l2 must be >= 0, got {alpha} and {weight_l2}."
             )
         if shape_normalization not in _SHAPE_NORMALIZATION:
-            raise ValueError(
+            raise InputError(
                 f"model.shape_normalization must be one of {_SHAPE_NORMALIZATION}, got "
                 f"{shape_normalization!r}."
             )
         if loss_reduction not in _REDUCTIONS:
-            raise ValueError(
+            raise InputError(
                 f"model.loss_reduction must be one of {_REDUCTIONS}, got {loss_reduction!r}."
             )
         if objective_unit is not None:
             length_unit_metres(objective_unit, "model.objective_unit")
         if shape_normalization == "vertex" and n_vertices is None:
-            raise ValueError("model.shape_normalization='vertex' needs model.n_vertices.")
+            raise InputError("model.shape_normalization='vertex' needs model.n_vertices.")
         if use_rho and rho is None:
-            raise ValueError("model.use_rho=true needs a model.rho config (or set use_rho=false).")
+            raise InputError("model.use_rho=true needs a model.rho config (or set use_rho=false).")
         self.save_hyperparameters()
 
         self.encoder = hydra.utils.instantiate(encoder)
@@ -235,7 +236,7 @@ class SpectralAutoencoder(pl.LightningModule):
             module = getattr(self, net)
             got = getattr(module, attr, want) if module is not None else want
             if got != want:
-                raise ValueError(
+                raise InputError(
                     f"model.{net}.{attr}={got} does not match the model's {want} "
                     f"(model.k={hp.k}, model.latent_dim={hp.latent_dim}, "
                     f"model.n_vertices={hp.n_vertices}, model.dim={hp.dim}); interpolate it "
@@ -252,12 +253,12 @@ class SpectralAutoencoder(pl.LightningModule):
         """
         e = torch.as_tensor(np.asarray(evals, dtype=np.float64)[:, : self.hparams.k])
         if e.ndim != 2 or e.shape[0] < 2 or e.shape[1] != self.hparams.k:
-            raise ValueError(
+            raise InputError(
                 f"training eigenvalues must be (N >= 2, K >= {self.hparams.k}), got "
                 f"{tuple(np.shape(evals))}."
             )
         if not torch.isfinite(e).all():
-            raise ValueError(
+            raise InputError(
                 "training eigenvalues contain NaN/inf (were the spectra computed? run "
                 "data_prep/compute_spectra.py on the dataset file)."
             )
@@ -280,11 +281,11 @@ class SpectralAutoencoder(pl.LightningModule):
             return
         x = torch.as_tensor(np.asarray(shapes), dtype=torch.float64)
         if x.ndim != 3 or x.shape[0] < 2 or x.shape[2] != self.hparams.dim:
-            raise ValueError(
+            raise InputError(
                 f"training shapes must be (N >= 2, n, {self.hparams.dim}), got {tuple(x.shape)}."
             )
         if mode == "vertex" and x.shape[1] != self.shape_offset.shape[0]:
-            raise ValueError(
+            raise InputError(
                 f"training shapes have {x.shape[1]} vertices, the model {self.hparams.n_vertices}."
             )
         offset = x.mean(dim=0) if mode == "vertex" else x.mean(dim=(0, 1))[None]
@@ -388,7 +389,7 @@ class SpectralAutoencoder(pl.LightningModule):
     def _shapes(batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
         keys = [key for key in ("vertices", "points") if key in batch]
         if len(keys) != 1:
-            raise ValueError(
+            raise InputError(
                 "a batch must hold exactly one of 'vertices' (mesh mode) or 'points' "
                 f"(point-cloud mode), got keys {sorted(batch)}."
             )
@@ -403,7 +404,7 @@ class SpectralAutoencoder(pl.LightningModule):
         """
         if self.hparams.recon == "mse":
             if pred.shape != target.shape:
-                raise ValueError(
+                raise InputError(
                     f"recon='mse' needs outputs and targets in correspondence, got "
                     f"{tuple(pred.shape)} vs {tuple(target.shape)}; use recon='chamfer'."
                 )
@@ -439,7 +440,7 @@ class SpectralAutoencoder(pl.LightningModule):
         hp = self.hparams
         x, lam = self._shapes(batch), batch["evals"]
         if lam.ndim != 2 or lam.shape[1] != hp.k:
-            raise ValueError(
+            raise InputError(
                 f"batch 'evals' has shape {tuple(lam.shape)} but the model uses k={hp.k} "
                 "eigenvalues; set data.k to model.k (the default config interpolates it)."
             )

@@ -27,6 +27,8 @@ import hydra.utils
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.errors import InputError, MissingFileError
+
 log = logging.getLogger(__name__)
 
 __all__ = ["TrainedRun", "find_run_config", "load_trained", "read_checkpoint"]
@@ -63,23 +65,23 @@ def read_checkpoint(ckpt_path: str | os.PathLike) -> dict[str, Any]:
     path = Path(ckpt_path)
     if not path.is_file():
         kind = "is a directory" if path.is_dir() else "does not exist"
-        raise FileNotFoundError(f"ckpt_path={str(path)!r} {kind}; {_FIX}.")
+        raise MissingFileError(f"ckpt_path={str(path)!r} {kind}; {_FIX}.")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=False)
     except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError) as err:
         size = path.stat().st_size
-        raise ValueError(
+        raise InputError(
             f"{path} ({size} bytes) is not a readable PyTorch checkpoint ({type(err).__name__}: "
             f"{str(err).splitlines()[0] if str(err) else 'no detail'}); the file is truncated "
             f"or of another format: copy it again or {_FIX}."
         ) from err
     except Exception as err:  # unpickling arbitrary bytes raises anything
-        raise ValueError(
+        raise InputError(
             f"{path} is not a PyTorch checkpoint ({type(err).__name__}: {err}); {_FIX}."
         ) from err
     missing = [key for key in ("state_dict", "hyper_parameters") if key not in ckpt]
     if not isinstance(ckpt, dict) or missing:
-        raise ValueError(
+        raise InputError(
             f"{path} is a torch file but not a Lightning checkpoint of spec2shape (missing "
             f"{missing or 'everything: not a dict'}); {_FIX}."
         )
@@ -124,7 +126,7 @@ class TrainedRun:
         """
         if self.run_config is None or "data" not in self.run_config:
             if "path" not in overrides:
-                raise ValueError(
+                raise InputError(
                     f"no .hydra/config.yaml found next to {self.ckpt_path}: the training "
                     "dataset is unknown; pass its path explicitly (data path=<file>.h5)."
                 )
@@ -169,7 +171,7 @@ def load_trained(ckpt_path: str | os.PathLike, model_class: str | None = None) -
         model = cls(**ckpt["hyper_parameters"])
         model.load_state_dict(ckpt["state_dict"])
     except (TypeError, RuntimeError, ValueError) as err:
-        raise ValueError(
+        raise InputError(
             f"{path}: its hyper-parameters / weights do not build {cls.__name__} ({err}); "
             f"was it written by another version or model? {_FIX}."
         ) from err

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from spec2shape.data.store import open_dataset
+from spec2shape.errors import InputError, MissingFileError
 from spec2shape.geometry.io import MESH_FORMATS, load_mesh, load_points
 from spec2shape.spectral import mesh_spectrum
 
@@ -67,7 +68,7 @@ def parse_test_index(spec) -> int | None:
     if text.startswith(TEST_PREFIX):
         value = text[len(TEST_PREFIX) :]
         if not value.isdigit():
-            raise ValueError(f"input {spec!r}: write test-set inputs as test:<index>, e.g. test:0.")
+            raise InputError(f"input {spec!r}: write test-set inputs as test:<index>, e.g. test:0.")
         return int(value)
     return None
 
@@ -105,7 +106,7 @@ class RunData:
         """Read ``path`` (HDF5, shapes in correspondence) with the first k eigenvalues."""
         with open_dataset(path) as ds:
             if not ds.shared_faces:
-                raise ValueError(
+                raise InputError(
                     f"{path}: shapes do not share one connectivity; the applications need the "
                     "training set of a mesh-correspondence dataset."
                 )
@@ -145,7 +146,7 @@ class RunData:
 
     def rows(self, split: str) -> np.ndarray:
         if split not in self.splits:
-            raise ValueError(
+            raise InputError(
                 f"{self.path}: no {split!r} split; the file has {sorted(self.splits)}."
             )
         return self.splits[split]
@@ -154,7 +155,7 @@ class RunData:
         """File row of the i-th test shape."""
         rows = self.rows("test")
         if not 0 <= i < rows.size:
-            raise ValueError(
+            raise InputError(
                 f"test:{i} is out of range: {self.path} has {rows.size} test shapes "
                 f"(test:0 .. test:{rows.size - 1})."
             )
@@ -195,7 +196,7 @@ def read_eigenvalues(path: str | os.PathLike, k: int) -> np.ndarray:
     """
     src = os.fspath(path)
     if not Path(path).is_file():
-        raise FileNotFoundError(f"eigenvalue file {src} does not exist.")
+        raise MissingFileError(f"eigenvalue file {src} does not exist.")
     ext = _ext(path)
     try:
         if ext == "npy":
@@ -203,23 +204,23 @@ def read_eigenvalues(path: str | os.PathLike, k: int) -> np.ndarray:
         elif ext in ("txt", "csv"):
             values = np.loadtxt(path, delimiter="," if ext == "csv" else None, ndmin=1)
         else:
-            raise ValueError(
+            raise InputError(
                 f"{src}: unknown eigenvalue file type {ext!r}; use one of {EIGENVALUE_FORMATS}."
             )
     except (OSError, ValueError) as err:
         if "unknown eigenvalue" in str(err):
             raise
-        raise ValueError(f"{src}: could not be read as eigenvalues ({err}).") from err
+        raise InputError(f"{src}: could not be read as eigenvalues ({err}).") from err
     values = np.asarray(values, dtype=np.float64).ravel()
     if values.size < k:
-        raise ValueError(
+        raise InputError(
             f"{src}: holds {values.size} eigenvalues but the model needs k={k}; compute at "
             f"least {k} (python src/spectrum.py <mesh> --k {k})."
         )
     if not np.isfinite(values).all() or (values < 0).any():
-        raise ValueError(f"{src}: eigenvalues must be finite and >= 0.")
+        raise InputError(f"{src}: eigenvalues must be finite and >= 0.")
     if values[0] <= 1e-12 * max(values.max(), 1e-300):
-        raise ValueError(
+        raise InputError(
             f"{src}: starts with λ0 = 0; pass λ1..λk (the constant mode excluded), as "
             "src/spectrum.py writes them."
         )
@@ -236,7 +237,7 @@ def write_eigenvalues(path: str | os.PathLike, evals) -> Path:
     elif ext == "txt":
         np.savetxt(path, values, fmt="%.17g")
     else:
-        raise ValueError(f"{path}: eigenvalues are written as .npy or .txt, not {ext!r}.")
+        raise InputError(f"{path}: eigenvalues are written as .npy or .txt, not {ext!r}.")
     return path
 
 
@@ -256,14 +257,14 @@ def load_spectrum(
     index = parse_test_index(spec)
     if index is not None:
         if data is None:
-            raise ValueError(f"input {spec!r} needs the run's dataset (a test-set index).")
+            raise InputError(f"input {spec!r} needs the run's dataset (a test-set index).")
         row = data.test_row(index)
         return Spectrum(
             data.evals[row, :k].copy(), f"test:{index}", data.vertices[row], data.faces, row
         )
     path = Path(str(spec))
     if not path.exists():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"input {spec!r} does not exist; pass a mesh file ({'/'.join(MESH_FORMATS)}), an "
             f"eigenvalue file ({'/'.join(EIGENVALUE_FORMATS)}) or test:<index>."
         )
@@ -271,7 +272,7 @@ def load_spectrum(
     if ext in EIGENVALUE_FORMATS:
         return Spectrum(read_eigenvalues(path, k), path.name)
     if ext not in MESH_FORMATS:
-        raise ValueError(
+        raise InputError(
             f"{path}: unknown input type {ext!r}; pass a mesh ({'/'.join(MESH_FORMATS)}) or "
             f"eigenvalues ({'/'.join(EIGENVALUE_FORMATS)})."
         )
@@ -302,7 +303,7 @@ def load_shape(spec, mode: str, n_vertices: int | None, data: RunData | None = N
     index = parse_test_index(spec)
     if index is not None:
         if data is None:
-            raise ValueError(f"input {spec!r} needs the run's dataset (a test-set index).")
+            raise InputError(f"input {spec!r} needs the run's dataset (a test-set index).")
         row = data.test_row(index)
         if mode == "points":
             pts = data.points[row] if data.points is not None else data.vertices[row]
@@ -310,23 +311,21 @@ def load_shape(spec, mode: str, n_vertices: int | None, data: RunData | None = N
         return data.vertices[row], data.faces, f"test:{index}"
     path = Path(str(spec))
     if not path.exists():
-        raise FileNotFoundError(
-            f"shape input {spec!r} does not exist; pass a file or test:<index>."
-        )
+        raise MissingFileError(f"shape input {spec!r} does not exist; pass a file or test:<index>.")
     if mode == "points":
         return load_points(path), None, path.name
     try:
         vertices, faces = load_mesh(path)
     except ValueError as err:
         if "point cloud" in str(err):
-            raise ValueError(
+            raise InputError(
                 f"{path} is a point cloud but the checkpoint is a mesh model (its encoder reads "
                 f"the {n_vertices} vertices of the training connectivity); pass a mesh in that "
                 "connectivity, or a PointNet checkpoint (model=pointnet) for point clouds."
             ) from err
         raise
     if n_vertices is not None and vertices.shape[0] != n_vertices:
-        raise ValueError(
+        raise InputError(
             f"{path}: {vertices.shape[0]} vertices, but this mesh model encodes shapes in the "
             f"training connectivity ({n_vertices} vertices). Give the shape as a spectrum "
             "instead (super-resolution: app=shape_from_spectrum), or a test:<index>."

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.errors import InputError
+
 log = logging.getLogger(__name__)
 
 SPLIT_NAMES = ("train", "val", "test")
@@ -93,7 +95,7 @@ def random_split(
     """
     frac = np.asarray(fractions, dtype=np.float64)
     if frac.shape != (3,) or (frac < 0).any() or frac.sum() <= 0:
-        raise ValueError(
+        raise InputError(
             f"split fractions must be three non-negative numbers (train, val, test) with a "
             f"positive sum, got {fractions!r}."
         )
@@ -139,7 +141,7 @@ def matches_existing(path: Path, generator: str, params: dict) -> bool:
     )
     if made_by != generator or stored != wanted:
         diff = sorted(k for k in set(stored) | set(wanted) if stored.get(k) != wanted.get(k))
-        raise ValueError(
+        raise InputError(
             f"{path}: existing dataset was made by generator {attrs.get('generator')!r} with "
             f"different parameters (differing: {diff}); pass overwrite=True to regenerate it or "
             "choose another path."

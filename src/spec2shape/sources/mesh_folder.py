@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from spec2shape.errors import InputError, MissingFileError
+
 from ..geometry.io import load_mesh
 from .common import build_or_resume, random_split
 
@@ -62,12 +64,12 @@ def find_mesh_files(root: str | Path, pattern: str = "*.ply") -> list[Path]:
     """
     root = Path(root)
     if not root.is_dir():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"mesh folder {root} does not exist; expected layout: {MESH_FOLDER_LAYOUT}."
         )
     paths = sorted((p for p in root.glob(pattern) if p.is_file()), key=lambda p: p.as_posix())
     if not paths:
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"no files match {pattern!r} under {root}; expected layout: {MESH_FOLDER_LAYOUT}. "
             "Pass --pattern to match your file names."
         )
@@ -103,14 +105,14 @@ def parse_labels(
         try:
             regex = re.compile(pattern)
         except re.error as err:
-            raise ValueError(
+            raise InputError(
                 f"label {name!r}: invalid regular expression {pattern!r} ({err})"
             ) from err
         values = []
         for r in rel:
             match = regex.search(r)
             if match is None:
-                raise ValueError(
+                raise InputError(
                     f"label {name!r}: regex {pattern!r} does not match file {r!r}; every file "
                     "needs a label value, fix the regex or the --pattern."
                 )
@@ -148,7 +150,7 @@ def load_shared_connectivity(
         the first such file and the first differing face.
     """
     if not paths:
-        raise ValueError("load_shared_connectivity: no mesh files given.")
+        raise InputError("load_shared_connectivity: no mesh files given.")
     v0, faces = load_mesh(paths[0])
     n = v0.shape[0]
     rows = n if keep_vertices is None else len(keep_vertices)
@@ -156,7 +158,7 @@ def load_shared_connectivity(
     for i, path in enumerate(tqdm(paths, desc="loading meshes", disable=not progress)):
         v, f = (v0, faces) if i == 0 else load_mesh(path)
         if v.shape[0] != n:
-            raise ValueError(
+            raise InputError(
                 f"{path}: {v.shape[0]} vertices but {paths[0]} has {n}; all meshes of the "
                 "folder must share one connectivity (registrations in correspondence)."
             )
@@ -166,7 +168,7 @@ def load_shared_connectivity(
             else:
                 j = int(np.flatnonzero((f != faces).any(axis=1))[0])
                 detail = f"face {j} is {f[j].tolist()} instead of {faces[j].tolist()}"
-            raise ValueError(
+            raise InputError(
                 f"{path}: connectivity differs from {paths[0]} ({detail}); all meshes must "
                 "have identical faces. Remove the file or re-export it with the reference "
                 "topology."
@@ -209,13 +211,13 @@ def split_by_label(
     for kind, chosen in (("test", test_values), ("val", val_values)):
         unknown = sorted(set(chosen) - known)
         if unknown:
-            raise ValueError(
+            raise InputError(
                 f"{kind} values {unknown} of label {label!r} occur in no file; known values: "
                 f"{sorted(known)[:20]}"
             )
     overlap = sorted(set(test_values) & set(val_values))
     if overlap:
-        raise ValueError(f"label {label!r}: values {overlap} are both test and val values")
+        raise InputError(f"label {label!r}: values {overlap} are both test and val values")
     split = np.full(values.shape, "train", dtype=object)
     split[np.isin(values, list(test_values))] = "test"
     if val_values:
@@ -226,7 +228,7 @@ def split_by_label(
         chosen = np.random.default_rng(seed).choice(rest, size=n_val, replace=False)
         split[chosen] = "val"
     if not (split == "train").any():
-        raise ValueError(f"label {label!r}: the split leaves no training shapes")
+        raise InputError(f"label {label!r}: the split leaves no training shapes")
     return split.astype(str)
 
 
@@ -297,7 +299,7 @@ def prepare_mesh_folder(
         vertices, faces = load_shared_connectivity(paths, progress=progress)
         if split_label is not None:
             if split_label not in label_values:
-                raise ValueError(
+                raise InputError(
                     f"split label {split_label!r} is not among the parsed labels "
                     f"{sorted(label_values)}; add it with --label {split_label}=REGEX"
                 )

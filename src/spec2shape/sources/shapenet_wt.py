@@ -32,6 +32,8 @@ import h5py
 import numpy as np
 from tqdm.auto import tqdm
 
+from spec2shape.errors import InputError, MissingFileError
+
 from ..data.pool import WorkerPool
 from ..geometry.checks import check_manifold, connected_components, validate_mesh
 from ..geometry.io import load_mesh
@@ -118,7 +120,7 @@ def resolve_classes(classes: Sequence[str] | None = None) -> list[tuple[str, str
         elif len(c) == 8 and c.isdigit():
             out.append((c, c))
         else:
-            raise ValueError(
+            raise InputError(
                 f"unknown ShapeNet class {c!r}; use a synset id or one of "
                 f"{sorted(SHAPENET_SYNSETS)} (aliases {sorted(_ALIASES)})"
             )
@@ -140,19 +142,17 @@ def find_shapenet_meshes(
     """
     root = Path(root)
     if not root.is_dir():
-        raise FileNotFoundError(
-            f"ShapeNet folder {root} does not exist; expected {SHAPENET_LAYOUT}"
-        )
+        raise MissingFileError(f"ShapeNet folder {root} does not exist; expected {SHAPENET_LAYOUT}")
     found = []
     for name, synset in classes:
         folder = root / synset
         if not folder.is_dir():
-            raise FileNotFoundError(
+            raise MissingFileError(
                 f"class folder {folder} ({name}) does not exist; expected {SHAPENET_LAYOUT}"
             )
         paths = sorted([*folder.rglob("*.obj"), *folder.rglob("*.obj.gz")])
         if not paths:
-            raise FileNotFoundError(
+            raise MissingFileError(
                 f"no .obj meshes under {folder} ({name}); expected {SHAPENET_LAYOUT}"
             )
         for p in paths:
@@ -183,12 +183,12 @@ def check_watertight(vertices, faces, *, source: str = "mesh") -> tuple[np.ndarr
     v, f = validate_mesh(v, f, source=source, dim=(3,))
     n_comp, _ = connected_components(f, v.shape[0])
     if n_comp != 1:
-        raise ValueError(f"{source}: {n_comp} connected components (need exactly 1)")
+        raise InputError(f"{source}: {n_comp} connected components (need exactly 1)")
     check_manifold(f, source=source)
     edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
     if (counts == 1).any():
-        raise ValueError(
+        raise InputError(
             f"{source}: {int((counts == 1).sum())} boundary edges, the surface is not watertight"
         )
     return v, f
@@ -217,7 +217,7 @@ def process_mesh(
         target = int(max_vertices / 1.05)
         v, f = decimate(v, f, target, source=source)
         if v.shape[0] > max_vertices:
-            raise ValueError(
+            raise InputError(
                 f"{source}: decimation stopped at {v.shape[0]} vertices, above {max_vertices}"
             )
         v, f = check_watertight(v, f, source=f"{source} (after decimation)")
@@ -309,7 +309,7 @@ def prepare_shapenet_wt(
             "shapenet_wt: %d meshes kept, %d pruned (reasons in %s)", len(ok), len(pruned), report
         )
         if not ok:
-            raise ValueError(f"every mesh under {root} was pruned; see {report}")
+            raise InputError(f"every mesh under {root} was pruned; see {report}")
         names = np.asarray([found[i][0] for i in ok], dtype=str)
         split = np.empty(len(ok), dtype=object)
         split_seeds = np.random.SeedSequence(seed).generate_state(len(pairs))
@@ -446,11 +446,11 @@ def prune_spectral_outliers(
             names[ds.split_indices(name)] = name
         labels = ds.labels
     if group_by is not None and group_by not in labels:
-        raise ValueError(f"{path}: no label {group_by!r} to group by (labels: {sorted(labels)})")
+        raise InputError(f"{path}: no label {group_by!r} to group by (labels: {sorted(labels)})")
     groups = labels[group_by].astype(str) if group_by else np.zeros(len(names), dtype=str)
     pool = np.isin(names, ["train", EXCLUDED])
     if (evals[pool] <= 0).any():
-        raise ValueError(
+        raise InputError(
             f"{path}: non-positive eigenvalues in the training set; the spectra "
             "must be λ1..λk of connected shapes"
         )

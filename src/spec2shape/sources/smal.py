@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from spec2shape.errors import InputError
+
 from ..geometry.sampling import vertex_subset
 from ..geometry.smal import SMALModel, lbs, load_smal_families, load_smal_model
 from .common import build_or_resume, random_split
@@ -62,7 +64,7 @@ def sample_betas(mean, cov, n: int, rng: np.random.Generator, scale: float = 1.0
     cov = np.asarray(cov, dtype=np.float64)
     w, U = np.linalg.eigh(0.5 * (cov + cov.T))
     if w.min() < -1e-8 * max(w.max(), 1e-300):
-        raise ValueError(
+        raise InputError(
             f"family covariance is not positive semi-definite (eigenvalue {w.min():.3g})"
         )
     root = U * np.sqrt(np.clip(w, 0.0, None) * scale)
@@ -127,7 +129,7 @@ def generate_smal(
     """
     F, b = means.shape
     if b > model.n_betas:
-        raise ValueError(
+        raise InputError(
             f"family Gaussians have {b} betas, the model only {model.n_betas} shape directions"
         )
     ss_split, ss_beta, ss_pose = np.random.SeedSequence(seed).spawn(3)

@@ -6,6 +6,7 @@ import logging
 
 import numpy as np
 
+from spec2shape.errors import InputError
 from spec2shape.geometry.checks import (
     check_manifold,
     connected_components,
@@ -89,11 +90,11 @@ def mesh_spectrum(
         options, or ``k`` too large for the discretisation.
     """
     if normalize not in NORMALIZATIONS:
-        raise ValueError(f"normalize must be one of {NORMALIZATIONS}, got {normalize!r}.")
+        raise InputError(f"normalize must be one of {NORMALIZATIONS}, got {normalize!r}.")
     if component not in COMPONENT_POLICIES:
-        raise ValueError(f"component must be one of {COMPONENT_POLICIES}, got {component!r}.")
+        raise InputError(f"component must be one of {COMPONENT_POLICIES}, got {component!r}.")
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
-        raise ValueError(f"k must be a positive integer, got {k!r}.")
+        raise InputError(f"k must be a positive integer, got {k!r}.")
     v, f = validate_mesh(vertices, faces, source="mesh_spectrum")
     check_manifold(f, source="mesh_spectrum")
     n_in = v.shape[0]
@@ -107,14 +108,14 @@ def mesh_spectrum(
     else:
         unused = np.setdiff1d(np.arange(n_in), f.ravel())
         if unused.size:
-            raise ValueError(
+            raise InputError(
                 f"mesh_spectrum: {unused.size} vertices are used by no face, indices "
                 f"{_list(unused)}; remove them (geometry.io.clean_mesh) or pass "
                 "component='largest'."
             )
         n_comp, _ = connected_components(f, n_in)
         if n_comp > 1:
-            raise ValueError(
+            raise InputError(
                 f"mesh_spectrum: the mesh has {n_comp} connected components, so its spectrum "
                 f"starts with {n_comp} zero eigenvalues; pass component='largest' to keep the "
                 "largest one, or compute each component separately."
@@ -124,7 +125,7 @@ def mesh_spectrum(
     K, M = fem_matrices(v, f, order=order)
     n_dofs = K.shape[0]
     if k + 1 > n_dofs:
-        raise ValueError(
+        raise InputError(
             f"mesh_spectrum: k={k} is too large: the P{order} discretisation of this mesh has "
             f"{n_dofs} degrees of freedom, so at most k={n_dofs - 1} non-zero eigenvalues; "
             "lower k, raise order or use a finer mesh."

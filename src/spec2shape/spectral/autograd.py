@@ -47,6 +47,8 @@ import numpy as np
 import scipy.sparse as sp
 import torch
 
+from spec2shape.errors import InputError
+
 from .eigs import smallest_eigenpairs
 from .fem import _local_to_global, fem_matrices, reference_matrices
 
@@ -72,9 +74,9 @@ def fem_pencil(vertices, faces, order: int = 1, mass: str = "consistent"):
     K, M : scipy.sparse.csr_matrix, float64, shape (n_dofs, n_dofs)
     """
     if mass not in MASS_TYPES:
-        raise ValueError(f"mass must be one of {MASS_TYPES}, got {mass!r}.")
+        raise InputError(f"mass must be one of {MASS_TYPES}, got {mass!r}.")
     if mass == "lumped" and order != 1:
-        raise ValueError(
+        raise InputError(
             f"mass='lumped' needs order=1 (row-sum lumping of P{order} elements gives "
             "zero or negative vertex masses); use mass='consistent'."
         )
@@ -134,7 +136,7 @@ class FEMEigenvalues(torch.autograd.Function):
         v = vertices.detach().cpu().double().numpy()
         K, M = fem_pencil(v, faces, order=order, mass=mass)
         if k + 1 > K.shape[0]:
-            raise ValueError(
+            raise InputError(
                 f"fem_eigenvalues: k={k} needs k + 1 <= {K.shape[0]} (the P{order} degrees "
                 "of freedom of this mesh); lower k or refine the mesh."
             )
@@ -212,12 +214,12 @@ def fem_eigenvalues(
     if not isinstance(vertices, torch.Tensor) or not vertices.is_floating_point():
         raise TypeError("fem_eigenvalues: vertices must be a floating-point torch.Tensor.")
     if vertices.ndim != 2 or vertices.shape[1] not in (2, 3):
-        raise ValueError(
+        raise InputError(
             f"fem_eigenvalues: vertices must have shape (n, 2) or (n, 3), got "
             f"{tuple(vertices.shape)}; call it once per shape of a batch."
         )
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
-        raise ValueError(f"fem_eigenvalues: k must be a positive integer, got {k!r}.")
+        raise InputError(f"fem_eigenvalues: k must be a positive integer, got {k!r}.")
     f = faces.detach().cpu().numpy() if isinstance(faces, torch.Tensor) else np.asarray(faces)
     return FEMEigenvalues.apply(
         vertices, f.astype(np.int64), int(k), order, mass, cluster_rtol, float(tol)

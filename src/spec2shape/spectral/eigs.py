@@ -39,6 +39,8 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from spec2shape.errors import InputError
+
 __all__ = ["smallest_eigenpairs", "factorize_spd"]
 
 logger = logging.getLogger(__name__)
@@ -124,13 +126,13 @@ def factorize_spd(a: sp.spmatrix, backend: str = "auto") -> Callable[[np.ndarray
         Maps an (N,) or (N, r) float64 array to the solution of the same shape.
     """
     if backend not in ("auto", "cholmod", "superlu"):
-        raise ValueError(f"backend must be 'auto', 'cholmod' or 'superlu', got {backend!r}.")
+        raise InputError(f"backend must be 'auto', 'cholmod' or 'superlu', got {backend!r}.")
     if backend in ("auto", "cholmod"):
         solve = _cholmod_solver(a)
         if solve is not None:
             return solve
         if backend == "cholmod":
-            raise ValueError(
+            raise InputError(
                 "backend='cholmod' needs the optional package cholespy (pip install cholespy) "
                 "and a positive definite matrix; use backend='superlu' otherwise."
             )
@@ -224,15 +226,15 @@ def smallest_eigenpairs(
     """
     N = K.shape[0]
     if K.shape != (N, N) or M.shape != (N, N):
-        raise ValueError(f"K and M must be square of equal shape, got {K.shape} and {M.shape}.")
+        raise InputError(f"K and M must be square of equal shape, got {K.shape} and {M.shape}.")
     if not 1 <= n <= N:
-        raise ValueError(f"n must be in [1, {N}] (the number of degrees of freedom), got {n}.")
+        raise InputError(f"n must be in [1, {N}] (the number of degrees of freedom), got {n}.")
     if verify not in (True, False, "auto"):
-        raise ValueError(f"verify must be True, False or 'auto', got {verify!r}.")
+        raise InputError(f"verify must be True, False or 'auto', got {verify!r}.")
     if method not in ("auto", "block", "arpack"):
-        raise ValueError(f"method must be 'auto', 'block' or 'arpack', got {method!r}.")
+        raise InputError(f"method must be 'auto', 'block' or 'arpack', got {method!r}.")
     if not shift < 0:
-        raise ValueError(f"shift must be negative (so K - σM is positive definite), got {shift}.")
+        raise InputError(f"shift must be negative (so K - σM is positive definite), got {shift}.")
     null = None if nullspace is None else _m_orthonormal_nullspace(K, M, nullspace, n)
     p = 0 if null is None else null[0].shape[1]
     if N <= DENSE_MAX_DOFS or n + p == N:
@@ -245,7 +247,7 @@ def smallest_eigenpairs(
         start = np.asarray(start, dtype=np.float64)
         start = start[:, None] if start.ndim == 1 else start
         if start.ndim != 2 or start.shape[0] != N or not np.isfinite(start).all():
-            raise ValueError(
+            raise InputError(
                 f"start must be a finite (N={N}, r) array (e.g. a previous shape's "
                 f"eigenvectors on the same mesh), got shape {start.shape}."
             )
@@ -324,22 +326,22 @@ def _m_orthonormal_nullspace(K, M, Z, n):
     Z = np.asarray(Z, dtype=np.float64)
     Z = Z[:, None] if Z.ndim == 1 else Z
     if Z.ndim != 2 or Z.shape[0] != N or not 1 <= Z.shape[1] <= N - n:
-        raise ValueError(
+        raise InputError(
             f"nullspace must have shape (N={N}, p) with 1 ≤ p ≤ N - n = {N - n}, got {Z.shape}."
         )
     if not np.isfinite(Z).all():
-        raise ValueError("nullspace contains NaN or inf.")
+        raise InputError("nullspace contains NaN or inf.")
     norm_k = float(abs(K).sum(axis=0).max())
     leak = np.linalg.norm(K @ Z, axis=0) / (norm_k * np.linalg.norm(Z, axis=0))
     if not (leak <= NULLSPACE_RTOL).all():
-        raise ValueError(
+        raise InputError(
             f"nullspace is not annihilated by K: ‖K z‖ / (‖K‖₁ ‖z‖) = {leak.max():.2e} > "
             f"{NULLSPACE_RTOL:g} (column {int(np.argmax(leak))}); pass the exact null space or "
             "none."
         )
     s, U = np.linalg.eigh(Z.T @ (M @ Z))
     if s.min() <= 1e-12 * s.max():
-        raise ValueError("nullspace columns are linearly dependent; pass a basis.")
+        raise InputError("nullspace columns are linearly dependent; pass a basis.")
     Z = Z @ (U / np.sqrt(s))
     return Z, M @ Z
 

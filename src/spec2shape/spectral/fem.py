@@ -49,6 +49,7 @@ from functools import cache
 import numpy as np
 import scipy.sparse as sp
 
+from spec2shape.errors import InputError
 from spec2shape.geometry.checks import validate_mesh
 
 __all__ = ["fem_matrices", "lagrange_nodes", "mesh_edges", "n_dofs", "reference_matrices"]
@@ -58,7 +59,7 @@ SUPPORTED_ORDERS = (1, 2, 3)
 
 def _check_order(order) -> int:
     if order not in SUPPORTED_ORDERS:
-        raise ValueError(
+        raise InputError(
             f"FEM order must be one of {SUPPORTED_ORDERS} (Lagrange P1/P2/P3), got {order!r}."
         )
     return int(order)
@@ -274,7 +275,7 @@ def fem_matrices(vertices, faces, order: int = 3) -> tuple[sp.csr_matrix, sp.csr
     v, f = validate_mesh(vertices, faces, source="fem_matrices")
     unused = np.setdiff1d(np.arange(v.shape[0]), f.ravel())
     if unused.size:
-        raise ValueError(
+        raise InputError(
             f"fem_matrices: {unused.size} vertices are used by no face, indices "
             f"{unused[:10].tolist()}{' ...' if unused.size > 10 else ''}; their rows of K and M "
             "would be zero (M singular). Remove them (geometry.io.clean_mesh)."

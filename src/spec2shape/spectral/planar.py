@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.polynomial import Polynomial
 
+from spec2shape.errors import InputError
 from spec2shape.spectral.eigs import smallest_eigenpairs
 from spec2shape.spectral.fem import fem_matrices
 
@@ -44,25 +45,25 @@ def _validate_polygon(boundary_xy, where: str, dim_any: bool = False) -> np.ndar
     xy = np.asarray(boundary_xy)
     if xy.ndim != 2 or (xy.shape[1] != 2 if not dim_any else xy.shape[1] < 2):
         want = "(n, d) with d >= 2" if dim_any else "(n, 2)"
-        raise ValueError(f"{where}: boundary_xy must be an {want} array, got shape {xy.shape}")
+        raise InputError(f"{where}: boundary_xy must be an {want} array, got shape {xy.shape}")
     if not np.issubdtype(xy.dtype, np.number) or np.iscomplexobj(xy):
-        raise ValueError(f"{where}: boundary_xy must be real numbers, got dtype {xy.dtype}")
+        raise InputError(f"{where}: boundary_xy must be real numbers, got dtype {xy.dtype}")
     xy = xy.astype(np.float64)
     bad = np.flatnonzero(~np.isfinite(xy).all(axis=1))
     if bad.size:
-        raise ValueError(f"{where}: boundary_xy has NaN/inf at rows {bad[:10].tolist()}")
+        raise InputError(f"{where}: boundary_xy has NaN/inf at rows {bad[:10].tolist()}")
     n = xy.shape[0]
     if n < 3:
-        raise ValueError(f"{where}: a closed polygon needs at least 3 vertices, got {n}")
+        raise InputError(f"{where}: a closed polygon needs at least 3 vertices, got {n}")
     if np.array_equal(xy[0], xy[-1]):
-        raise ValueError(
+        raise InputError(
             f"{where}: the last vertex repeats the first; the polygon is closed implicitly, "
             f"pass boundary_xy[:-1]"
         )
     seg_len = np.linalg.norm(np.roll(xy, -1, axis=0) - xy, axis=1)
     zero = np.flatnonzero(seg_len == 0)
     if zero.size:
-        raise ValueError(
+        raise InputError(
             f"{where}: zero-length boundary segments after vertices {zero[:10].tolist()} "
             f"(consecutive duplicate vertices); remove the duplicates"
         )
@@ -113,7 +114,7 @@ def _check_simple(xy: np.ndarray, where: str) -> None:
     _, first, counts = np.unique(xy, axis=0, return_index=True, return_counts=True)
     if (counts > 1).any():
         dup = np.flatnonzero((xy[:, None, :] == xy[first[counts > 1]][None]).all(-1).any(1))
-        raise ValueError(
+        raise InputError(
             f"{where}: the polygon is not simple, vertices {dup[:10].tolist()} coincide; "
             f"remove the duplicates"
         )
@@ -124,7 +125,7 @@ def _check_simple(xy: np.ndarray, where: str) -> None:
     fold = (np.abs(_orient(prv, xy, nxt)) <= eps) & (np.sum((prv - xy) * (nxt - xy), axis=1) > 0)
     if fold.any():
         idx = np.flatnonzero(fold)
-        raise ValueError(
+        raise InputError(
             f"{where}: the polygon folds back on itself (zero angle) at vertices "
             f"{idx[:10].tolist()}; it is not simple"
         )
@@ -147,7 +148,7 @@ def _check_simple(xy: np.ndarray, where: str) -> None:
         hit = np.flatnonzero(proper | touch)
         if hit.size:
             pairs = sorted((int(min(ai[h], bi[h])), int(max(ai[h], bi[h]))) for h in hit[:5])
-            raise ValueError(
+            raise InputError(
                 f"{where}: the polygon self-intersects: segments (i, i+1) and (j, j+1) cross "
                 f"for (i, j) in {pairs}{' ...' if hit.size > 5 else ''}; pass a simple closed "
                 f"polygon"
@@ -227,9 +228,9 @@ def triangulate_polygon(
     if max_area is None:
         max_area = area / DEFAULT_TRIANGLES
     if not (np.isfinite(max_area) and max_area > 0):
-        raise ValueError(f"{where}: max_area must be a positive number, got {max_area!r}")
+        raise InputError(f"{where}: max_area must be a positive number, got {max_area!r}")
     if not 0 < min_angle <= MAX_MIN_ANGLE:
-        raise ValueError(
+        raise InputError(
             f"{where}: min_angle must be in (0, {MAX_MIN_ANGLE}] degrees (Triangle's "
             f"refinement may not terminate above), got {min_angle!r}"
         )
@@ -312,13 +313,13 @@ def planar_spectrum(
     where = "planar_spectrum"
     _check_k(k, where)
     if normalize not in ("none", "area"):
-        raise ValueError(f"{where}: normalize must be 'none' or 'area', got {normalize!r}")
+        raise InputError(f"{where}: normalize must be 'none' or 'area', got {normalize!r}")
     vertices, faces = triangulate_polygon(
         boundary_xy, max_area, min_angle=min_angle, boundary_steiner=boundary_steiner
     )
     K, M = fem_matrices(vertices, faces, order=order)
     if K.shape[0] < k + 2:
-        raise ValueError(
+        raise InputError(
             f"{where}: the mesh has {K.shape[0]} unknowns, too few for k={k}; pass a "
             f"smaller max_area"
         )
@@ -333,7 +334,7 @@ def planar_spectrum(
 
 def _check_k(k, where: str) -> None:
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
-        raise ValueError(f"{where}: k must be a positive integer, got {k!r}")
+        raise InputError(f"{where}: k must be a positive integer, got {k!r}")
 
 
 def _reference_matrices_1d(order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -395,13 +396,13 @@ def contour_spectrum(boundary_xy, k: int = 30, order: int = 3, normalize: str = 
     xy = _validate_polygon(boundary_xy, where, dim_any=True)
     _check_k(k, where)
     if order not in (1, 2, 3):
-        raise ValueError(f"{where}: order must be 1, 2 or 3, got {order!r}")
+        raise InputError(f"{where}: order must be 1, 2 or 3, got {order!r}")
     if normalize not in ("none", "length"):
-        raise ValueError(f"{where}: normalize must be 'none' or 'length', got {normalize!r}")
+        raise InputError(f"{where}: normalize must be 'none' or 'length', got {normalize!r}")
     n = xy.shape[0]
     n_dofs = n * order
     if n_dofs < k + 2:
-        raise ValueError(
+        raise InputError(
             f"{where}: {n} segments with order {order} give {n_dofs} unknowns, too few for "
             f"k={k}; pass a finer polyline or a smaller k"
         )

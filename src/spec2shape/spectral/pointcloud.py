@@ -25,6 +25,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import Delaunay, QhullError, cKDTree
 
+from spec2shape.errors import InputError
 from spec2shape.spectral.eigs import smallest_eigenpairs
 
 __all__ = ["point_cloud_spectrum", "belkin_laplacian", "tangent_plane_areas"]
@@ -58,29 +59,29 @@ def _validate_points(points, k: int) -> np.ndarray:
     """Return ``points`` as float64 (n, d), d >= 2, or raise ``ValueError``."""
     p = np.asarray(points)
     if p.ndim != 2 or p.shape[1] < 2:
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: points must be an (n, d) array with d >= 2 coordinates, "
             f"got shape {p.shape}; pass one point per row"
         )
     if not np.issubdtype(p.dtype, np.number) or np.iscomplexobj(p):
-        raise ValueError(f"point_cloud_spectrum: points must be real numbers, got {p.dtype}")
+        raise InputError(f"point_cloud_spectrum: points must be real numbers, got {p.dtype}")
     p = p.astype(np.float64)
     bad = np.flatnonzero(~np.isfinite(p).all(axis=1))
     if bad.size:
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: points contain NaN/inf at rows {bad[:10].tolist()}"
             f"{' ...' if bad.size > 10 else ''} ({bad.size} rows); remove or repair them"
         )
     _, first, counts = np.unique(p, axis=0, return_index=True, return_counts=True)
     if (counts > 1).any():
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: {int((counts - 1).sum())} duplicate points (e.g. copies of "
             f"row {int(first[counts > 1][0])}); remove duplicates, e.g. np.unique(points, axis=0)"
         )
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
-        raise ValueError(f"point_cloud_spectrum: k must be a positive integer, got {k!r}")
+        raise InputError(f"point_cloud_spectrum: k must be a positive integer, got {k!r}")
     if p.shape[0] < k + 2:
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: {p.shape[0]} points cannot give k={k} non-constant "
             f"eigenvalues; need at least k + 2 = {k + 2} points (use more points or a smaller k)"
         )
@@ -117,7 +118,7 @@ def tangent_plane_areas(points, n_neighbors: int = BELKIN_AREA_NEIGHBORS) -> np.
     p = np.asarray(points, dtype=np.float64)
     n = p.shape[0]
     if not 3 <= n_neighbors <= n - 1:
-        raise ValueError(
+        raise InputError(
             f"tangent_plane_areas: n_neighbors must be in [3, n_points - 1 = {n - 1}], "
             f"got {n_neighbors}"
         )
@@ -143,7 +144,7 @@ def tangent_plane_areas(points, n_neighbors: int = BELKIN_AREA_NEIGHBORS) -> np.
         areas[i] = np.abs(cross).sum() / 6.0  # sum of triangle areas / 3
     bad = np.flatnonzero(~(areas > 0))
     if bad.size:
-        raise ValueError(
+        raise InputError(
             f"tangent_plane_areas: {bad.size} points get no area from their local "
             f"triangulation (degenerate neighbourhood: duplicate or collinear points), "
             f"e.g. rows {bad[:10].tolist()}; remove duplicate points or increase n_neighbors"
@@ -214,13 +215,13 @@ def belkin_laplacian(
     p = np.asarray(points, dtype=np.float64)
     n = p.shape[0]
     if not cutoff > 0:
-        raise ValueError(f"belkin_laplacian: cutoff must be > 0, got {cutoff!r}")
+        raise InputError(f"belkin_laplacian: cutoff must be > 0, got {cutoff!r}")
     tree = cKDTree(p)
     if t is None:
         if not t_factor > 0:
-            raise ValueError(f"belkin_laplacian: t_factor must be > 0, got {t_factor!r}")
+            raise InputError(f"belkin_laplacian: t_factor must be > 0, got {t_factor!r}")
     elif not t > 0:
-        raise ValueError(f"belkin_laplacian: t must be > 0, got {t!r}")
+        raise InputError(f"belkin_laplacian: t must be > 0, got {t!r}")
     areas = tangent_plane_areas(p, n_neighbors)
     if t is None:
         # h² = mean area per point: the squared sampling spacing, independent of how the
@@ -239,7 +240,7 @@ def belkin_laplacian(
     ).tocsr()
     n_comp, _ = connected_components(W, directed=False)
     if n_comp > 1:
-        raise ValueError(
+        raise InputError(
             f"belkin_laplacian: the heat-kernel graph (radius {radius:.4g}) has {n_comp} "
             f"connected components; the cloud is split or t is too small — pass one component "
             f"or a larger t / t_factor / cutoff"
@@ -265,11 +266,11 @@ def _check_local_triangulation_input(p: np.ndarray, n_neighbors) -> None:
     """
     n = p.shape[0]
     if isinstance(n_neighbors, bool) or not isinstance(n_neighbors, int | np.integer):
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: n_neighbors must be an integer, got {n_neighbors!r}"
         )
     if not 3 <= n_neighbors <= n - 1:
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: method='local_triangulation' needs n_neighbors in [3, n - 1 "
             f"= {n - 1}] for {n} points, got {n_neighbors}; pass a smaller n_neighbors or more "
             "points"
@@ -279,7 +280,7 @@ def _check_local_triangulation_input(p: np.ndarray, n_neighbors) -> None:
     var = np.linalg.eigvalsh(np.einsum("nkd,nke->nde", local, local))  # ascending
     collinear = np.flatnonzero(var[:, -2] <= COLLINEAR_RTOL**2 * var[:, -1])
     if collinear.size:
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: the {n_neighbors} nearest neighbours of {collinear.size} "
             f"points lie on a line (rows {collinear[:10].tolist()}"
             f"{' ...' if collinear.size > 10 else ''}), so no tangent-plane triangulation "
@@ -304,7 +305,7 @@ def _local_triangulation_laplacian(p: np.ndarray, n_neighbors: int, mollify_fact
     if p.shape[1] == 2:
         p = np.column_stack([p, np.zeros(len(p))])
     elif p.shape[1] != 3:
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: method='local_triangulation' needs points in R^2 or R^3, "
             f"got d={p.shape[1]}; use method='belkin' for higher dimensions"
         )
@@ -314,7 +315,7 @@ def _local_triangulation_laplacian(p: np.ndarray, n_neighbors: int, mollify_fact
             p, mollify_factor=mollify_factor, n_neighbors=int(n_neighbors)
         )
     except RuntimeError as exc:  # geometry-central's assertions, on inputs not caught above
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: robust_laplacian could not triangulate the {len(p)} points "
             f"({str(exc).splitlines()[0]}); check that they sample a surface without "
             "duplicates, or use method='belkin'"
@@ -359,9 +360,9 @@ def point_cloud_spectrum(
     """
     p = _validate_points(points, k)
     if method not in METHODS:
-        raise ValueError(f"point_cloud_spectrum: method must be one of {METHODS}, got {method!r}")
+        raise InputError(f"point_cloud_spectrum: method must be one of {METHODS}, got {method!r}")
     if normalize not in NORMALIZATIONS:
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: normalize must be one of {NORMALIZATIONS}, got {normalize!r}"
         )
     allowed = (
@@ -371,7 +372,7 @@ def point_cloud_spectrum(
     )
     unknown = sorted(set(options) - allowed)
     if unknown:
-        raise ValueError(
+        raise InputError(
             f"point_cloud_spectrum: unknown option(s) {unknown} for method={method!r}; "
             f"allowed: {sorted(allowed)}"
         )
@@ -383,7 +384,7 @@ def point_cloud_spectrum(
         )
         n_comp, _ = connected_components(K, directed=False)
         if n_comp > 1:
-            raise ValueError(
+            raise InputError(
                 f"point_cloud_spectrum: the local-triangulation graph has {n_comp} connected "
                 f"components; pass one component or a larger n_neighbors"
             )

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from spec2shape.errors import InputError
 from spec2shape.geometry.remesh import decimate
 from spec2shape.runs.checkpoints import TrainedRun
 from spec2shape.spectral import mesh_spectrum
@@ -45,7 +46,7 @@ class Context:
         s = load_spectrum(spec, self.k, self.data)
         if decimate_to:
             if s.vertices is None:
-                raise ValueError(f"{name}={spec!r}: decimate needs a mesh input, not eigenvalues.")
+                raise InputError(f"{name}={spec!r}: decimate needs a mesh input, not eigenvalues.")
             v, f = decimate(s.vertices, s.faces, int(decimate_to), source=str(spec))
             evals = mesh_spectrum(
                 v,

@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 from omegaconf import DictConfig
 
+from spec2shape.errors import InputError
+
 from .. import editing
 from ..render import Panel, plot_curves, plot_spectra, render_panels
 from ..shape_from_spectrum import spectral_error
@@ -17,7 +19,7 @@ def _bands(cfg: DictConfig, k: int) -> list:
     if cfg.get("preset"):
         preset = {"low_pass": editing.low_pass, "band_pass": editing.band_pass}.get(cfg.preset)
         if preset is None:
-            raise ValueError(f"app.preset must be low_pass or band_pass, got {cfg.preset!r}.")
+            raise InputError(f"app.preset must be low_pass or band_pass, got {cfg.preset!r}.")
         # gain: null → the preset's own default (0.8 low-pass, 1.2 band-pass).
         gain = {} if cfg.get("gain") is None else {"gain": float(cfg.gain)}
         return [preset(k, int(cfg.n), **gain)]

@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 from omegaconf import DictConfig
 
+from spec2shape.errors import InputError
+
 from .. import exploration
 from ..render import Panel, plot_spectra, render_panels
 from ..shape_from_spectrum import decode_spectrum
@@ -16,7 +18,7 @@ from .common import Context, input_panel
 def run_exploration(ctx: Context, cfg: DictConfig) -> dict:
     """Application 3: bilinear grids (latent, eigenvalues) of four inputs, a two-shape path."""
     if len(cfg.inputs) != 4:
-        raise ValueError(
+        raise InputError(
             f"app.inputs needs 4 shapes/spectra (the grid corners), got {len(cfg.inputs)}."
         )
     dec = list(cfg.get("decimate") or [None] * 4)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from omegaconf import DictConfig
 
+from spec2shape.errors import InputError
 from spec2shape.spectral import mesh_spectrum
 
 from ...runs.inputs import Spectrum, load_shape
@@ -24,7 +25,7 @@ def run_matching(ctx: Context, cfg: DictConfig) -> dict:
         for spec in (cfg.a, cfg.b):
             s = ctx.spectrum(spec, None, "app.a/b") if ctx.run.mode == "mesh" else None
             if s is not None and s.vertices is None:
-                raise ValueError(f"matching needs shapes, {spec!r} holds eigenvalues only.")
+                raise InputError(f"matching needs shapes, {spec!r} holds eigenvalues only.")
             if s is None:  # point clouds: spectrum from the PointNet
                 pts, _, nm = load_shape(spec, "points", None, ctx.data)
                 s = Spectrum(encode_shape(ctx.model, pts)[1], nm, pts, None)
@@ -51,7 +52,7 @@ def run_matching(ctx: Context, cfg: DictConfig) -> dict:
         if cfg.get("labels"):
             labels = np.load(cfg.labels)
             if labels.shape[0] != len(a.vertices):
-                raise ValueError(
+                raise InputError(
                     f"{cfg.labels}: {labels.shape[0]} labels for {len(a.vertices)} "
                     "vertices of app.a; give one label per vertex of A."
                 )
@@ -61,7 +62,7 @@ def run_matching(ctx: Context, cfg: DictConfig) -> dict:
     if cfg.get("evaluate_ict") or cfg.get("evaluate_dataset"):
         numbers.update(_evaluate_matching(ctx, cfg))
     if not numbers:
-        raise ValueError(
+        raise InputError(
             "app=matching needs app.a and app.b, app.evaluate_ict=<FaceXModel dir> or "
             "app.evaluate_dataset=true."
         )
@@ -99,7 +100,7 @@ def _evaluate_matching(ctx: Context, cfg: DictConfig) -> dict:
     )
     kept = [q for i, q in enumerate(pairs) if i not in ev["skipped_pairs"]]
     if not kept:
-        raise ValueError(
+        raise InputError(
             f"all {len(pairs)} remeshed evaluation pairs were refused by the FEM (degenerate "
             "faces left by the remeshing); see the warnings above."
         )

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
+from spec2shape.errors import InputError
+
 from ...runs.inputs import load_shape, load_spectrum
 from .. import point_spectrum
 from ..render import Panel, plot_spectra, render_panels
@@ -15,7 +17,7 @@ from .common import Context
 def run_point_spectrum(ctx: Context, cfg: DictConfig) -> dict:
     """Application 5: ρ(E(X)) of a point cloud beside Belkin and local triangulation."""
     if ctx.run.mode != "points":
-        raise ValueError(
+        raise InputError(
             f"app=point_spectrum needs a point-cloud (PointNet) checkpoint, {ctx.run.ckpt_path} "
             "is a mesh model; train one with model=pointnet data.mode=points."
         )

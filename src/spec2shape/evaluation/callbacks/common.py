@@ -12,13 +12,15 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
+from spec2shape.errors import InputError
+
 FULL = "full"
 
 
 def attached_datamodule(trainer: pl.Trainer, who: str):
     dm = getattr(trainer, "datamodule", None)
     if dm is None or not hasattr(dm, "train_evals"):
-        raise ValueError(
+        raise InputError(
             f"{who} needs a SpectralDataModule attached to the trainer; call "
             "trainer.test(model, datamodule=dm) (or trainer.fit/validate with datamodule=dm)."
         )
@@ -28,7 +30,7 @@ def attached_datamodule(trainer: pl.Trainer, who: str):
 def shape_key(batch: Mapping[str, torch.Tensor]) -> str:
     keys = [key for key in ("vertices", "points") if key in batch]
     if len(keys) != 1:
-        raise ValueError(
+        raise InputError(
             "batch must hold exactly one of 'vertices' or 'points' (the datamodule batch "
             f"contract), got keys {sorted(batch)}."
         )

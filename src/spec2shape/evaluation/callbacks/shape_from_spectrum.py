@@ -17,6 +17,7 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
+from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
 from spec2shape.evaluation.metrics import (
     ChamferShapeError,
@@ -91,7 +92,7 @@ class ShapeFromSpectrumTable(pl.Callback):
     ):
         super().__init__()
         if n_meshes < 0 or chunk_size < 1:
-            raise ValueError(
+            raise InputError(
                 f"ShapeFromSpectrumTable: n_meshes must be >= 0 and chunk_size >= 1, got "
                 f"{n_meshes} and {chunk_size}."
             )

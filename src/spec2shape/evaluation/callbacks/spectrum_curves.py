@@ -14,6 +14,7 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
+from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import nearest_neighbor_latent
 from spec2shape.evaluation.metrics import (
     cumulative_spectrum_error,
@@ -80,7 +81,7 @@ class SpectrumEstimationCurves(pl.Callback):
         super().__init__()
         unknown = sorted(set(methods) - set(self.METHODS))
         if unknown or max_shapes < 1:
-            raise ValueError(
+            raise InputError(
                 f"SpectrumEstimationCurves: methods must be among {self.METHODS} (got unknown "
                 f"{unknown}) and max_shapes >= 1 (got {max_shapes})."
             )

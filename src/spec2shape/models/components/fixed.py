@@ -11,6 +11,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from spec2shape.errors import InputError
+
 __all__ = ["FixedModel"]
 
 
@@ -26,7 +28,7 @@ class FixedModel(nn.Module):
         super().__init__()
         for name, value in (("n_vertices", n_vertices), ("dim", dim), ("latent_dim", latent_dim)):
             if int(value) != value or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}.")
+                raise InputError(f"{name} must be a positive integer, got {value!r}.")
         self.n_vertices, self.dim, self.latent_dim = int(n_vertices), int(dim), int(latent_dim)
         self.register_buffer("fitted", torch.zeros((), dtype=torch.bool))
 

@@ -38,6 +38,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from spec2shape.errors import InputError
+
 from .fixed import FixedModel
 
 log = logging.getLogger(__name__)
@@ -64,7 +66,7 @@ def pca_basis(shapes: np.ndarray, n_components: int) -> tuple[np.ndarray, np.nda
     """
     x = np.asarray(shapes, dtype=np.float64).reshape(len(shapes), -1)
     if not 1 <= n_components <= min(x.shape):
-        raise ValueError(
+        raise InputError(
             f"PCA latent: latent_dim={n_components} must lie in [1, min(N_train={x.shape[0]}, "
             f"n·d={x.shape[1]})]; lower model.latent_dim."
         )
@@ -80,7 +82,7 @@ class _LinearMap(FixedModel):
 
     def __init__(self, n_vertices: int, dim: int, latent_dim: int, basis: str):
         if basis not in BASES:
-            raise ValueError(f"linear latent: basis must be one of {BASES}, got {basis!r}.")
+            raise InputError(f"linear latent: basis must be one of {BASES}, got {basis!r}.")
         super().__init__(n_vertices, dim, latent_dim)
         self.basis = basis
         self.register_buffer("mean", torch.zeros(self.n_vertices * self.dim))
@@ -119,7 +121,7 @@ class LinearDecoder(_LinearMap):
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         self._check_fitted()
         if z.ndim != 2 or z.shape[1] != self.latent_dim:
-            raise ValueError(f"LinearDecoder expects (B, {self.latent_dim}), got {tuple(z.shape)}.")
+            raise InputError(f"LinearDecoder expects (B, {self.latent_dim}), got {tuple(z.shape)}.")
         return (self.mean + z @ self.weight).view(z.shape[0], self.n_vertices, self.dim)
 
     @torch.no_grad()
@@ -136,7 +138,7 @@ class LinearDecoder(_LinearMap):
             Set to the decoder's least-squares inverse.
         """
         if getattr(datamodule, "mode", "mesh") != "mesh":
-            raise ValueError(
+            raise InputError(
                 f"the {self.basis} linear latent decodes vertices in correspondence: use "
                 "data.mode=mesh (a point-cloud model needs the learnt decoder)."
             )
@@ -162,7 +164,7 @@ class LinearDecoder(_LinearMap):
             model = read_linear_model(datamodule.path)
             self._check_template(model.mean.shape, f"the linear model of {datamodule.path}")
             if model.size != self.latent_dim:
-                raise ValueError(
+                raise InputError(
                     f"{datamodule.path}: the stored linear model has {model.size} coefficients "
                     f"({'+'.join(model.factor_names)}) but model.latent_dim={self.latent_dim}; "
                     "set model.latent_dim=null (model=ict_basis does) so it is read from the data."
@@ -177,7 +179,7 @@ class LinearDecoder(_LinearMap):
 
     def _check_template(self, shape, what: str) -> None:
         if tuple(shape) != (self.n_vertices, self.dim):
-            raise ValueError(
+            raise InputError(
                 f"{what} have shape {tuple(shape)} per shape, the model "
                 f"({self.n_vertices}, {self.dim})."
             )
@@ -207,7 +209,7 @@ class LinearEncoder(_LinearMap):
         weight = np.asarray(weight, dtype=np.float64)
         sv = np.linalg.svd(weight, compute_uv=False)
         if sv.size == 0 or sv[-1] <= 1e-10 * sv[0]:
-            raise ValueError(
+            raise InputError(
                 f"linear latent: the {self.basis} basis is rank deficient (singular values "
                 f"{sv[0]:.3g} .. {sv[-1]:.3g}); lower model.latent_dim."
             )
@@ -218,7 +220,7 @@ class LinearEncoder(_LinearMap):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         self._check_fitted()
         if x.shape[1:] != (self.n_vertices, self.dim):
-            raise ValueError(
+            raise InputError(
                 f"LinearEncoder expects shapes (B, {self.n_vertices}, {self.dim}), got "
                 f"{tuple(x.shape)}."
             )

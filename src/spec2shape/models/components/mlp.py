@@ -20,6 +20,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from spec2shape.errors import InputError
+
 __all__ = ["MeshEncoder", "MeshDecoder", "SpectralMLP", "glorot_init"]
 
 
@@ -35,7 +37,7 @@ def glorot_init(module: nn.Module) -> None:
 def _check_sizes(**sizes: int) -> None:
     for name, value in sizes.items():
         if int(value) != value or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}.")
+            raise InputError(f"{name} must be a positive integer, got {value!r}.")
 
 
 class MeshEncoder(nn.Module):
@@ -70,7 +72,7 @@ class MeshEncoder(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[1:] != (self.n_vertices, self.dim):
-            raise ValueError(
+            raise InputError(
                 f"MeshEncoder expects shapes (B, {self.n_vertices}, {self.dim}), got "
                 f"{tuple(x.shape)}; the model was built for a different mesh (check "
                 "model.n_vertices / model.dim against the dataset)."
@@ -156,7 +158,7 @@ class SpectralMLP(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.ndim != 2 or x.shape[1] != self.in_features:
-            raise ValueError(
+            raise InputError(
                 f"SpectralMLP expects (B, {self.in_features}) inputs, got {tuple(x.shape)}."
             )
         return self.net(x)

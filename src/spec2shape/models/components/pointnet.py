@@ -18,6 +18,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from spec2shape.errors import InputError
+
 from .mlp import _check_sizes, glorot_init
 
 __all__ = ["PointNetEncoder"]
@@ -59,7 +61,7 @@ class PointNetEncoder(nn.Module):
         super().__init__()
         _check_sizes(dim=dim, latent_dim=latent_dim)
         if point_activation not in _ACTIVATIONS:
-            raise ValueError(
+            raise InputError(
                 f"point_activation must be one of {sorted(_ACTIVATIONS)}, got {point_activation!r}."
             )
         self.dim, self.latent_dim = int(dim), int(latent_dim)
@@ -78,7 +80,7 @@ class PointNetEncoder(nn.Module):
 
     def forward(self, points: torch.Tensor) -> torch.Tensor:
         if points.ndim != 3 or points.shape[2] != self.dim:
-            raise ValueError(
+            raise InputError(
                 f"PointNetEncoder expects (B, N, {self.dim}) point clouds, got "
                 f"{tuple(points.shape)}."
             )

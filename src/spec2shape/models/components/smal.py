@@ -43,6 +43,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from spec2shape.errors import InputError
 from spec2shape.geometry.skinning import blend_skinning
 
 from .fixed import FixedModel
@@ -61,7 +62,7 @@ class _DataSizedBuffers(FixedModel):
 
     def __init__(self, n_vertices: int, dim: int, latent_dim: int):
         if dim != 3:
-            raise ValueError(f"the SMAL latent decodes 3-D vertices, got dim={dim}.")
+            raise InputError(f"the SMAL latent decodes 3-D vertices, got dim={dim}.")
         super().__init__(n_vertices, dim, latent_dim)
 
     def _load_from_state_dict(self, state_dict, prefix, *args, **kwargs):
@@ -109,7 +110,7 @@ class SMALDecoder(_DataSizedBuffers):
     def split(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``z`` (B, b + 3J) → β (B, b) and r (B, J, 3)."""
         if z.ndim != 2 or z.shape[1] != self.latent_dim:
-            raise ValueError(f"SMALDecoder expects (B, {self.latent_dim}), got {tuple(z.shape)}.")
+            raise InputError(f"SMALDecoder expects (B, {self.latent_dim}), got {tuple(z.shape)}.")
         b = self.n_betas
         return z[:, :b], z[:, b:].reshape(z.shape[0], self.n_joints, 3)
 
@@ -141,18 +142,18 @@ class SMALDecoder(_DataSizedBuffers):
         from spec2shape.data.smal_model import read_smal_model
 
         if getattr(datamodule, "mode", "mesh") != "mesh":
-            raise ValueError(
+            raise InputError(
                 "the SMAL latent decodes vertices in correspondence: use data.mode=mesh."
             )
         stored = read_smal_model(datamodule.path)
         model = stored.model
         if model.v_template.shape != (self.n_vertices, 3):
-            raise ValueError(
+            raise InputError(
                 f"{datamodule.path}: the stored SMAL model has {model.v_template.shape[0]} "
                 f"vertices, the model {self.n_vertices}."
             )
         if stored.latent_dim != self.latent_dim:
-            raise ValueError(
+            raise InputError(
                 f"{datamodule.path}: the SMAL latent has {stored.latent_dim} parameters "
                 f"({stored.n_betas} betas + 3 x {model.n_joints} joint rotations) but "
                 f"model.latent_dim={self.latent_dim}; set model.latent_dim=null "
@@ -199,7 +200,7 @@ class SMALEncoder(_DataSizedBuffers):
     ):
         super().__init__(n_vertices, dim, latent_dim)
         if int(fit_steps) != fit_steps or fit_steps < 0 or not tolerance > 0:
-            raise ValueError(
+            raise InputError(
                 f"fit_steps must be an integer >= 0 and tolerance > 0, got {fit_steps!r}, "
                 f"{tolerance!r}."
             )
@@ -221,7 +222,7 @@ class SMALEncoder(_DataSizedBuffers):
         """Stored parameters of every file row, (N, latent_dim)."""
         codes = torch.as_tensor(np.asarray(codes), dtype=self.codes.dtype, device=self.codes.device)
         if codes.ndim != 2 or codes.shape[1] != self.latent_dim:
-            raise ValueError(f"codes must be (N, {self.latent_dim}), got {tuple(codes.shape)}.")
+            raise InputError(f"codes must be (N, {self.latent_dim}), got {tuple(codes.shape)}.")
         self.codes = codes
         self.fitted.fill_(True)
 
@@ -238,7 +239,7 @@ class SMALEncoder(_DataSizedBuffers):
     def forward(self, x: torch.Tensor, rows: torch.Tensor | None = None) -> torch.Tensor:
         """Parameters (B, latent_dim) of normalised shapes ``x`` (B, n, 3), file ``rows`` (B,)."""
         if x.ndim != 3 or x.shape[1:] != (self.n_vertices, 3):
-            raise ValueError(
+            raise InputError(
                 f"SMALEncoder expects shapes (B, {self.n_vertices}, 3), got {tuple(x.shape)}."
             )
         z = x.new_zeros(x.shape[0], self.latent_dim)

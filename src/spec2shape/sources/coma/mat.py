@@ -29,6 +29,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from spec2shape.errors import InputError, MissingFileError
+
 from ...geometry.checks import validate_mesh
 from ...geometry.io import load_mesh
 from ..common import build_or_resume
@@ -108,7 +110,7 @@ def read_mat_variables(
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path} does not exist; expected {COMA_MAT_LAYOUT}")
+        raise MissingFileError(f"{path} does not exist; expected {COMA_MAT_LAYOUT}")
     out: dict[str, tuple[object, bool]] = {}
     if h5py.is_hdf5(path):
         with h5py.File(path, "r") as f:
@@ -121,7 +123,7 @@ def read_mat_variables(
         try:
             data = scipy.io.loadmat(path, variable_names=list(names))
         except Exception as err:  # scipy raises several types for non-MAT input
-            raise ValueError(f"{path}: not a readable MATLAB file ({err})") from err
+            raise InputError(f"{path}: not a readable MATLAB file ({err})") from err
         for name in names:
             if name in data:
                 value = data[name]
@@ -131,7 +133,7 @@ def read_mat_variables(
     missing = [n for n in required if n not in out]
     if missing:
         found = sorted(read_mat_names(path))
-        raise ValueError(
+        raise InputError(
             f"{path}: variables {missing} missing (found {found}); expected {COMA_MAT_LAYOUT}"
         )
     return out
@@ -164,29 +166,29 @@ def _orient(
                     "%s: stored as %s, read transposed to %s", what, value.shape, candidate.shape
                 )
             return candidate
-    raise ValueError(f"{what}: found shape {value.shape} (either axis order), expected {expected}")
+    raise InputError(f"{what}: found shape {value.shape} (either axis order), expected {expected}")
 
 
 def _drop_lambda0(evals: np.ndarray, what: str) -> np.ndarray:
     """Columns 1.. of an eigenvalue table whose column 0 must be the constant mode λ0 ≈ 0."""
     evals = np.asarray(evals, dtype=np.float64)
     if evals.shape[1] < 2:
-        raise ValueError(f"{what}: need λ0 plus at least one eigenvalue, found {evals.shape}")
+        raise InputError(f"{what}: need λ0 plus at least one eigenvalue, found {evals.shape}")
     if not np.isfinite(evals).all():
-        raise ValueError(
+        raise InputError(
             f"{what}: NaN/inf eigenvalues in rows "
             f"{np.flatnonzero(~np.isfinite(evals).all(1))[:10].tolist()}"
         )
     bad = np.flatnonzero(np.abs(evals[:, 0]) > _LAMBDA0_REL_TOL * np.abs(evals[:, 1]))
     if bad.size:
-        raise ValueError(
+        raise InputError(
             f"{what}: column 0 should be λ0 ≈ 0 (dropped), but rows {bad[:10].tolist()} have "
             f"λ0/λ1 above {_LAMBDA0_REL_TOL} (first: {evals[bad[0], :2].tolist()}); the table "
             "does not hold λ0 in column 0"
         )
     out = evals[:, 1:]
     if (np.diff(out, axis=1) < 0).any():
-        raise ValueError(f"{what}: eigenvalues are not ascending along each row")
+        raise InputError(f"{what}: eigenvalues are not ascending along each row")
     return out
 
 
@@ -246,10 +248,10 @@ def _one_based(values, n: int, what: str) -> np.ndarray:
     """1-based integer-valued array with entries in [1, n] → 0-based int64."""
     values = np.asarray(values)
     if values.size == 0 or not np.all(np.equal(np.mod(values, 1), 0)):
-        raise ValueError(f"{what}: expected non-empty integer-valued 1-based indices")
+        raise InputError(f"{what}: expected non-empty integer-valued 1-based indices")
     values = values.astype(np.int64)
     if values.min() < 1 or values.max() > n:
-        raise ValueError(
+        raise InputError(
             f"{what}: 1-based indices must lie in [1, {n}], found range [{values.min()}, "
             f"{values.max()}]"
         )
@@ -315,11 +317,11 @@ def load_remeshed_mat(path: str | Path, n_rows_max: int | None = None) -> dict:
         )
         verts = list(stacked.astype(np.float32))
     if len(verts) != n_rows:
-        raise ValueError(f"{path}: {vname} holds {len(verts)} shapes, all_evals_FEM3 {n_rows}")
+        raise InputError(f"{path}: {vname} holds {len(verts)} shapes, all_evals_FEM3 {n_rows}")
     fvalue, fmatlab = data[fname]
     if isinstance(fvalue, list):
         if len(fvalue) != n_rows:
-            raise ValueError(f"{path}: {fname} holds {len(fvalue)} face arrays, expected {n_rows}")
+            raise InputError(f"{path}: {fname} holds {len(fvalue)} face arrays, expected {n_rows}")
         faces = [
             _matlab_faces((fv, fmatlab), len(v), f"{path}: {fname}[{i}]")
             for i, (fv, v) in enumerate(zip(fvalue, verts, strict=True))
@@ -341,7 +343,7 @@ def load_point_index_mat(path: str | Path, n_vertices: int) -> np.ndarray:
     value, _ = read_mat_variables(path, ["PI"], required=["PI"])["PI"]
     index = _one_based(np.asarray(value).ravel(), n_vertices, f"{path}: PI")
     if np.unique(index).size != index.size:
-        raise ValueError(f"{path}: PI holds repeated vertex indices")
+        raise InputError(f"{path}: PI holds repeated vertex indices")
     return index
 
 
@@ -371,7 +373,7 @@ def authors_split(
     dict name -> ndarray int64 (0-based rows)
     """
     if not 1 <= test_start_row <= n_shapes:
-        raise ValueError(
+        raise InputError(
             f"test_start_row={test_start_row} outside the file's rows [1, {n_shapes}]; the "
             "authors' release has 20,465 rows with the test subject from row 18531"
         )
@@ -442,7 +444,7 @@ def import_coma_mat(
     def build() -> None:
         fem = mat_dir / "coma_FEM.mat"
         if not fem.is_file():
-            raise FileNotFoundError(f"{fem} does not exist; expected {COMA_MAT_LAYOUT}")
+            raise MissingFileError(f"{fem} does not exist; expected {COMA_MAT_LAYOUT}")
         prot = {**AUTHORS_PROTOCOL, **(protocol or {})}
         meshes, evals, faces = load_coma_fem_mat(fem)
         n_shapes, n = meshes.shape[:2]
@@ -456,7 +458,7 @@ def import_coma_mat(
         recompute = K is not None and K > evals.shape[1]
         K_file = K if recompute else (evals.shape[1] if K is None else K)
         if not recompute and order != 3:
-            raise ValueError(
+            raise InputError(
                 f"the released eigenvalues are cubic FEM (order 3), order={order} requested; "
                 f"pass K > {evals.shape[1]} to recompute every spectrum with order {order}"
             )
@@ -482,7 +484,7 @@ def import_coma_mat(
                 rem["vertices"] = [np.zeros((0, 3), np.float32)] * nr
                 rem["faces"] = [np.zeros((0, 3), np.int64)] * nr
             if not recompute and rem["evals"].shape[1] < K_file:
-                raise ValueError(
+                raise InputError(
                     f"{path}: all_evals_FEM3 holds {rem['evals'].shape[1]} "
                     f"eigenvalues, coma_FEM.mat {K_file}; pass K<= the smaller"
                 )
@@ -542,7 +544,7 @@ def import_coma_mat(
 def _template_faces(faces_from: str | Path | None, n: int) -> np.ndarray:
     """Faces for noeye meshes of ``n`` vertices from a FLAME or noeye template mesh."""
     if faces_from is None:
-        raise ValueError(
+        raise InputError(
             "coma_FEM.mat holds no faces: pass faces_from (--faces-from) with a FLAME/COMA "
             "mesh, e.g. any raw COMA .ply (5,023 vertices) or FLAME's template"
         )
@@ -551,7 +553,7 @@ def _template_faces(faces_from: str | Path | None, n: int) -> np.ndarray:
         return f
     keep, faces = noeye_vertices(f, v.shape[0])
     if keep.size != n:
-        raise ValueError(
+        raise InputError(
             f"{faces_from}: {v.shape[0]} vertices ({keep.size} without eyeballs) do not match "
             f"the {n} vertices of meshes_noeye; use a mesh of the same topology"
         )
@@ -564,7 +566,7 @@ def _check_faces_fit(vertices: np.ndarray, faces: np.ndarray, source: str) -> No
     edges = np.linalg.norm(v[f] - v[np.roll(f, 1, axis=1)], axis=2)
     diag = np.linalg.norm(v.max(0) - v.min(0))
     if edges.max() > _MAX_EDGE_FRACTION * diag:
-        raise ValueError(
+        raise InputError(
             f"{source}: with the given faces the longest edge is {edges.max():.3g}, "
             f"{edges.max() / diag:.0%} of the bounding-box diagonal: the faces do not match "
             "the vertex order of meshes_noeye (use a template of the same topology)"

@@ -32,6 +32,8 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
+from spec2shape.errors import InputError, MissingFileError
+
 from ...geometry.checks import connected_components, largest_component, validate_mesh
 from ...geometry.io import load_mesh
 from ...geometry.remesh import decimate
@@ -87,7 +89,7 @@ def scan_coma(root: str | Path) -> list[ComaFrame]:
     """
     root = Path(root)
     if not root.is_dir():
-        raise FileNotFoundError(f"COMA folder {root} does not exist; expected {COMA_LAYOUT}.")
+        raise MissingFileError(f"COMA folder {root} does not exist; expected {COMA_LAYOUT}.")
     frames = []
     for path in root.glob("*/*/*.ply"):
         subject, expression = path.parent.parent.name, path.parent.name
@@ -99,9 +101,7 @@ def scan_coma(root: str | Path) -> list[ComaFrame]:
             continue
         frames.append(ComaFrame(subject, expression, int(match["frame"]), path))
     if not frames:
-        raise FileNotFoundError(
-            f"no COMA registrations found under {root}; expected {COMA_LAYOUT}."
-        )
+        raise MissingFileError(f"no COMA registrations found under {root}; expected {COMA_LAYOUT}.")
     frames.sort(key=lambda fr: (fr.subject, fr.expression, fr.frame))
     return frames
 
@@ -109,7 +109,7 @@ def scan_coma(root: str | Path) -> list[ComaFrame]:
 def subsample_sequences(frames: Sequence[ComaFrame], every: int = 10) -> list[ComaFrame]:
     """Keep frames at positions 0, every, 2·every, ... of each (subject, expression) sequence."""
     if every < 1:
-        raise ValueError(f"every must be >= 1, got {every}")
+        raise InputError(f"every must be >= 1, got {every}")
     out, position, last = [], 0, None
     for fr in frames:
         key = (fr.subject, fr.expression)
@@ -129,13 +129,13 @@ def load_index_file(path: str | Path) -> np.ndarray:
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"index file {path} does not exist")
+        raise MissingFileError(f"index file {path} does not exist")
     if path.suffix == ".npy":
         values = np.load(path, allow_pickle=False).ravel()
     else:
         values = np.asarray(re.split(r"[\s,]+", path.read_text().strip()), dtype=np.float64)
     if values.size == 0 or not np.all(np.equal(np.mod(values, 1), 0)):
-        raise ValueError(f"{path}: expected a non-empty list of integer vertex indices")
+        raise InputError(f"{path}: expected a non-empty list of integer vertex indices")
     return values.astype(np.int64)
 
 
@@ -189,7 +189,7 @@ def noeye_vertices(
     if eyeball_index is not None:
         eye = np.unique(np.asarray(eyeball_index, dtype=np.int64))
         if eye.size and (eye.min() < 0 or eye.max() >= n_vertices):
-            raise ValueError(
+            raise InputError(
                 f"eyeball index file: indices must lie in [0, {n_vertices}) (0-based), found "
                 f"range [{eye.min()}, {eye.max()}]; subtract 1 from 1-based (MATLAB) indices"
             )
@@ -202,7 +202,7 @@ def noeye_vertices(
         how = f"{n_comp - 1} non-largest connected components"
     log.info("noeye: removed %s (%d -> %d vertices)", how, n_vertices, keep.size)
     if n_vertices == FLAME_N_VERTICES and keep.size != FLAME_NOEYE_N_VERTICES:
-        raise ValueError(
+        raise InputError(
             f"noeye: FLAME meshes ({FLAME_N_VERTICES} vertices) keep {FLAME_NOEYE_N_VERTICES} "
             f"vertices without the eyeballs, but removing {how} kept {keep.size}; the input is "
             "not FLAME topology or the index file is wrong (pass --eyeball-index-file with the "
@@ -245,14 +245,14 @@ def coma_split(
     subjects = np.asarray(subjects).astype(str)
     unknown = sorted(set(test_subjects) - set(subjects.tolist()))
     if unknown:
-        raise ValueError(
+        raise InputError(
             f"test subjects {unknown} not found; available subjects: {sorted(set(subjects))}"
         )
     usable = np.ones(subjects.shape, bool) if excluded is None else ~np.asarray(excluded)
     is_test = np.isin(subjects, list(test_subjects)) & usable
     train = np.flatnonzero(~is_test & on_stride & usable)
     if train.size == 0:
-        raise ValueError("COMA split: no training shapes left (all subjects held out?)")
+        raise InputError("COMA split: no training shapes left (all subjects held out?)")
     pool = np.flatnonzero(~is_test & ~on_stride & usable)
     n_val = min(pool.size, int(round(val_fraction * train.size)))
     val = np.sort(np.random.default_rng(seed).choice(pool, size=n_val, replace=False))

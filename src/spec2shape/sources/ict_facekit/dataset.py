@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.errors import InputError
+
 from ...data.pool import WorkerPool
 from ..common import build_or_resume
 from .model import LENGTH_UNIT, N_IDENTITY_FILES, REGIONS, UPSTREAM, load_face_model
@@ -88,23 +90,23 @@ class ICTFaceConfig:
 
     def __post_init__(self):
         if self.region not in REGIONS:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: region must be one of {sorted(REGIONS)}, got {self.region!r}."
             )
         if not 1 <= self.expressions_per_identity <= self.n_expression_types:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: expressions_per_identity={self.expressions_per_identity} must lie in "
                 f"[1, n_expression_types={self.n_expression_types}]."
             )
         if self.n_identities < 1 or self.max_active < 1:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: n_identities={self.n_identities} and max_active={self.max_active} "
                 "must be >= 1."
             )
         if min(self.ood_identities, self.ood_expression_identities) < 0 or (
             self.ood_expression_identities and self.ood_expression_types < 1
         ):
-            raise ValueError(
+            raise InputError(
                 f"ict_face: ood_identities={self.ood_identities} and ood_expression_identities="
                 f"{self.ood_expression_identities} must be >= 0, and ood_expression_types="
                 f"{self.ood_expression_types} >= 1 when the latter is used."
@@ -138,7 +140,7 @@ def _draw_prototypes(rng, n_types: int, n_ex: int, max_active: int, names, exclu
             if frozenset(active.tolist()) not in exclude:
                 break
         else:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: could not draw an expression combination outside {len(exclude)} "
                 f"used ones from {n_ex} blendshapes with max_active={max_active}; raise "
                 "ood_max_active or use more expressions."

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.errors import InputError, MissingFileError
+
 from ...data.pool import WorkerPool
 
 __all__ = ["REGIONS", "FaceModel", "find_obj", "layout_help", "load_face_model"]
@@ -54,7 +56,7 @@ def find_obj(raw_dir, name: str) -> Path:
     for candidate in (raw_dir / f"{name}.obj", raw_dir / f"{name}.obj.gz"):
         if candidate.is_file():
             return candidate
-    raise FileNotFoundError(
+    raise MissingFileError(
         f"ICT-FaceKit file {name}.obj (or {name}.obj.gz) not found in {raw_dir}; "
         + layout_help(raw_dir)
     )
@@ -66,7 +68,7 @@ def _expression_names(raw_dir: Path) -> list[str]:
     if index.is_file():
         names = json.loads(index.read_text()).get("expressions")
         if not isinstance(names, list) or not names:
-            raise ValueError(
+            raise InputError(
                 f"{index}: field 'expressions' must be a non-empty list of blendshape names; "
                 "restore the upstream file."
             )
@@ -124,7 +126,7 @@ class FaceModel:
         a = np.atleast_2d(np.asarray(identity_weights, dtype=np.float64))
         b = np.atleast_2d(np.asarray(expression_weights, dtype=np.float64))
         if a.shape[1] != len(self.identity_modes) or b.shape[1] != len(self.expression_modes):
-            raise ValueError(
+            raise InputError(
                 f"weights must have shapes (N, {len(self.identity_modes)}) and "
                 f"(N, {len(self.expression_modes)}), got {a.shape} and {b.shape}."
             )
@@ -150,7 +152,7 @@ class FaceModel:
         face_idx, bary = barycentric_coordinates(self.neutral, self.faces, v_lo)
         n_comp, _ = connected_components(f_lo, len(v_lo))
         if n_comp != 1:
-            raise ValueError(
+            raise InputError(
                 f"{src}: the decimated template has {n_comp} connected components; choose a "
                 "larger template_vertices."
             )
@@ -212,13 +214,13 @@ def load_face_model(
 
     raw_dir = Path(raw_dir)
     if region not in REGIONS:
-        raise ValueError(f"ICT-FaceKit: region must be one of {sorted(REGIONS)}, got {region!r}.")
+        raise InputError(f"ICT-FaceKit: region must be one of {sorted(REGIONS)}, got {region!r}.")
     if not raw_dir.is_dir():
-        raise FileNotFoundError(
+        raise MissingFileError(
             f"ICT-FaceKit folder {raw_dir} does not exist; {layout_help(raw_dir)}"
         )
     if not 1 <= int(n_identity_modes) <= N_IDENTITY_FILES:
-        raise ValueError(
+        raise InputError(
             f"ICT-FaceKit: n_identity_modes must be in [1, {N_IDENTITY_FILES}], got "
             f"{n_identity_modes}."
         )
@@ -226,7 +228,7 @@ def load_face_model(
     neutral_path = find_obj(raw_dir, NEUTRAL)
     neutral_all, faces_all = load_obj_raw(neutral_path)
     if neutral_all.shape[0] < n_region:
-        raise ValueError(
+        raise InputError(
             f"{neutral_path}: {neutral_all.shape[0]} vertices, fewer than the {n_region} of the "
             f"{region} face region; this is not the ICT Face Model topology. "
             + layout_help(raw_dir)
@@ -234,24 +236,24 @@ def load_face_model(
     faces = faces_all[(faces_all < n_region).all(axis=1)]
     src = f"{neutral_path} ({region} face region)"
     if not n_polygons <= faces.shape[0] <= 2 * n_polygons:
-        raise ValueError(
+        raise InputError(
             f"{src}: {faces.shape[0]} triangles cut by vertex range, expected the "
             f"triangulation of {n_polygons} polygons; the file's topology differs from ICT-FaceKit."
         )
     neutral, faces = validate_mesh(neutral_all[:n_region], faces, source=src, dim=(3,))
     if np.unique(faces).size != n_region:
-        raise ValueError(f"{src}: some region vertices are referenced by no triangle.")
+        raise InputError(f"{src}: some region vertices are referenced by no triangle.")
     check_manifold(faces, source=src)
     n_comp, _ = connected_components(faces, n_region)
     if n_comp != 1:
-        raise ValueError(f"{src}: the region has {n_comp} connected components, expected 1.")
+        raise InputError(f"{src}: the region has {n_comp} connected components, expected 1.")
 
     names = [f"identity{k:03d}" for k in range(int(n_identity_modes))]
     all_expressions = _expression_names(raw_dir)
     chosen = list(all_expressions if expressions is None else expressions)
     unknown = sorted(set(chosen) - set(all_expressions))
     if unknown:
-        raise ValueError(
+        raise InputError(
             f"ICT-FaceKit: unknown expressions {unknown}; {raw_dir} provides {all_expressions}."
         )
     paths = [find_obj(raw_dir, n) for n in names + chosen]
@@ -273,7 +275,7 @@ def load_face_model(
     modes = []
     for path, verts in zip(paths, loaded, strict=True):
         if verts.shape != neutral_all.shape:
-            raise ValueError(
+            raise InputError(
                 f"{path}: {verts.shape[0]} vertices, expected {neutral_all.shape[0]} as in "
                 f"{neutral_path}; all ICT-FaceKit shapes must share the neutral topology."
             )

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.errors import InputError
+
 from ..common import matches_existing, random_split
 
 __all__ = [
@@ -68,12 +70,12 @@ class Synthetic2DConfig:
 
     def __post_init__(self):
         if self.n_boundary < 8:
-            raise ValueError(
+            raise InputError(
                 f"synthetic2d: n_boundary={self.n_boundary} is too small; use at least 8 "
                 "boundary vertices (4x n_harmonics or more resolves the contour)."
             )
         if self.n_shapes < 1 or self.n_harmonics < 1:
-            raise ValueError(
+            raise InputError(
                 f"synthetic2d: n_shapes={self.n_shapes} and n_harmonics={self.n_harmonics} "
                 "must both be >= 1."
             )

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.errors import InputError
+
 from ..common import build_or_resume, matches_existing, random_split
 
 __all__ = [
@@ -146,20 +148,20 @@ class SyntheticConfig:
 
     def __post_init__(self):
         if self.variant not in ("closed", "open"):
-            raise ValueError(
+            raise InputError(
                 f"synthetic: variant must be 'closed' or 'open', got {self.variant!r}."
             )
         if self.split_by not in ("shape", "style"):
-            raise ValueError(
+            raise InputError(
                 f"synthetic: split_by must be 'shape' or 'style', got {self.split_by!r}."
             )
         if self.n_rings < 3 or self.n_around < 3:
-            raise ValueError(
+            raise InputError(
                 f"synthetic: n_rings={self.n_rings} and n_around={self.n_around} must both be "
                 ">= 3 for a valid tube mesh."
             )
         if self.n_styles < 1 or self.poses_per_style < 1:
-            raise ValueError(
+            raise InputError(
                 f"synthetic: n_styles={self.n_styles} and poses_per_style="
                 f"{self.poses_per_style} must both be >= 1."
             )
@@ -393,7 +395,7 @@ def generate_synthetic(cfg: SyntheticConfig, n_shapes: int | None = None, progre
 
     n_total = cfg.n_shapes if n_shapes is None else int(n_shapes)
     if not 1 <= n_total <= cfg.n_shapes:
-        raise ValueError(
+        raise InputError(
             f"synthetic: n_shapes={n_shapes} must lie in [1, n_styles * poses_per_style = "
             f"{cfg.n_shapes}]."
         )
