@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from spec2shape.cli import add_debug_flag
 from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.coma import import_coma_mat, prepare_coma
 
@@ -103,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         add_prep_arguments(p, k=False, spectra=False)
     raw.add_argument("--no-spectra", action="store_true", help="write shapes only")
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
 
     def prepare() -> None:

@@ -18,6 +18,7 @@ import argparse
 import logging
 import sys
 
+from spec2shape.cli import add_debug_flag
 from spec2shape.data.spectra import compute_spectra
 from spec2shape.sources.cli import HelpFormatter, run_prep
 
@@ -77,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         "unsorted (the rows the dataset reader refuses)",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
 
     def prepare() -> None:

@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from spec2shape.cli import add_debug_flag
 from spec2shape.sources.cli import HelpFormatter, prep_kwargs, run_prep
 from spec2shape.sources.ict_facekit import REGIONS, ICTFaceConfig, prepare_ict_face
 
@@ -166,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
         "--overwrite", action="store_true", help="rebuild an existing --out from scratch"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
     return run_prep(
         "ict_facekit",

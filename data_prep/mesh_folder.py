@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from spec2shape.cli import add_debug_flag
 from spec2shape.data.schema import LENGTH_UNITS
 from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.mesh_folder import prepare_mesh_folder
@@ -79,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         help="unit of the meshes' coordinates (the training objective is computed in metres)",
     )
     add_prep_arguments(parser)
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
     if args.split_by is None and (args.test_values or args.val_values):
         parser.error("--test-values/--val-values need --split-by")

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from spec2shape.cli import add_debug_flag
 from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.shapenet_wt import (
     DEFAULT_CLASSES,
@@ -75,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         help="only re-run the outlier pruning of an existing --out",
     )
     add_prep_arguments(parser, workers_help="processes for mesh processing and spectra")
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
     threshold = args.outlier_threshold if args.outlier_threshold > 0 else None
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from spec2shape.cli import add_debug_flag
 from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
 from spec2shape.sources.smal import SMAL_N_SHAPES, prepare_smal
 
@@ -60,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         help="fraction of vertices in the fixed point cloud",
     )
     add_prep_arguments(parser)
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
     return run_prep(
         "smal",

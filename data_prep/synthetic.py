@@ -23,6 +23,7 @@ import argparse
 import sys
 from functools import partial
 
+from spec2shape.cli import add_debug_flag
 from spec2shape.sources.cli import HelpFormatter, prep_kwargs, run_prep
 from spec2shape.sources.synthetic import (
     Synthetic2DConfig,
@@ -70,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--overwrite", action="store_true", help="regenerate an existing file")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
     common = dict(n_shapes=args.n_shapes, **prep_kwargs(args))
     if args.dim == 3:

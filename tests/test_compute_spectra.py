@@ -173,11 +173,15 @@ def test_cli_exit_codes(tmp_path, fake, monkeypatch):
     assert main([str(path), "--no-progress", "--allow-failures"]) == 0
     monkeypatch.setattr(spectra, "_spectrum", analytic)
     assert main([str(path), "--no-progress"]) == 0
-    assert main([str(path), "--no-progress", "--k", "4"]) == 1  # would mix K=6 and K=4
+    with pytest.raises(SystemExit) as stop:  # a user error: message, exit status 2
+        main([str(path), "--no-progress", "--k", "4"])  # would mix K=6 and K=4
+    assert stop.value.code == 2
     assert main([str(path), "--no-progress", "--k", "4", "--overwrite-evals"]) == 0
     with open_dataset(path) as ds:
         np.testing.assert_allclose(ds.evals_for(4)[0], sphere_spectrum(4, RADII[0]), rtol=1e-6)
-    assert main([str(tmp_path / "missing.h5"), "--no-progress"]) == 1
+    with pytest.raises(SystemExit) as stop:
+        main([str(tmp_path / "missing.h5"), "--no-progress"])
+    assert stop.value.code == 2
 
 
 def test_real_fem_scaled_icospheres(tmp_path):

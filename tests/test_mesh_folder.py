@@ -125,7 +125,9 @@ def test_cli_random_split_is_seeded(tmp_path):
             assert ds.length_unit == "cm"
     assert splits[0] == splits[1] and [len(s) for s in splits[0]] == [10, 5, 5]
     nowhere = [str(tmp_path / "nowhere"), "--out", str(tmp_path / "c.h5"), "--length-unit", "m"]
-    assert cli.main(nowhere) == 1
+    with pytest.raises(SystemExit) as stop:  # a user error: message, exit status 2
+        cli.main(nowhere)
+    assert stop.value.code == 2
 
 
 @pytest.mark.parametrize(

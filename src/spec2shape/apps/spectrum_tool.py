@@ -5,7 +5,9 @@ writes ``<name>.evals.npy`` and ``<name>.evals.txt`` (λ1..λk, the constant mod
 one value per line with 17 significant digits) next to each input or into ``--out-dir``;
 these files are valid eigenvalue inputs of ``src/apply.py``. The spectrum is
 :func:`spec2shape.spectral.mesh_spectrum` (cubic FEM by default, as the training data);
-``--component largest`` keeps the largest connected component of a mesh with several.
+``--component largest`` keeps the largest connected component of a mesh with several;
+``--weld`` first merges vertices at identical positions (a mesh whose seams were written with
+duplicated vertices falls apart into pieces along them; the refusal says how many coincide).
 """
 
 from __future__ import annotations
@@ -14,7 +16,11 @@ import argparse
 import logging
 from pathlib import Path
 
-from spec2shape.geometry.io import load_mesh
+from spec2shape.cli import add_debug_flag
+from spec2shape.config import check_int
+from spec2shape.errors import InputError
+from spec2shape.geometry.checks import DisconnectedMeshError
+from spec2shape.geometry.io import clean_mesh, load_mesh
 from spec2shape.spectral import mesh_spectrum
 
 from ..runs.inputs import write_eigenvalues
@@ -37,13 +43,36 @@ def compute_file_spectrum(
     component: str = "error",
     out_dir=None,
     formats=("npy", "txt"),
+    weld: bool = False,
 ) -> list[Path]:
-    """Spectrum of one mesh file written as ``<stem>.evals.<fmt>``; returns the written paths."""
+    """Spectrum of one mesh file written as ``<stem>.evals.<fmt>``; returns the written paths.
+
+    ``weld`` merges vertices at identical positions first (``clean_mesh``, ``tol=0``).
+    Errors name the file and the command-line flag that fixes them.
+    """
     path = Path(path)
     vertices, faces = load_mesh(path)
-    evals = mesh_spectrum(
-        vertices, faces, k=k, order=order, normalize=normalize, component=component
-    )
+    if weld:
+        vertices, faces, _ = clean_mesh(vertices, faces, source=str(path))
+    try:
+        evals = mesh_spectrum(
+            vertices, faces, k=k, order=order, normalize=normalize, component=component
+        )
+    except DisconnectedMeshError as err:
+        fix = "pass --weld (merge them) and/or " if err.n_coincident else "pass "
+        seam = (
+            f"; {err.n_coincident} vertices lie exactly on another vertex (a seam with "
+            "duplicated vertices, not a real gap, may have split the surface)"
+            if err.n_coincident
+            else ""
+        )
+        raise InputError(
+            f"{path}: the mesh has {err.n_components} connected components, so its spectrum "
+            f"starts with {err.n_components} zero eigenvalues{seam}; {fix}--component largest "
+            "to keep the largest piece."
+        ) from err
+    except InputError as err:
+        raise InputError(f"{path}: {str(err).removeprefix('mesh_spectrum: ')}") from err
     target = Path(out_dir) if out_dir else path.parent
     target.mkdir(parents=True, exist_ok=True)
     return [write_eigenvalues(target / f"{_stem(path)}.evals.{fmt}", evals) for fmt in formats]
@@ -68,7 +97,12 @@ def main(argv=None) -> list[Path]:
     )
     parser.add_argument("--out-dir", default=None, help="default: next to each mesh")
     parser.add_argument("--format", nargs="+", default=["npy", "txt"], choices=("npy", "txt"))
+    parser.add_argument(
+        "--weld", action="store_true", help="merge vertices at identical positions first"
+    )
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
+    check_int(args.k, "--k", fix="pass the number of eigenvalues λ1..λk, e.g. --k 30.")
     written = []
     for mesh in args.meshes:
         written += compute_file_spectrum(
@@ -79,5 +113,6 @@ def main(argv=None) -> list[Path]:
             args.component,
             args.out_dir,
             tuple(args.format),
+            weld=args.weld,
         )
     return written

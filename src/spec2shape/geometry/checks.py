@@ -385,6 +385,51 @@ def manifold_fans(faces) -> tuple[np.ndarray, np.ndarray]:
     return new_id.reshape(-1, 3).astype(np.int64), pairs[:, 0].astype(np.int64)
 
 
+class DisconnectedMeshError(InputError):
+    """A mesh of several connected components where one was required.
+
+    Attributes
+    ----------
+    n_components : int
+    n_coincident : int
+        Vertices lying exactly on another vertex (:func:`coincident_vertices`): a seam whose
+        vertices are duplicated splits a surface into pieces that welding rejoins.
+    """
+
+    def __init__(self, message: str, n_components: int, n_coincident: int):
+        super().__init__(message)
+        self.n_components = n_components
+        self.n_coincident = n_coincident
+
+
+def coincident_vertices(vertices) -> int:
+    """Number of vertices at exactly the position of another (lower-index) vertex.
+
+    A mesh exported with its texture or normal seams split (every seam vertex written twice,
+    the faces on either side using different copies) falls apart into connected pieces
+    along the seams although the surface is closed; merging the exact duplicates
+    (:func:`spec2shape.geometry.io.clean_mesh`, ``tol=0``) restores it.
+    """
+    v = np.asarray(vertices)
+    return int(v.shape[0] - np.unique(v, axis=0).shape[0]) if v.size else 0
+
+
+WELD_FIX = (
+    "weld the duplicates first (geometry.io.clean_mesh(vertices, faces), or "
+    "`python src/spectrum.py <mesh> --weld`, whose .evals.npy is a valid input)"
+)
+
+
+def seam_note(n_coincident: int) -> str:
+    """The sentence that reports coincident vertices and the weld that fixes them ('' if 0)."""
+    if not n_coincident:
+        return ""
+    return (
+        f" {n_coincident} vertices lie exactly on another vertex: a seam with duplicated "
+        f"vertices, not a real gap, may have split the surface; {WELD_FIX}."
+    )
+
+
 def largest_component(vertices, faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Keep the connected component with the most vertices.
 

@@ -28,7 +28,17 @@ from spec2shape.errors import InputError, MissingFileError
 
 from .checks import degenerate_faces, manifold_fans
 
-__all__ = ["load_mesh", "load_obj_raw", "save_mesh", "load_points", "clean_mesh", "CleanReport"]
+__all__ = [
+    "CleanReport",
+    "MESH_FORMATS",
+    "POINT_FORMATS",
+    "check_readable",
+    "clean_mesh",
+    "load_mesh",
+    "load_obj_raw",
+    "load_points",
+    "save_mesh",
+]
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +60,20 @@ def _split_name(path: str | os.PathLike) -> tuple[str, bool]:
     return ext, gz
 
 
-def _file_format(path, allowed: tuple[str, ...], what: str) -> tuple[str, bool]:
+def check_readable(path, what: str = "file") -> None:
+    """Refuse a path that does not exist, or is a directory, naming it (before any parsing)."""
+    src = os.fspath(path)
+    if os.path.isdir(src):
+        raise InputError(f"{src} is a directory; pass a {what} file.")
+    if not os.path.isfile(src):
+        raise MissingFileError(f"{src} does not exist; pass an existing {what} file.")
+    if os.path.getsize(src) == 0:
+        raise InputError(f"{src} is empty (0 bytes); pass a {what} file with content.")
+
+
+def _file_format(path, allowed: tuple[str, ...], what: str, read: bool = True) -> tuple[str, bool]:
+    if read:
+        check_readable(path, what)
     ext, gz = _split_name(path)
     if ext not in allowed:
         exts = ", ".join(f".{e}" for e in allowed)
@@ -217,7 +240,7 @@ def save_mesh(path: str | os.PathLike, vertices, faces) -> None:
     faces : array_like, int, shape (m, 3)
         0-based.
     """
-    ext, gz = _file_format(path, SAVE_FORMATS, "mesh output")
+    ext, gz = _file_format(path, SAVE_FORMATS, "mesh output", read=False)
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
     if v.ndim != 2 or v.shape[1] != 3 or f.ndim != 2 or f.shape[1] != 3:

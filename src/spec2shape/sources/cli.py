@@ -4,8 +4,9 @@
 option's default;
 :func:`add_prep_arguments` adds the spectrum and rebuild options most scripts take,
 :func:`prep_kwargs` turns them into the keyword arguments of the ``prepare_*`` functions, and
-:func:`run_prep` runs a preparation with logging set up, turning the expected failures (a
-missing file, bad input, failed spectra) into a logged error and exit status 1.
+:func:`run_prep` runs a preparation with logging set up inside the entry scripts' error
+surface (:func:`spec2shape.cli.user_errors`: a bad input or option is one message and exit
+status 2, a bug keeps its traceback); shapes whose spectra failed give exit status 1.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import logging
 import time
 from collections.abc import Callable
 
+from ..cli import user_errors
 from ..data.spectra import SpectraFailedError
 
 
@@ -101,17 +103,24 @@ def run_prep(name: str, prepare: Callable[[], object], *, timed: bool = False) -
     Returns
     -------
     int
-        0 on success; 1 if ``prepare`` raised ``FileNotFoundError``, ``ValueError`` or
+        0 on success; 1 if ``prepare`` raised
         :class:`~spec2shape.data.spectra.SpectraFailedError` (the message is logged).
+
+    Raises
+    ------
+    SystemExit
+        Status 2 after printing the message of a
+        :class:`~spec2shape.errors.Spec2ShapeError` (bad input file or option).
     """
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     log = logging.getLogger(name)
     t0 = time.perf_counter()
-    try:
-        result = prepare()
-    except (FileNotFoundError, ValueError, SpectraFailedError) as exc:
-        log.error("%s", exc)
-        return 1
+    with user_errors(name):
+        try:
+            result = prepare()
+        except SpectraFailedError as exc:
+            log.error("%s", exc)
+            return 1
     if timed:
         log.info("wrote %s in %.1f s", result, time.perf_counter() - t0)
     return 0

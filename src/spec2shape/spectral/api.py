@@ -8,9 +8,12 @@ import numpy as np
 
 from spec2shape.errors import InputError
 from spec2shape.geometry.checks import (
+    DisconnectedMeshError,
     check_manifold,
+    coincident_vertices,
     connected_components,
     largest_component,
+    seam_note,
     validate_mesh,
 )
 
@@ -100,25 +103,37 @@ def mesh_spectrum(
     n_in = v.shape[0]
 
     if component == "largest":
+        n_comp, _ = connected_components(f, n_in)
+        v_all = v
         v, f, kept = largest_component(v, f)
         if kept.size < n_in:
-            logger.info(
-                "mesh_spectrum: kept the largest component, %d of %d vertices.", kept.size, n_in
+            # Dropping pieces changes the spectrum: never silently (a split seam is welded).
+            logger.warning(
+                "mesh_spectrum: the mesh has %d connected components; kept the largest, %d of "
+                "%d vertices.%s",
+                n_comp,
+                kept.size,
+                n_in,
+                seam_note(coincident_vertices(v_all)),
             )
     else:
         unused = np.setdiff1d(np.arange(n_in), f.ravel())
         if unused.size:
             raise InputError(
                 f"mesh_spectrum: {unused.size} vertices are used by no face, indices "
-                f"{_list(unused)}; remove them (geometry.io.clean_mesh) or pass "
-                "component='largest'."
+                f"{_list(unused)}; remove them (geometry.io.clean_mesh; src/spectrum.py --weld) or "
+                "pass component='largest' (src/spectrum.py --component largest)."
             )
         n_comp, _ = connected_components(f, n_in)
         if n_comp > 1:
-            raise InputError(
+            n_coincident = coincident_vertices(v)
+            raise DisconnectedMeshError(
                 f"mesh_spectrum: the mesh has {n_comp} connected components, so its spectrum "
-                f"starts with {n_comp} zero eigenvalues; pass component='largest' to keep the "
-                "largest one, or compute each component separately."
+                f"starts with {n_comp} zero eigenvalues.{seam_note(n_coincident)} Otherwise "
+                "pass component='largest' to keep the largest one, or compute each component "
+                "separately.",
+                n_comp,
+                n_coincident,
             )
         kept = None
 
