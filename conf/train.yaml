@@ -30,6 +30,13 @@ ckpt_path: null   # resume: path to a Lightning checkpoint (e.g. .../checkpoints
 # here); null = torch's default (all cores), worth it for large meshes on an idle machine.
 num_threads: 1
 
+# A resumed run (ckpt_path=<run>/checkpoints/last.ckpt) continues in its own directory: the
+# same checkpoints/, train.log and TensorBoard run (spec2shape.config.resume_dir). Otherwise
+# the default of conf/hydra/default.yaml.
+hydra:
+  run:
+    dir: ${resume_dir:${ckpt_path},${paths.log_dir}/${task_name}/runs/${now:%Y-%m-%d}_${now:%H-%M-%S-%f}}
+
 # The number of eigenvalues is a model option; the data module reads the same k.
 data:
   k: ${model.k}

@@ -6,8 +6,11 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig
 
+from spec2shape.config import register_resolvers
+
 # Resolved by ${paths.root_dir} (conf/paths/default.yaml).
 os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
+register_resolvers()  # resume_dir: a resumed run continues in its own directory
 
 
 @hydra.main(config_path="../conf", config_name="train", version_base="1.3")

@@ -24,4 +24,7 @@ prepare:
   order: 3
   seed: 0
   workers: 2
-prepare_hint: "run `python data_prep/synthetic.py --out ${paths.data_dir}/synthetic.h5`"
+# Generated automatically only at its own default path: a missing other data.path (a typo)
+# is an error with the command below, not 2,000 new shapes there.
+prepare_path: ${paths.data_dir}/synthetic.h5
+prepare_hint: "run `python data_prep/synthetic.py --out ${.path}`"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import hydra.utils
@@ -19,7 +20,31 @@ from .errors import ConfigError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["check_int", "instantiate_collection"]
+__all__ = ["check_int", "instantiate_collection", "register_resolvers", "resume_dir"]
+
+
+def resume_dir(ckpt_path: str | None, default: str) -> str:
+    """The run directory of a resumed training run, else ``default``.
+
+    ``ckpt_path=<run>/checkpoints/<x>.ckpt`` of a run written by ``src/train.py`` (it has
+    ``<run>/.hydra/``) gives ``<run>``, so resuming continues its checkpoints, log and
+    TensorBoard run; any other checkpoint (moved, foreign) starts a fresh directory.
+    Registered as the ``resume_dir`` resolver (``conf/train.yaml``, ``hydra.run.dir``).
+    """
+    if ckpt_path:
+        path = Path(str(ckpt_path)).expanduser().absolute()
+        run = path.parent.parent
+        if path.parent.name == "checkpoints" and (run / ".hydra").is_dir():
+            return str(run)
+    return default
+
+
+def register_resolvers() -> None:
+    """Register the project's OmegaConf resolvers (before Hydra composes a config)."""
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver("resume_dir"):
+        OmegaConf.register_new_resolver("resume_dir", resume_dir)
 
 
 def check_int(
@@ -91,3 +116,6 @@ def instantiate_collection(cfg: Mapping | None, what: str) -> list[Any]:
         log.info("Instantiating %s <%s>", what, entry["_target_"])
         objects.append(hydra.utils.instantiate(entry))
     return objects
+
+
+register_resolvers()  # so that every composition of conf/train.yaml resolves (tests included)

@@ -8,11 +8,30 @@ other way: it is a model option and ``conf/train.yaml`` sets ``data.k: ${model.k
 mismatch (e.g. a command-line ``data.k=…``) is an error. A ``latent_dim`` of ``null``
 (``model=ict_basis``, ``model=smal_params``) is the latent size of the model stored in the
 file, as the decoder class reads it (``latent_dim_from_data``).
+
+Checks before work. ``model.k``, ``data.batch_size`` and the epoch budget are checked
+before any data is read or generated (:func:`spec2shape.config.check_int`):
+``trainer.max_epochs`` must be an integer >= 1 — Lightning's ``-1`` ("train forever") is
+refused, since a run that never ends is only ever a typo here; ``max_epochs: null`` is
+accepted only with a ``trainer.max_steps`` >= 1.
+
+Interruption. SIGTERM (a scheduler's kill, ``kill <pid>``) and SIGINT (Ctrl-C) during
+fitting save the current step to ``<run>/checkpoints/last.ckpt``
+(:class:`InterruptCheckpoint`) and exit with status 128 + the signal number (143, 130);
+the log names the checkpoint and the command that resumes it. Resuming
+(``ckpt_path=<run>/checkpoints/last.ckpt``) continues the same run directory
+(``conf/train.yaml``: ``hydra.run.dir`` from :func:`spec2shape.config.resume_dir`), so
+checkpoints, ``train.log`` and the TensorBoard run stay in one place, and ``global_step``
+continues from the saved one. A normal end logs the same two lines.
 """
 
 from __future__ import annotations
 
 import logging
+import shlex
+import signal
+import sys
+from pathlib import Path
 
 import hydra.utils
 import pytorch_lightning as pl
@@ -20,14 +39,83 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 from pytorch_lightning.loggers import TensorBoardLogger
 
-from spec2shape.config import instantiate_collection
-from spec2shape.errors import InputError
+from spec2shape.config import check_int, instantiate_collection
+from spec2shape.errors import ConfigError, InputError
 from spec2shape.evaluation.summary import test_summary
 from spec2shape.runs.checkpoints import read_checkpoint
 
 log = logging.getLogger(__name__)
 
-__all__ = ["train"]
+__all__ = ["InterruptCheckpoint", "check_train_config", "train"]
+
+
+class InterruptCheckpoint(pl.Callback):
+    """Save the current step to ``<dirpath>/last.ckpt`` when SIGTERM or SIGINT stop fitting.
+
+    Lightning turns SIGTERM into a ``SIGTERMException`` after the running batch and Ctrl-C
+    into a ``KeyboardInterrupt``; both reach ``on_exception``. Other exceptions (a diverged
+    loss, a bug) save nothing, so ``last.ckpt`` never holds a broken state.
+
+    Attributes
+    ----------
+    signal : signal.Signals or None
+        The signal that stopped the run.
+    path : Path or None
+        The checkpoint written.
+    """
+
+    def __init__(self, dirpath: str | Path):
+        self.dirpath = Path(dirpath)
+        self.signal: signal.Signals | None = None
+        self.path: Path | None = None
+
+    def on_exception(self, trainer, pl_module, exception: BaseException) -> None:
+        from pytorch_lightning.utilities.exceptions import SIGTERMException
+
+        if isinstance(exception, SIGTERMException):
+            self.signal = signal.SIGTERM
+        elif isinstance(exception, KeyboardInterrupt):
+            self.signal = signal.SIGINT
+        else:
+            return
+        self.path = self.dirpath / "last.ckpt"
+        trainer.save_checkpoint(self.path)
+
+
+def check_train_config(cfg: DictConfig) -> None:
+    """Refuse config values that cannot train, before any work (module docstring)."""
+    check_int(cfg.model.get("k"), "model.k", fix="the number of eigenvalues, e.g. model.k=30.")
+    if "batch_size" in cfg.data:
+        check_int(cfg.data.batch_size, "data.batch_size", fix="e.g. data.batch_size=16.")
+    trainer = cfg.trainer
+    max_steps = trainer.get("max_steps", -1)
+    if max_steps not in (None, -1):
+        check_int(max_steps, "trainer.max_steps", fix="or leave it at -1 (no step limit).")
+    if trainer.get("max_epochs", 1) is None:
+        if max_steps in (None, -1):
+            raise ConfigError(
+                "trainer.max_epochs=null with no trainer.max_steps would train forever; set "
+                "trainer.max_epochs=<n> (>= 1) or trainer.max_steps=<n>."
+            )
+    else:
+        check_int(
+            trainer.max_epochs,
+            "trainer.max_epochs",
+            fix="Lightning's -1 (train forever) is refused; give the number of epochs, e.g. "
+            "trainer.max_epochs=100.",
+        )
+
+
+def _resume_command(ckpt: Path) -> str:
+    """The command line that resumes this run from ``ckpt``."""
+    overrides = []
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        overrides = [o for o in HydraConfig.get().overrides.task if not o.startswith("ckpt_path=")]
+    except (ValueError, ImportError):  # not running under @hydra.main (tests, notebooks)
+        pass
+    return shlex.join([sys.executable, "src/train.py", *overrides, f"ckpt_path={ckpt}"])
 
 
 def _not_a_cloud_tip(record: logging.LogRecord) -> bool:
@@ -104,6 +192,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         ``ckpt_path`` (resume) missing, truncated or not a Lightning checkpoint
         (:func:`spec2shape.runs.checkpoints.read_checkpoint`), checked before anything else.
     """
+    check_train_config(cfg)
     ckpt_path = cfg.get("ckpt_path") if cfg.get("train", True) else None
     if ckpt_path:
         # Fail before any work, naming the file and the fix (missing, truncated, foreign).
@@ -123,6 +212,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
     log.info("Instantiating model <%s>", cfg.model._target_)
     model = hydra.utils.instantiate(cfg.model)
     callbacks = instantiate_collection(cfg.get("callbacks"), "callbacks")
+    ckpt_dir = Path(cfg.paths.output_dir) / "checkpoints"
+    interrupt = InterruptCheckpoint(ckpt_dir)
+    callbacks.append(interrupt)
     loggers = instantiate_collection(cfg.get("logger"), "logger")
     log.info("Instantiating trainer <%s>", cfg.trainer._target_)
     trainer: pl.Trainer = hydra.utils.instantiate(
@@ -136,7 +228,24 @@ def train(cfg: DictConfig) -> dict[str, float]:
     if cfg.get("train", True):
         if ckpt_path:
             log.info("Resuming from %s", ckpt_path)
-        trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
+        try:
+            trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
+        except (SystemExit, KeyboardInterrupt):
+            if interrupt.signal is None:
+                raise
+            log.error(
+                "%s: stopped at epoch %d, global step %d; saved %s\nresume with: %s",
+                interrupt.signal.name,
+                trainer.current_epoch,
+                trainer.global_step,
+                interrupt.path,
+                _resume_command(interrupt.path),
+            )
+            raise SystemExit(128 + int(interrupt.signal)) from None
+        last = ckpt_dir / "last.ckpt"
+        if last.is_file():
+            log.info("last checkpoint: %s", last)
+            log.info("resume (e.g. with a larger trainer.max_epochs): %s", _resume_command(last))
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
     if cfg.get("test", False):
         # The monitored checkpoint callback holds the best model (the "last" one has none).

@@ -12,6 +12,7 @@ import numpy as np
 import pytorch_lightning as pl
 from torch.utils.data import DataLoader
 
+from spec2shape.config import check_int
 from spec2shape.data.datasets import EpochSampler, MeshSpectrumDataset, PointSpectrumDataset
 from spec2shape.data.store import default_prepare_hint, open_dataset
 from spec2shape.errors import InputError, MissingFileError
@@ -29,6 +30,10 @@ class VariantData(NamedTuple):
     faces: list[np.ndarray]
     evals: np.ndarray
     source_index: np.ndarray
+
+
+def _resolved(path: Path) -> Path:
+    return Path(os.path.abspath(os.path.expanduser(path)))
 
 
 class SpectralDataModule(pl.LightningDataModule):
@@ -67,6 +72,11 @@ class SpectralDataModule(pl.LightningDataModule):
         raises with ``prepare_hint``.
     prepare_hint : str, optional
         The command that creates the file, quoted in the error.
+    prepare_path : path-like, optional
+        The one file ``prepare`` may create (the config's own default, e.g.
+        ``${paths.data_dir}/synthetic.h5``): a missing file at any other ``path`` — a
+        mistyped ``data.path`` — is an error with ``prepare_hint`` instead of thousands of
+        freshly generated shapes there. None: any missing ``path``.
     """
 
     def __init__(
@@ -83,8 +93,12 @@ class SpectralDataModule(pl.LightningDataModule):
         pin_memory: bool = False,
         prepare_hint: str | None = None,
         points_from: str = "stored",
+        prepare_path: str | os.PathLike | None = None,
     ):
         super().__init__()
+        k = check_int(k, "data.k", fix="set model.k (data.k follows it), e.g. model.k=30.")
+        batch_size = check_int(batch_size, "data.batch_size", fix="e.g. data.batch_size=16.")
+        num_workers = check_int(num_workers, "data.num_workers", minimum=0)
         if points_from not in ("stored", "vertices"):
             raise InputError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
         if mode not in MODES:
@@ -103,6 +117,7 @@ class SpectralDataModule(pl.LightningDataModule):
         self.points_from = points_from
         self.pin_memory = bool(pin_memory)
         self.prepare_hint = prepare_hint or default_prepare_hint(self.path)
+        self.prepare_path = None if prepare_path is None else Path(prepare_path)
         self._loaded = False
         self._variants: dict[str, VariantData] | None = None
 
@@ -130,6 +145,12 @@ class SpectralDataModule(pl.LightningDataModule):
             )
         elif self.prepare is None:
             raise self._missing()
+        elif self.prepare_path is not None and _resolved(self.path) != _resolved(self.prepare_path):
+            raise MissingFileError(
+                f"dataset file {self.path} does not exist; {self.prepare_hint}. (Only the "
+                f"default {self.prepare_path} is generated automatically: is data.path "
+                "mistyped?)"
+            )
         else:
             log.info("%s missing: preparing it with %r", self.path, self.prepare)
         self.prepare(self.path)
