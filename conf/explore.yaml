@@ -8,7 +8,10 @@ defaults:
 
 task_name: explore
 ckpt_path: ???
-data: {}
+# Overrides of the training run's data config; null = the run's own value. data.path=<file>.h5
+# works as written; other keys need a leading + (+data.batch_size=4).
+data:
+  path: null
 
 explore:
   host: 127.0.0.1          # this machine only; 0.0.0.0 serves the local network

@@ -23,7 +23,7 @@ from PIL import Image
 
 from run_dirs import save_run
 from spec2shape.apps.editing import Band, edit_spectrum, low_pass
-from spec2shape.explorer import ExplorerSession, load_shape_file
+from spec2shape.explorer import ExplorerSession
 from spec2shape.explorer.app import ExplorerApp, displacement_colors
 from spec2shape.explorer.browser import find_chromium, headless_page, slider, status_update
 from spec2shape.geometry.io import load_mesh, save_mesh
@@ -165,16 +165,16 @@ def test_loaded_mesh_gets_the_datasets_spectrum(session, tmp_path):
 def test_point_cloud_file_and_bad_files(session, tmp_path):
     pts = session.current.vertices
     np.save(tmp_path / "cloud.npy", pts)
-    cloud = load_shape_file(tmp_path / "cloud.npy", K, model=session.model)
+    cloud = session.load_file(tmp_path / "cloud.npy")
     np.testing.assert_allclose(cloud.evals, point_cloud_spectrum(pts, k=K))
     assert cloud.faces is None
     with pytest.raises(FileNotFoundError, match="missing.ply"):
         session.load_file(tmp_path / "missing.ply")
     (tmp_path / "notes.txt").write_text("not a mesh")
-    with pytest.raises(ValueError, match=r"notes\.txt: unsupported file type"):
+    with pytest.raises(ValueError, match=r"notes\.txt: could not be read as eigenvalues"):
         session.load_file(tmp_path / "notes.txt")
-    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nv 5 5 5\nv 6 5 5\n")
-    with pytest.raises(ValueError, match="broken.obj"):
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    with pytest.raises(ValueError, match="broken.obj:4: face index '9'"):
         session.load_file(tmp_path / "broken.obj")
 
 

@@ -8,6 +8,11 @@ function and writes, into the Hydra run directory: PLY meshes / point clouds, a 
 distance to the ground truth), the eigenvalue plot (input spectrum, ρ of the result, the
 cubic-FEM spectrum recomputed on the decoded mesh) and a JSON of the numbers. It returns the
 written paths.
+
+The integer options of every application (:data:`INT_OPTIONS`: ``steps``, ``n``,
+``decimate``, …) are checked before the checkpoint is read, so ``app.decimate=0`` or
+``app.steps=-1`` is refused with the key and the fix instead of being ignored or failing
+late.
 """
 
 from __future__ import annotations
@@ -17,7 +22,8 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from spec2shape.errors import InputError
+from spec2shape.config import check_int
+from spec2shape.errors import ConfigError
 from spec2shape.runs.checkpoints import load_trained
 
 from ..runs.inputs import RunData
@@ -32,7 +38,43 @@ from .outputs import Outputs
 
 log = logging.getLogger(__name__)
 
-__all__ = ["APPS", "apply"]
+__all__ = ["APPS", "INT_OPTIONS", "apply", "check_app_options"]
+
+# Integer options of the applications (conf/app/*.yaml) -> their minimum.
+INT_OPTIONS = {
+    "steps": 1,
+    "n": 1,
+    "path_steps": 2,
+    "k0": 1,
+    "k1": 1,
+    "icp_iterations": 1,
+    "n_pairs": 1,
+    "evaluate_pairs": 0,
+    "seed": 0,
+}
+MIN_DECIMATE = 4  # vertices of the smallest closed mesh
+
+
+def check_app_options(app: DictConfig) -> None:
+    """Refuse integer options out of range (:data:`INT_OPTIONS`, ``decimate``) before work."""
+    for key, minimum in INT_OPTIONS.items():
+        if app.get(key) is not None:
+            check_int(app[key], f"app.{key}", minimum=minimum)
+    decimate = app.get("decimate")
+    if decimate is None:
+        return
+    fix = f"give a vertex count >= {MIN_DECIMATE}, or app.decimate=null (no decimation)."
+    if OmegaConf.is_list(decimate):
+        for i, value in enumerate(decimate):
+            if value is not None:
+                check_int(value, f"app.decimate[{i}]", minimum=MIN_DECIMATE, fix=fix)
+    elif app.name == "exploration":
+        raise ConfigError(
+            f"app.decimate={decimate!r}: exploration takes one count per corner, e.g. "
+            "app.decimate=[300,250,200,350]."
+        )
+    else:
+        check_int(decimate, "app.decimate", minimum=MIN_DECIMATE, fix=fix)
 
 
 APPS = {
@@ -48,10 +90,11 @@ APPS = {
 def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
     """Run ``cfg.app.name`` over ``cfg.ckpt_path``; returns the written files (JSON last)."""
     if not str(cfg.get("ckpt_path") or ""):
-        raise InputError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+        raise ConfigError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     name = cfg.app.name
     if name not in APPS:
-        raise InputError(f"unknown app {name!r}; choose one of {sorted(APPS)}.")
+        raise ConfigError(f"unknown app {name!r}; choose one of {sorted(APPS)}.")
+    check_app_options(cfg.app)
     run = load_trained(cfg.ckpt_path)
     data = RunData.open(cfg.data_path, run.k) if cfg.get("data_path") else RunData.of_run(run)
     ctx = Context(run, data, Outputs(output_dir))

@@ -6,6 +6,6 @@ benchmarked directly); :mod:`.app` puts it on a viser page; :mod:`.run` is
 ``src/explore.py``. Needs the ``explorer`` extra (``pip install -e ".[explorer]"``).
 """
 
-from spec2shape.explorer.session import Decoded, Edit, ExplorerSession, Shape, load_shape_file
+from spec2shape.explorer.session import Decoded, Edit, ExplorerSession, Shape
 
-__all__ = ["Decoded", "Edit", "ExplorerSession", "Shape", "load_shape_file"]
+__all__ = ["Decoded", "Edit", "ExplorerSession", "Shape"]

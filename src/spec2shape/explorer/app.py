@@ -36,6 +36,7 @@ import trimesh
 import viser
 from matplotlib import colormaps
 
+from spec2shape.config import check_int
 from spec2shape.errors import InputError
 from spec2shape.explorer.session import SPACES, Decoded, ExplorerSession, as_3d
 
@@ -107,17 +108,25 @@ class ExplorerApp:
         self._lock = threading.RLock()
         self._quiet = False  # set while controls are reset programmatically
         self._mesh = None
+        port = check_int(port, "explore.port", minimum=1, maximum=65535, fix="e.g. 8080.")
         self._upload_dir = tempfile.TemporaryDirectory(prefix="spec2shape-explorer-")
-
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.server.gui.configure_theme(control_width="large")
-        self.server.scene.set_up_direction(up)
-        self.server.scene.configure_default_lights(cast_shadow=False)
-        if not environment_map:
-            self.server.scene.configure_environment_map(hdri=None)
-        self._build_gui()
-        self._show_input()
-        self.refresh()
+        try:
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        except BaseException:
+            self._upload_dir.cleanup()
+            raise
+        try:
+            self.server.gui.configure_theme(control_width="large")
+            self.server.scene.set_up_direction(up)
+            self.server.scene.configure_default_lights(cast_shadow=False)
+            if not environment_map:
+                self.server.scene.configure_environment_map(hdri=None)
+            self._build_gui()
+            self._show_input()
+            self.refresh()
+        except BaseException:
+            self.stop()  # a half-built page must not keep the server thread (and process) alive
+            raise
 
     @property
     def url(self) -> str:

@@ -18,7 +18,8 @@ from pathlib import Path
 import hydra.utils
 from omegaconf import DictConfig, OmegaConf
 
-from spec2shape.errors import InputError
+from spec2shape.config import check_int
+from spec2shape.errors import ConfigError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
 from spec2shape.runs.checkpoints import load_trained
@@ -31,11 +32,16 @@ __all__ = ["build_app", "serve"]
 def build_app(cfg: DictConfig) -> ExplorerApp:
     """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking."""
     if not str(cfg.get("ckpt_path") or ""):
-        raise InputError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+        raise ConfigError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     ex = cfg.explore
+    # Checked before the (slow) checkpoint load and before any server starts.
+    check_int(ex.port, "explore.port", minimum=1, maximum=65535, fix="e.g. explore.port=8080.")
+    check_int(ex.max_shapes, "explore.max_shapes", fix="e.g. explore.max_shapes=100.")
     run = load_trained(cfg.ckpt_path)
     data = cfg.get("data")
+    # data.<key>: null (conf/explore.yaml lists data.path) means "the training run's value".
     overrides = OmegaConf.to_container(data, resolve=True) if data else {}
+    overrides = {key: value for key, value in overrides.items() if value is not None}
     session = ExplorerSession.from_run(
         run, split=ex.split, max_shapes=int(ex.max_shapes), order=ex.order, data=overrides
     )

@@ -14,13 +14,17 @@ The displacement is per vertex only when the input is in the decoder's vertex co
 and faces); otherwise (point clouds, other meshes) it is the distance from each decoded
 vertex to the nearest input vertex.
 
-Inputs: the run's dataset split (``TrainedRun.datamodule``) or a file. A loaded mesh gets
-its spectrum exactly as the dataset's were computed (``mesh_spectrum`` with the FEM order
-and normalisation recorded in the dataset's ``evals`` attributes); a loaded point cloud gets
-ρ(E(P)) from a point-cloud model (the paper's spectrum from a point cloud) or the Belkin et
-al. point-cloud Laplacian (``point_cloud_spectrum``) for a mesh model. Units must match the
-training data (a mesh in millimetres for a model trained in centimetres gives eigenvalues
-100× too small); the explorer warns when λ1 lies outside the training range.
+Inputs: the run's dataset split (``TrainedRun.datamodule``) or a file, read by the one
+input loader of the applications (:func:`spec2shape.runs.inputs.load_spectrum`: same file
+types, same component policy, same messages as ``src/apply.py``). A loaded mesh gets its
+spectrum exactly as the dataset's were computed (the FEM order and normalisation of the
+dataset's ``evals`` attributes, :func:`~spec2shape.runs.inputs.fem_settings`); a loaded
+point cloud gets ρ(E(P)) from a point-cloud model (the paper's spectrum from a point cloud)
+or the Belkin et al. point-cloud Laplacian for a mesh model; an eigenvalue file has no
+shape of its own, so its input shape is D(π(λ)) (displacements then show what the edit
+changes). Units must match the training data (a mesh in millimetres for a model trained in
+centimetres gives eigenvalues 100× too small); a spectrum far outside the training range is
+warned about (:func:`~spec2shape.runs.inputs.range_warning`, as in ``src/apply.py``).
 
 Everything here is plain numpy/torch so it is tested and benchmarked without a browser;
 :mod:`spec2shape.explorer.app` puts it on a page.
@@ -30,7 +34,7 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -38,16 +42,15 @@ import torch
 from scipy.spatial import cKDTree
 
 from spec2shape.apps.editing import Band, band_pass, edit_spectrum, low_pass
-from spec2shape.errors import InputError, MissingFileError
-from spec2shape.geometry.io import load_mesh, load_points, save_mesh
+from spec2shape.errors import InputError
+from spec2shape.geometry.io import save_mesh
+from spec2shape.runs.inputs import fem_settings, load_spectrum
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Decoded", "Edit", "ExplorerSession", "Shape", "load_shape_file"]
+__all__ = ["Decoded", "Edit", "ExplorerSession", "Shape"]
 
 SPACES = ("latent", "eigenvalue")
-POINT_EXTENSIONS = (".xyz", ".npy", ".xyz.gz")
-MESH_EXTENSIONS = (".obj", ".ply", ".off", ".stl")
 
 
 @dataclass(frozen=True)
@@ -132,74 +135,6 @@ class Decoded:
     displacement: np.ndarray
 
 
-def load_shape_file(
-    path: str | os.PathLike, k: int, *, fem_order: int = 3, normalize: str = "none", model=None
-) -> Shape:
-    """A mesh or point-cloud file as an explorer input, with its spectrum.
-
-    Parameters
-    ----------
-    path : path-like
-        ``.obj/.ply/.off/.stl`` (optionally ``.gz``) meshes; ``.xyz``, ``.npy`` or a PLY
-        without faces as point clouds.
-    k : int
-        Eigenvalues to compute.
-    fem_order, normalize :
-        As the run's dataset spectra were computed (``mesh_spectrum``).
-    model : SpectralAutoencoder, optional
-        A point-cloud model: its ρ(E(P)) is the spectrum of a loaded point cloud.
-
-    Raises
-    ------
-    FileNotFoundError
-        The file does not exist.
-    ValueError
-        Unsupported extension, unreadable file, or a mesh whose spectrum cannot be computed
-        (disconnected, degenerate), each naming the file.
-    """
-    from spec2shape.spectral import mesh_spectrum, point_cloud_spectrum
-
-    path = Path(path)
-    if not path.is_file():
-        raise MissingFileError(f"{path} does not exist (load a mesh or point-cloud file).")
-    name = path.name.lower().removesuffix(".gz")
-    faces = None
-    if name.endswith(MESH_EXTENSIONS):
-        try:
-            vertices, faces = load_mesh(path)
-        except ValueError as err:
-            if not (name.endswith(".ply") and "face" in str(err).lower()):
-                raise
-            vertices = load_points(path)  # a PLY point cloud
-    elif name.endswith(POINT_EXTENSIONS):
-        vertices = load_points(path)
-    else:
-        raise InputError(
-            f"{path}: unsupported file type; load a mesh ({', '.join(MESH_EXTENSIONS)}) or a "
-            f"point cloud ({', '.join(POINT_EXTENSIONS)}, or a PLY without faces)."
-        )
-    try:
-        if faces is not None:
-            evals = mesh_spectrum(vertices, faces, k=k, order=fem_order, normalize=normalize)
-        elif model is not None and model.hparams.recon == "chamfer" and model.rho is not None:
-            evals = _rho_of_points(model, vertices)
-        else:
-            evals = point_cloud_spectrum(vertices, k=k)
-    except ValueError as err:
-        raise InputError(f"{path}: cannot compute its spectrum: {err}") from err
-    return Shape(path.name, np.asarray(vertices, np.float64), faces, np.asarray(evals, np.float64))
-
-
-def _rho_of_points(model, points: np.ndarray) -> np.ndarray:
-    """ρ(E(P)) with P subsampled (seeded) to the model's points per cloud."""
-    n = model.hparams.n_vertices
-    if n is not None and len(points) > n:
-        points = points[np.random.default_rng(0).choice(len(points), n, replace=False)]
-    with torch.no_grad():
-        x = torch.as_tensor(points, dtype=torch.float32)[None]
-        return model.spectrum_from_shape(x)[0].double().numpy()
-
-
 class ExplorerSession:
     """Spectrum exploration over a trained model (see the module docstring).
 
@@ -215,8 +150,8 @@ class ExplorerSession:
         What ``edit_spectrum`` does with an edit that breaks the ordering of μ.
     fem_order, normalize :
         How the dataset's spectra were computed (used for loaded meshes).
-    train_range : (2,) float, optional
-        (min, max) of the training λ1, for the out-of-range warning of loaded files.
+    train_evals : (N, k) float, optional
+        The training spectra, for the out-of-range warning of loaded files.
     """
 
     def __init__(
@@ -228,7 +163,7 @@ class ExplorerSession:
         order: str = "sort",
         fem_order: int = 3,
         normalize: str = "none",
-        train_range: tuple[float, float] | None = None,
+        train_evals: np.ndarray | None = None,
     ):
         self.model = model
         self.k = int(model.hparams.k)
@@ -241,7 +176,7 @@ class ExplorerSession:
         self.order = order
         self.fem_order = fem_order
         self.normalize = normalize
-        self.train_range = train_range
+        self.train_evals = train_evals
         self.current = next(iter(self.shapes.values()))
         self.edit = Edit(self.k)
 
@@ -280,15 +215,14 @@ class ExplorerSession:
                 )
             )
         with open_dataset(dm.path) as ds:
-            attrs = ds.evals_attrs
-        first = dm.train_evals()[:, 0]
+            fem_order, normalize = fem_settings(ds.evals_attrs)
         return cls(
             run.model,
             shapes,
             dm.faces if run.mode == "mesh" else None,
-            fem_order=int(attrs.get("order", 3)),
-            normalize=str(attrs.get("normalize", "none")),
-            train_range=(float(first.min()), float(first.max())),
+            fem_order=fem_order,
+            normalize=normalize,
+            train_evals=dm.train_evals(),
             **kwargs,
         )
 
@@ -316,30 +250,44 @@ class ExplorerSession:
         return shape
 
     def load_file(self, path: str | os.PathLike, name: str | None = None) -> Shape:
-        """Load a mesh / point-cloud file (:func:`load_shape_file`) and select it."""
-        shape = load_shape_file(
-            path, self.k, fem_order=self.fem_order, normalize=self.normalize, model=self.model
+        """Load a mesh, point-cloud or eigenvalue file and select it.
+
+        Read by :func:`spec2shape.runs.inputs.load_spectrum` (module docstring), with the
+        dataset's FEM settings and the out-of-training-range warning.
+
+        Raises
+        ------
+        MissingFileError, InputError
+            The loader's, naming the file and the fix.
+        """
+        s = load_spectrum(
+            path,
+            self.k,
+            order=self.fem_order,
+            normalize=self.normalize,
+            model=self.model,
+            train_evals=self.train_evals,
         )
-        if name:
-            shape = replace(shape, name=name)
-        if (
+        vertices, faces, in_template = s.vertices, s.faces, False
+        if vertices is None:  # an eigenvalue file: its shape is D(π(λ))
+            with torch.no_grad():
+                z = self.model.spectrum_to_latent(torch.as_tensor(s.evals[None]).float())
+                vertices = self.model.decode(z)[0].double().numpy()
+            faces, in_template = self.faces, True
+        elif (
             self.faces is not None
-            and shape.faces is not None
-            and shape.vertices.shape[0] == self.model.hparams.n_vertices
-            and np.array_equal(shape.faces, self.faces)
+            and faces is not None
+            and vertices.shape[0] == self.model.hparams.n_vertices
+            and np.array_equal(faces, self.faces)
         ):
-            shape = replace(shape, in_template=True)
-        if self.train_range is not None:
-            lo, hi = self.train_range
-            if not lo / 2 <= shape.evals[0] <= 2 * hi:
-                log.warning(
-                    "%s: λ1 = %.4g is far outside the training range [%.4g, %.4g]: is the file "
-                    "in the training data's length units?",
-                    shape.name,
-                    shape.evals[0],
-                    lo,
-                    hi,
-                )
+            in_template = True
+        shape = Shape(
+            name or s.name,
+            np.asarray(vertices, np.float64),
+            faces,
+            np.asarray(s.evals, np.float64),
+            in_template=in_template,
+        )
         return self.add_shape(shape)
 
     # -- updates -----------------------------------------------------------------------------

@@ -31,6 +31,7 @@ from .checks import degenerate_faces, manifold_fans
 __all__ = [
     "CleanReport",
     "MESH_FORMATS",
+    "NoFacesError",
     "POINT_FORMATS",
     "check_readable",
     "clean_mesh",
@@ -43,6 +44,12 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 MESH_FORMATS = ("obj", "ply", "off", "stl")
+
+
+class NoFacesError(InputError):
+    """A mesh file that holds vertices only (a point cloud: :func:`load_points` reads it)."""
+
+
 SAVE_FORMATS = ("obj", "ply", "off")
 POINT_FORMATS = ("ply", "xyz", "npy")
 
@@ -218,7 +225,7 @@ def load_mesh(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
         raise InputError(f"{src}: could not be read as {ext.upper()} ({err}).") from err
     faces = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
     if faces.size == 0:
-        raise InputError(
+        raise NoFacesError(
             f"{src}: the file has no faces; it is a point cloud, read it with load_points."
         )
     return np.asarray(mesh.vertices, dtype=np.float64), faces.reshape(-1, 3)

@@ -1,16 +1,33 @@
-"""Inputs of the applications: spectra and shapes from files or from the run's test set.
+"""Inputs of the applications and the explorer: spectra and shapes from files or the test set.
 
-Every application takes its inputs as plain arrays; this module turns what a user names on
-the command line into those arrays, and fails with the input's name and the fix otherwise.
+This is the one loader of user inputs over a trained run: ``src/apply.py`` (through the
+drivers) and the explorer page (:meth:`spec2shape.explorer.session.ExplorerSession.load_file`)
+both call :func:`load_spectrum`, so they accept and refuse the same files with the same
+messages (each names the input and the fix). One list of file types
+(:data:`EIGENVALUE_FORMATS` here, ``MESH_FORMATS``/``POINT_FORMATS`` of
+:mod:`spec2shape.geometry.io`), one component policy (:data:`COMPONENT_POLICY`), one
+reading of the run's FEM settings (:func:`fem_settings`), one eigenvalue check
+(:func:`check_eigenvalues`) and one out-of-training-range warning (:func:`range_warning`).
 
 * A **spectrum** (``λ1..λk``, the model's k) comes from
 
   - a mesh file of any resolution and connectivity (``.obj/.ply/.off/.stl``, optionally
     ``.gz``): its cubic-FEM spectrum (:func:`spec2shape.spectral.mesh_spectrum`, the
-    training data's order and normalisation), the super-resolution input;
-  - an eigenvalue file (``.npy`` or whitespace-separated ``.txt``/``.csv``, at least k
-    values, λ0 = 0 excluded — what the ``spectrum`` tool writes): the first k are used;
+    training data's order and normalisation), the super-resolution input. A mesh of several
+    connected components keeps its largest (:data:`COMPONENT_POLICY` ``"largest"``) with a
+    warning that says how much was dropped and, when vertices coincide, that a seam was
+    split and how to weld it;
+  - a point cloud (``.xyz``, a PLY without faces, or a ``(p, 3)`` ``.npy`` array): ρ(E(P))
+    for a point-cloud model with ρ, else the Belkin et al. point-cloud Laplacian;
+  - an eigenvalue file (a 1-D ``.npy`` or whitespace-separated ``.txt``/``.csv``, at least
+    k values λ1..λk, finite, positive and ascending, λ0 = 0 excluded — what the
+    ``spectrum`` tool writes): the first k are used;
   - ``test:<i>``, the i-th shape of the run's test split, with its stored spectrum.
+
+  A spectrum whose eigenvalues lie far outside the training range (more than a factor
+  :data:`RANGE_FACTOR` beyond the training minimum or maximum of some λ_i: usually another
+  length unit, or a shape unlike the training set) is decoded with a warning naming the
+  eigenvalue and how far it is.
 
 * A **shape** (the input of E: the pose shape of style transfer, the point cloud of
   spectrum estimation) must be in the model's representation: a mesh with the training
@@ -31,26 +48,139 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.data.reader import invalid_evals
 from spec2shape.data.store import open_dataset
 from spec2shape.errors import InputError, MissingFileError
-from spec2shape.geometry.io import MESH_FORMATS, load_mesh, load_points
+from spec2shape.geometry.io import (
+    MESH_FORMATS,
+    POINT_FORMATS,
+    NoFacesError,
+    check_readable,
+    load_mesh,
+    load_points,
+)
 from spec2shape.spectral import mesh_spectrum
 
 log = logging.getLogger(__name__)
 
 __all__ = [
+    "COMPONENT_POLICY",
     "EIGENVALUE_FORMATS",
+    "INPUT_FORMATS",
+    "RANGE_FACTOR",
     "RunData",
     "Spectrum",
+    "check_eigenvalues",
+    "fem_settings",
     "load_shape",
     "load_spectrum",
     "parse_test_index",
+    "range_warning",
     "read_eigenvalues",
     "write_eigenvalues",
 ]
 
 EIGENVALUE_FORMATS = ("npy", "txt", "csv")
+# Every file type an input may have (.npy: 1-D eigenvalues or a (p, 3) point cloud).
+INPUT_FORMATS = tuple(dict.fromkeys(MESH_FORMATS + POINT_FORMATS + EIGENVALUE_FORMATS))
 TEST_PREFIX = "test:"
+# A mesh input of several connected components: keep the largest, with a warning.
+COMPONENT_POLICY = "largest"
+# A spectrum input is out of the training range when some λ_i is below min_i / RANGE_FACTOR
+# or above max_i · RANGE_FACTOR (min/max over the training spectra).
+RANGE_FACTOR = 2.0
+
+
+def fem_settings(evals_attrs) -> tuple[int, str]:
+    """FEM ``(order, normalize)`` of a dataset's stored spectra, from its ``evals`` attributes.
+
+    ``order`` is 3 unless the file names another valid order; ``normalize`` ``"none"``
+    unless the file says otherwise. Loaded meshes get their spectrum computed the same way.
+    """
+    order = int(evals_attrs.get("order", 3))
+    value = evals_attrs.get("normalize", "none")
+    return (order if order in (1, 2, 3) else 3), (
+        "none" if value in (None, "", False) else str(value)
+    )
+
+
+def check_eigenvalues(values, k: int, source: str) -> np.ndarray:
+    """λ1..λk of an eigenvalue input, or an :class:`InputError` naming ``source`` and the fix.
+
+    The values must be at least k, finite, positive (λ0 = 0 excluded) and ascending (up to
+    the dataset reader's round-off tolerance, ``data.reader.EVALS_RTOL``).
+    """
+    values = np.asarray(values, dtype=np.float64).ravel()
+    fix = f"compute them with `python src/spectrum.py <mesh> --k {k}`"
+    if values.size < k:
+        raise InputError(
+            f"{source}: holds {values.size} eigenvalues but the model needs k={k}; {fix} (or more)."
+        )
+    bad = invalid_evals(values[None])
+    if bad["NaN/inf"].size:
+        where = np.flatnonzero(~np.isfinite(values))
+        raise InputError(
+            f"{source}: {where.size} eigenvalues are NaN or infinite (λ{where[0] + 1} first); "
+            f"{fix}."
+        )
+    if bad["negative"].size:
+        where = np.flatnonzero(values < 0)
+        raise InputError(
+            f"{source}: {where.size} eigenvalues are negative (λ{where[0] + 1} = "
+            f"{values[where[0]]:.4g}); Laplace–Beltrami eigenvalues are >= 0: {fix}."
+        )
+    if values[0] <= 1e-12 * max(values.max(), 1e-300):
+        raise InputError(
+            f"{source}: starts with λ0 = 0; pass λ1..λk (the constant mode excluded), as "
+            "src/spectrum.py writes them."
+        )
+    if bad["unsorted"].size:
+        i = int(np.flatnonzero(np.diff(values) < 0)[0])
+        raise InputError(
+            f"{source}: eigenvalues are not ascending (λ{i + 1} = {values[i]:.6g} > "
+            f"λ{i + 2} = {values[i + 1]:.6g}); pass λ1 <= λ2 <= ... in order ({fix})."
+        )
+    return values[:k]
+
+
+def range_warning(evals, train_evals, name: str) -> str | None:
+    """Warn (log) when a spectrum lies far outside the training spectra; returns the message.
+
+    Parameters
+    ----------
+    evals : (k,) float
+        The input spectrum λ1..λk.
+    train_evals : (N, k) float
+        The training spectra.
+    name : str
+        The input's name, for the message.
+
+    Returns
+    -------
+    str or None
+        The warning (the eigenvalue furthest out, its factor beyond the training range, how
+        many are out), None when every λ_i lies within a factor :data:`RANGE_FACTOR` of the
+        training range of λ_i.
+    """
+    evals = np.asarray(evals, dtype=np.float64).ravel()
+    train = np.asarray(train_evals, dtype=np.float64).reshape(-1, evals.size)
+    lo, hi = train.min(axis=0), train.max(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        factor = np.maximum(evals / np.maximum(hi, 1e-300), lo / np.maximum(evals, 1e-300))
+    out = np.flatnonzero(factor > RANGE_FACTOR)
+    if out.size == 0:
+        return None
+    i = int(out[np.argmax(factor[out])])
+    side = "above the training maximum" if evals[i] > hi[i] else "below the training minimum"
+    message = (
+        f"{name}: its spectrum is outside the training range, so the decoded shape is an "
+        f"extrapolation: λ{i + 1} = {evals[i]:.4g} is {factor[i]:.3g}× {side} (training "
+        f"λ{i + 1} in [{lo[i]:.4g}, {hi[i]:.4g}]); {out.size} of {evals.size} eigenvalues are "
+        f"more than {RANGE_FACTOR:g}× outside. Is the input in the training data's length "
+        "unit, and of the same kind of shape?"
+    )
+    log.warning("%s", message)
+    return message
 
 
 def _ext(path: str | os.PathLike) -> str:
@@ -134,15 +264,13 @@ class RunData:
 
     @property
     def order(self) -> int:
-        """FEM order of the stored spectra (3 unless the file names another valid order)."""
-        order = int(self.evals_attrs.get("order", 3))
-        return order if order in (1, 2, 3) else 3
+        """FEM order of the stored spectra (:func:`fem_settings`)."""
+        return fem_settings(self.evals_attrs)[0]
 
     @property
     def normalize(self) -> str:
-        """Normalisation of the stored spectra (``"none"`` unless the file says otherwise)."""
-        value = self.evals_attrs.get("normalize", "none")
-        return "none" if value in (None, "", False) else str(value)
+        """Normalisation of the stored spectra (:func:`fem_settings`)."""
+        return fem_settings(self.evals_attrs)[1]
 
     def rows(self, split: str) -> np.ndarray:
         if split not in self.splits:
@@ -184,47 +312,37 @@ class Spectrum:
 
 
 def read_eigenvalues(path: str | os.PathLike, k: int) -> np.ndarray:
-    """λ1..λk from a ``.npy`` or text file of at least k non-negative finite values.
+    """λ1..λk from a 1-D ``.npy`` or a text file (:func:`check_eigenvalues`).
 
     Raises
     ------
-    FileNotFoundError
+    MissingFileError
         Missing file.
-    ValueError
-        Unknown extension, unreadable file, fewer than k values, NaN/inf or negative values,
-        or a file starting with λ0 = 0.
+    InputError
+        A directory or empty file, unknown extension, unreadable file, a ``.npy`` that is
+        not 1-D, or values refused by :func:`check_eigenvalues`.
     """
     src = os.fspath(path)
-    if not Path(path).is_file():
-        raise MissingFileError(f"eigenvalue file {src} does not exist.")
+    check_readable(path, "eigenvalue")
     ext = _ext(path)
+    if ext not in EIGENVALUE_FORMATS:
+        raise InputError(
+            f"{src}: unknown eigenvalue file type {ext!r}; use one of {EIGENVALUE_FORMATS}."
+        )
     try:
         if ext == "npy":
             values = np.load(path, allow_pickle=False)
-        elif ext in ("txt", "csv"):
-            values = np.loadtxt(path, delimiter="," if ext == "csv" else None, ndmin=1)
         else:
-            raise InputError(
-                f"{src}: unknown eigenvalue file type {ext!r}; use one of {EIGENVALUE_FORMATS}."
-            )
+            values = np.loadtxt(path, delimiter="," if ext == "csv" else None, ndmin=1)
     except (OSError, ValueError) as err:
-        if "unknown eigenvalue" in str(err):
-            raise
-        raise InputError(f"{src}: could not be read as eigenvalues ({err}).") from err
-    values = np.asarray(values, dtype=np.float64).ravel()
-    if values.size < k:
         raise InputError(
-            f"{src}: holds {values.size} eigenvalues but the model needs k={k}; compute at "
-            f"least {k} (python src/spectrum.py <mesh> --k {k})."
-        )
-    if not np.isfinite(values).all() or (values < 0).any():
-        raise InputError(f"{src}: eigenvalues must be finite and >= 0.")
-    if values[0] <= 1e-12 * max(values.max(), 1e-300):
-        raise InputError(
-            f"{src}: starts with λ0 = 0; pass λ1..λk (the constant mode excluded), as "
-            "src/spectrum.py writes them."
-        )
-    return values[:k]
+            f"{src}: could not be read as eigenvalues ({str(err).splitlines()[0]}); write "
+            "λ1..λk one per line (.txt) or as a 1-D .npy array."
+        ) from err
+    values = np.asarray(values)
+    if values.ndim > 1 and max(values.shape) != values.size:
+        raise InputError(f"{src}: an array of shape {values.shape}, not a 1-D list of eigenvalues.")
+    return check_eigenvalues(values, k, src)
 
 
 def write_eigenvalues(path: str | os.PathLike, evals) -> Path:
@@ -248,11 +366,30 @@ def load_spectrum(
     *,
     order: int | None = None,
     normalize: str | None = None,
+    model=None,
+    train_evals: np.ndarray | None = None,
 ) -> Spectrum:
-    """A spectrum input (mesh file, eigenvalue file or ``test:<i>``); see the module docstring.
+    """A spectrum input (mesh, point cloud, eigenvalue file or ``test:<i>``; module docstring).
 
-    ``order``/``normalize`` default to the run data's (else 3 / "none"), so a mesh's spectrum
-    is computed as the training spectra were.
+    Parameters
+    ----------
+    spec : str, path-like or int
+    k : int
+        The model's k.
+    data : RunData, optional
+        The run's dataset: ``test:<i>`` inputs, FEM settings and training range.
+    order, normalize :
+        FEM settings of mesh inputs; default the run data's (:func:`fem_settings`), else 3 /
+        "none", so a mesh's spectrum is computed as the training spectra were.
+    model : SpectralAutoencoder, optional
+        A point-cloud model with ρ gives the spectrum of a point-cloud input as ρ(E(P)).
+    train_evals : (N, k) array, optional
+        Training spectra for :func:`range_warning` (default: the run data's training split).
+
+    Raises
+    ------
+    MissingFileError, InputError
+        Each naming the input and the fix.
     """
     index = parse_test_index(spec)
     if index is not None:
@@ -263,27 +400,77 @@ def load_spectrum(
             data.evals[row, :k].copy(), f"test:{index}", data.vertices[row], data.faces, row
         )
     path = Path(str(spec))
-    if not path.exists():
+    if not path.exists() and not path.is_symlink():
         raise MissingFileError(
-            f"input {spec!r} does not exist; pass a mesh file ({'/'.join(MESH_FORMATS)}), an "
-            f"eigenvalue file ({'/'.join(EIGENVALUE_FORMATS)}) or test:<index>."
+            f"input {str(spec)!r} does not exist; pass a mesh file ({'/'.join(MESH_FORMATS)}), "
+            f"a point cloud ({'/'.join(POINT_FORMATS)}), an eigenvalue file "
+            f"({'/'.join(EIGENVALUE_FORMATS)}) or test:<index>."
         )
+    check_readable(path, "mesh, point-cloud or eigenvalue")
     ext = _ext(path)
-    if ext in EIGENVALUE_FORMATS:
-        return Spectrum(read_eigenvalues(path, k), path.name)
-    if ext not in MESH_FORMATS:
+    if ext not in INPUT_FORMATS:
         raise InputError(
-            f"{path}: unknown input type {ext!r}; pass a mesh ({'/'.join(MESH_FORMATS)}) or "
-            f"eigenvalues ({'/'.join(EIGENVALUE_FORMATS)})."
+            f"{path}: unknown input type {ext!r}; pass a mesh ({'/'.join(MESH_FORMATS)}), a "
+            f"point cloud ({'/'.join(POINT_FORMATS)}) or eigenvalues "
+            f"({'/'.join(EIGENVALUE_FORMATS)})."
         )
-    vertices, faces = load_mesh(path)
-    order = order if order is not None else (data.order if data else 3)
-    normalize = normalize if normalize is not None else (data.normalize if data else "none")
-    evals = mesh_spectrum(
-        vertices, faces, k=k, order=order, normalize=normalize, component="largest"
-    )
-    log.info("%s: %d vertices, λ1..λ%d computed (order %d)", path, len(vertices), k, order)
-    return Spectrum(evals, path.name, vertices, faces)
+    if data is not None:
+        order = data.order if order is None else order
+        normalize = data.normalize if normalize is None else normalize
+        train_evals = data.train_evals() if train_evals is None else train_evals
+    order = 3 if order is None else order
+    normalize = "none" if normalize is None else normalize
+    if ext in ("txt", "csv") or (ext == "npy" and _is_1d_npy(path)):
+        s = Spectrum(read_eigenvalues(path, k), path.name)
+    elif ext in MESH_FORMATS and not _ply_without_faces(path, ext):
+        vertices, faces = load_mesh(path)
+        evals = mesh_spectrum(
+            vertices, faces, k=k, order=order, normalize=normalize, component=COMPONENT_POLICY
+        )
+        log.info("%s: %d vertices, λ1..λ%d computed (order %d)", path, len(vertices), k, order)
+        s = Spectrum(evals, path.name, vertices, faces)
+    else:
+        points = load_points(path)
+        s = Spectrum(_point_cloud_spectrum(points, k, model), path.name, points, None)
+    if train_evals is not None:
+        range_warning(s.evals, np.asarray(train_evals)[:, :k], s.name)
+    return s
+
+
+def _is_1d_npy(path: Path) -> bool:
+    """A ``.npy`` holding a 1-D array (eigenvalues) rather than a (p, 3) point cloud."""
+    try:
+        return np.load(path, allow_pickle=False, mmap_mode="r").ndim == 1
+    except (OSError, ValueError) as err:
+        raise InputError(f"{path}: not a readable .npy array ({err}).") from err
+
+
+def _ply_without_faces(path: Path, ext: str) -> bool:
+    """A PLY file that holds only vertices (a point cloud)."""
+    if ext != "ply":
+        return False
+    try:
+        load_mesh(path)
+    except NoFacesError:
+        return True
+    return False
+
+
+def _point_cloud_spectrum(points: np.ndarray, k: int, model=None) -> np.ndarray:
+    """ρ(E(P)) of a point-cloud model with ρ (P subsampled, seeded, to its points per cloud),
+    else the Belkin et al. point-cloud Laplacian's λ1..λk."""
+    from spec2shape.spectral import point_cloud_spectrum
+
+    if model is not None and model.hparams.recon == "chamfer" and model.rho is not None:
+        import torch
+
+        n = model.hparams.n_vertices
+        if n is not None and len(points) > n:
+            points = points[np.random.default_rng(0).choice(len(points), n, replace=False)]
+        with torch.no_grad():
+            x = torch.as_tensor(points, dtype=torch.float32)[None]
+            return model.spectrum_from_shape(x)[0].double().numpy()
+    return point_cloud_spectrum(points, k=k)
 
 
 def load_shape(spec, mode: str, n_vertices: int | None, data: RunData | None = None):
@@ -316,14 +503,12 @@ def load_shape(spec, mode: str, n_vertices: int | None, data: RunData | None = N
         return load_points(path), None, path.name
     try:
         vertices, faces = load_mesh(path)
-    except ValueError as err:
-        if "point cloud" in str(err):
-            raise InputError(
-                f"{path} is a point cloud but the checkpoint is a mesh model (its encoder reads "
-                f"the {n_vertices} vertices of the training connectivity); pass a mesh in that "
-                "connectivity, or a PointNet checkpoint (model=pointnet) for point clouds."
-            ) from err
-        raise
+    except NoFacesError as err:
+        raise InputError(
+            f"{path} is a point cloud but the checkpoint is a mesh model (its encoder reads "
+            f"the {n_vertices} vertices of the training connectivity); pass a mesh in that "
+            "connectivity, or a PointNet checkpoint (model=pointnet) for point clouds."
+        ) from err
     if n_vertices is not None and vertices.shape[0] != n_vertices:
         raise InputError(
             f"{path}: {vertices.shape[0]} vertices, but this mesh model encodes shapes in the "

@@ -14,7 +14,7 @@ from spec2shape.geometry.remesh import decimate
 from spec2shape.runs.checkpoints import TrainedRun
 from spec2shape.spectral import mesh_spectrum
 
-from ...runs.inputs import RunData, Spectrum, load_spectrum
+from ...runs.inputs import COMPONENT_POLICY, RunData, Spectrum, load_spectrum
 from ..outputs import Outputs
 from ..render import Panel
 from ..shape_from_spectrum import recomputed_spectrum
@@ -44,7 +44,7 @@ class Context:
     def spectrum(self, spec, decimate_to: int | None = None, name: str = "input") -> Spectrum:
         """A spectrum input; with ``decimate_to`` the input mesh is decimated first."""
         s = load_spectrum(spec, self.k, self.data)
-        if decimate_to:
+        if decimate_to is not None:
             if s.vertices is None:
                 raise InputError(f"{name}={spec!r}: decimate needs a mesh input, not eigenvalues.")
             v, f = decimate(s.vertices, s.faces, int(decimate_to), source=str(spec))
@@ -54,7 +54,7 @@ class Context:
                 k=self.k,
                 order=self.data.order,
                 normalize=self.data.normalize,
-                component="largest",
+                component=COMPONENT_POLICY,
             )
             s = Spectrum(evals, f"{s.name} decimated to {len(v)} vertices", v, f, s.row)
         return s
