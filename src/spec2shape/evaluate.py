@@ -22,7 +22,7 @@ import hydra.utils
 import pytorch_lightning as pl
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from spec2shape.errors import InputError
+from spec2shape.errors import ConfigError, InputError
 from spec2shape.runs.checkpoints import find_run_config, load_trained
 
 log = logging.getLogger(__name__)
@@ -102,7 +102,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     from spec2shape.evaluation.summary import test_summary
 
     if not str(cfg.get("ckpt_path") or ""):
-        raise InputError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+        raise ConfigError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     if cfg.get("seed") is not None:
         pl.seed_everything(int(cfg.seed), workers=True)
 
@@ -126,6 +126,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
             "data.k override (it follows model.k)."
         )
     datamodule.prepare_data()
+    datamodule.setup("test")
+    trained.check_data(datamodule)  # another dataset's vertex count: refused, not a size error
 
     callbacks = instantiate_collection(cfg.get("callbacks"), "callbacks")
     loggers = instantiate_collection(cfg.get("logger"), "logger")

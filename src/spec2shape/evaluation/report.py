@@ -358,13 +358,8 @@ def gradient_ratios(runs: Sequence[RunResult]) -> dict[str, dict[str, tuple]]:
     return out
 
 
-def _ours_values(rows: dict[str, dict]) -> list[float]:
-    return [
-        v[0] if isinstance(v, tuple) else v
-        for name, vals in rows.items()
-        if "[paper" not in name
-        for v in vals.values()
-    ]
+def _all_values(rows: dict[str, dict]) -> list[float]:
+    return [v[0] if isinstance(v, tuple) else v for vals in rows.values() for v in vals.values()]
 
 
 def _scale_label(scale: float) -> str:
@@ -434,7 +429,8 @@ def write_report(
             md += [title, "", f"_Not available: {err}_", ""]
             continue
         written[f"{name}_csv"] = _write_aggregate_csv(out / f"{name}.csv", columns, rows)
-        scale = choose_scale(_ours_values(rows))
+        # From every row printed (the paper's too), so no row reads 0.00 (tables._number).
+        scale = choose_scale(_all_values(rows))
         md += [
             title,
             "",

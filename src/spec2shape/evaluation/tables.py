@@ -146,8 +146,13 @@ def _cell(value, scale: float) -> str:
         mean, std = value
         if mean is None or math.isnan(mean):
             return "–"
-        return f"{mean * scale:.2f}" + ("" if math.isnan(std) else f" ± {std * scale:.2f}")
-    return "–" if value is None or math.isnan(value) else f"{value * scale:.2f}"
+        return _number(mean * scale) + ("" if math.isnan(std) else f" ± {_number(std * scale)}")
+    return "–" if value is None or math.isnan(value) else _number(value * scale)
+
+
+def _number(x: float) -> str:
+    """Two decimals; three significant digits below 0.01, so no non-zero value reads 0.00."""
+    return f"{x:.2f}" if x == 0 or abs(x) >= 0.005 or not math.isfinite(x) else f"{x:.3g}"
 
 
 def find_results_csv(run_dir: str | os.PathLike) -> Path:

@@ -143,11 +143,34 @@ class TrainedRun:
         return OmegaConf.create(OmegaConf.to_container(cfg.data, resolve=True))
 
     def datamodule(self, stage: str | None = "test", **overrides: Any):
-        """The training run's :class:`SpectralDataModule`, set up for ``stage``."""
+        """The training run's :class:`SpectralDataModule`, set up for ``stage``.
+
+        Raises
+        ------
+        InputError
+            If the dataset's shapes do not fit the model (another vertex count or
+            dimension than it was trained on: ``data.path`` names another dataset).
+        """
         dm = hydra.utils.instantiate(self.data_config(**overrides))
         dm.prepare_data()
         dm.setup(stage)
+        self.check_data(dm)
         return dm
+
+    def check_data(self, dm) -> None:
+        """Refuse a datamodule whose shape size differs from the model's (see ``datamodule``)."""
+        hp = self.model.hparams
+        sizes = {"dim": getattr(dm, "dim", None)}
+        if self.mode == "mesh":
+            sizes["n_vertices"] = dm.n_vertices
+        for key, found in sizes.items():
+            expected = hp.get(key)
+            if expected is not None and found is not None and int(found) != int(expected):
+                raise InputError(
+                    f"{dm.path}: shapes with {key}={found}, but {self.ckpt_path} was trained "
+                    f"on {key}={expected}: the dataset is not the one this model was trained "
+                    "on; pass the training run's dataset (or leave data.path at the run's)."
+                )
 
 
 def load_trained(ckpt_path: str | os.PathLike, model_class: str | None = None) -> TrainedRun:
