@@ -11,6 +11,10 @@ boundaries, boundary vertices in correspondence; Neumann spectra of the enclosed
 Deterministic from --seed and resumable: re-running the same command reuses the file and
 computes only the spectra still missing. See docs/datasets.md.
 
+Size guard: a request whose shapes exceed MAX_VERTICES vertices each or whose file would
+exceed MAX_FILE_MB (estimated from shapes × vertices) is refused before anything is
+written, unless --force (the default set is 2,000 × 386 vertices, 12.5 MB).
+
 Examples:
   python data_prep/synthetic.py --out data/synthetic.h5 --workers 2
   python data_prep/synthetic.py --out data/synthetic_open.h5 --variant open
@@ -24,6 +28,8 @@ import sys
 from functools import partial
 
 from spec2shape.cli import add_debug_flag
+from spec2shape.config import check_int
+from spec2shape.errors import ConfigError
 from spec2shape.sources.cli import HelpFormatter, prep_kwargs, run_prep
 from spec2shape.sources.synthetic import (
     Synthetic2DConfig,
@@ -31,6 +37,38 @@ from spec2shape.sources.synthetic import (
     prepare_synthetic,
     prepare_synthetic2d,
 )
+
+MAX_VERTICES = 100_000  # per shape: cubic-FEM spectra of larger shapes take minutes each
+MAX_FILE_MB = 1024
+
+
+def estimated_megabytes(n_shapes: int, n_vertices: int, dim: int = 3) -> float:
+    """Size of the file's shapes: float32 vertices + the 20 % point subset, int64 faces."""
+    shapes = n_shapes * n_vertices * dim * 4 * 1.2
+    faces = 2 * n_vertices * 3 * 8
+    return (shapes + faces) / 1e6
+
+
+def check_size(args) -> None:
+    """Refuse a request above the documented limits unless ``--force`` (module docstring)."""
+    n_shapes = check_int(args.n_shapes, "--n-shapes")
+    if args.dim == 3:
+        n_vertices = check_int(args.n_rings, "--n-rings", minimum=3) * check_int(
+            args.n_around, "--n-around", minimum=3
+        )
+        what = f"--n-rings {args.n_rings} x --n-around {args.n_around}"
+    else:
+        n_vertices = check_int(args.n_boundary, "--n-boundary", minimum=3)
+        what = f"--n-boundary {args.n_boundary}"
+    check_int(args.k, "--K")
+    size = estimated_megabytes(n_shapes, n_vertices, args.dim)
+    if args.force or (n_vertices <= MAX_VERTICES and size <= MAX_FILE_MB):
+        return
+    raise ConfigError(
+        f"{what} = {n_vertices:,} vertices per shape × {n_shapes:,} shapes: about {size:,.0f} "
+        f"MB (limits: {MAX_VERTICES:,} vertices per shape, {MAX_FILE_MB:,} MB per file); "
+        "lower the resolution or the number of shapes, or pass --force."
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,6 +109,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--overwrite", action="store_true", help="regenerate an existing file")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help=f"allow more than {MAX_VERTICES:,} vertices per shape or {MAX_FILE_MB:,} MB",
+    )
     add_debug_flag(parser)
     args = parser.parse_args(argv)
     common = dict(n_shapes=args.n_shapes, **prep_kwargs(args))
@@ -94,7 +137,12 @@ def main(argv: list[str] | None = None) -> int:
             target_triangles=args.target_triangles,
             **common,
         )
-    return run_prep("synthetic", prepare, timed=True)
+
+    def checked_prepare():  # inside run_prep: a refusal is one message, exit status 2
+        check_size(args)
+        return prepare()
+
+    return run_prep("synthetic", checked_prepare, timed=True)
 
 
 if __name__ == "__main__":
