@@ -135,12 +135,14 @@ def user_errors(
         if failed and output_dir is not None and log_dir is not None:
             with contextlib.suppress(OSError):
                 moved = move_failed_run(output_dir, log_dir)
+        err = project_error(exc) if isinstance(exc, Exception) else None
+        shown = err is not None and not debug_requested(argv)
+        if shown:
+            _report(prog, err)  # the message is the first line of stderr
         if moved is not None:
             print(f"{prog}: the failed run's directory was moved to {moved}", file=sys.stderr)
-        err = project_error(exc) if isinstance(exc, Exception) else None
-        if err is None or debug_requested(argv):
+        if not shown:
             raise
-        _report(prog, err)
         raise SystemExit(EXIT_USER_ERROR) from None
 
 
