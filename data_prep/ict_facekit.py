@@ -28,6 +28,12 @@ DistributionShiftTable evaluation, docs/results/parametric/):
                                 --ood-expression-types new expression combinations (no
                                 training prototype uses the same blendshapes; up to
                                 --ood-max-active blendshapes each)   -> split ood_expression
+COMA's protocol (the ict_coma benchmark, docs/results/ict_coma/): --protocol sequences:
+12 identities (11 training, 1 test subject) + 1 validation identity, each performing the
+same 12 expressions as 14-frame onset-to-extreme sequences (11 x 12 x 14 = 1,848 training
+shapes), the val / test identity sub-sampled to 100 frames:
+  python data_prep/ict_facekit.py --raw-dir ICT-FaceKit/FaceXModel --out data/ict_coma.h5 \
+      --protocol sequences --region full --template-vertices 2000
 The file also stores the face model on the template (linear_model/: neutral, identity and
 expression modes) whose coefficients are factors/identity_weights and
 factors/expression_weights: the latent of model=ict_basis.
@@ -153,6 +159,41 @@ def main(argv: list[str] | None = None) -> int:
         help="blendshapes per ood_expression expression (None: --max-active)",
     )
     parser.add_argument(
+        "--protocol",
+        choices=("random", "sequences"),
+        default=d.protocol,
+        help="random: identities x random expressions split by --fractions; sequences: "
+        "COMA's protocol (every identity performs all --n-expression-types expressions as "
+        "onset-to-extreme sequences; split by --identities-per-split)",
+    )
+    parser.add_argument(
+        "--frames-per-sequence",
+        type=int,
+        default=d.frames_per_sequence,
+        help="sequences: frames per expression sequence",
+    )
+    parser.add_argument(
+        "--identities-per-split",
+        type=int,
+        nargs=3,
+        default=list(d.identities_per_split),
+        metavar=("TRAIN", "VAL", "TEST"),
+        help="sequences: identities per split (COMA: 11 training subjects, 1 test subject)",
+    )
+    parser.add_argument(
+        "--eval-shapes",
+        type=int,
+        default=d.eval_shapes,
+        help="sequences: frames kept per validation / test identity (evenly spaced)",
+    )
+    parser.add_argument(
+        "--subject-variation",
+        type=float,
+        default=d.subject_variation,
+        help="sequences: per-identity blendshape weights of an expression are scaled by "
+        "U(1 - v, 1)",
+    )
+    parser.add_argument(
         "--K", dest="k", type=int, default=60, help="eigenvalues λ1..λK stored per shape"
     )
     parser.add_argument(
@@ -190,6 +231,11 @@ def main(argv: list[str] | None = None) -> int:
             ood_expression_identities=args.ood_expression_identities,
             ood_expression_types=args.ood_expression_types,
             ood_max_active=args.ood_max_active,
+            protocol=args.protocol,
+            frames_per_sequence=args.frames_per_sequence,
+            identities_per_split=args.identities_per_split,
+            eval_shapes=args.eval_shapes,
+            subject_variation=args.subject_variation,
             **prep_kwargs(args),
         ),
         timed=True,

@@ -41,7 +41,10 @@ Spectrum and shape standardisation (reparametrisations; the loss stays the one a
 ``standardize_spectrum=False`` is the authors' raw output). ``E`` encodes
 ``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)`` (``offset``: training
 mean shape, ``"vertex"``, or mean point, ``"global"``; ``scale``: RMS deviation from it), so
-the first tanh layer does not saturate for data in centimetres.
+the first tanh layer does not saturate for data in centimetres. ``"unit"`` is the authors'
+parametrisation: no statistics, E sees the coordinates in ``objective_unit`` (metres) and D
+outputs them (offset 0, scale = data units per objective unit); ``"none"``: the data's own
+coordinates.
 """
 
 from __future__ import annotations
@@ -67,7 +70,7 @@ __all__ = ["SpectralAutoencoder"]
 
 _DEFAULT_OPTIMIZER = {"_target_": "torch.optim.Adam", "lr": 1e-4}
 _RECON = ("mse", "chamfer")
-_SHAPE_NORMALIZATION = ("vertex", "global", "none")
+_SHAPE_NORMALIZATION = ("vertex", "global", "unit", "none")
 _REDUCTIONS = ("authors", "mean")
 
 
@@ -136,9 +139,10 @@ class SpectralAutoencoder(pl.LightningModule):
         Log the per-term encoder gradient norms every this many training steps (0: never).
     detach_latent : bool
         Stop the gradient of ℓ_λ into the encoder (ablation; default ``False`` = paper).
-    shape_normalization : {"vertex", "global", "none"}
-        Coordinate normalisation of E's input and D's output (module docstring); "vertex"
-        needs ``n_vertices``.
+    shape_normalization : {"vertex", "global", "unit", "none"}
+        Coordinate normalisation of E's input and D's output (module docstring; default
+        "vertex", as ``conf/model/mesh_mlp.yaml``; "unit": raw coordinates in
+        ``objective_unit``, the authors'); "vertex" needs ``n_vertices``.
 
     Notes
     -----
@@ -164,7 +168,7 @@ class SpectralAutoencoder(pl.LightningModule):
         weight_l2: float = 0.0,
         recon: str = "mse",
         detach_latent: bool = False,
-        shape_normalization: str = "global",
+        shape_normalization: str = "vertex",
         loss_reduction: str = "authors",
         chamfer_squared: bool = False,
         objective_unit: str | None = "m",
@@ -276,7 +280,7 @@ class SpectralAutoencoder(pl.LightningModule):
             Training vertices (or points) in the data's length units.
         """
         mode = self.hparams.shape_normalization
-        if mode == "none":
+        if mode in ("none", "unit"):  # no statistics ("unit": set_length_unit sets the scale)
             return
         x = torch.as_tensor(np.asarray(shapes), dtype=torch.float64)
         if x.ndim != 3 or x.shape[0] < 2 or x.shape[2] != self.hparams.dim:
@@ -300,6 +304,9 @@ class SpectralAutoencoder(pl.LightningModule):
         target = self.hparams.objective_unit
         scale = 1.0 if target is None else metres / length_unit_metres(target)
         self.length_scale.fill_(scale)
+        if self.hparams.shape_normalization == "unit":
+            # E sees x · c (objective units), D's output is divided by c.
+            self.shape_scale.fill_(1.0 / scale)
 
     def setup(self, stage: str) -> None:
         if stage != "fit":

@@ -123,6 +123,10 @@ class SpectralMLP(nn.Module):
     input_norm : bool
         Batch norm on the raw input (the eigenvalues for π, the latent code for ρ). It makes
         π invariant to the global scale of the eigenvalues of the training set.
+    bn_momentum, bn_eps : float
+        Settings of every batch norm, torch's convention: running ← (1 − momentum) · running
+        + momentum · batch statistic (default torch's 0.1, 1e-5; the authors' Keras layers:
+        Keras momentum 0.99 ⇒ 0.01, epsilon 1e-3, ``model=mesh_mlp_authors``).
 
     Notes
     -----
@@ -141,14 +145,20 @@ class SpectralMLP(nn.Module):
         out_features: int,
         hidden: Sequence[int] = (80, 160, 320, 640, 320, 160, 80),
         input_norm: bool = True,
+        bn_momentum: float = 0.1,
+        bn_eps: float = 1e-5,
     ):
         super().__init__()
         _check_sizes(in_features=in_features, out_features=out_features)
         self.in_features, self.out_features = int(in_features), int(out_features)
-        layers: list[nn.Module] = [nn.BatchNorm1d(self.in_features)] if input_norm else []
+
+        def norm(width: int) -> nn.BatchNorm1d:
+            return nn.BatchNorm1d(width, eps=float(bn_eps), momentum=float(bn_momentum))
+
+        layers: list[nn.Module] = [norm(self.in_features)] if input_norm else []
         width = self.in_features
         for w in map(int, hidden):
-            layers += [nn.Linear(width, w), nn.SELU(), nn.BatchNorm1d(w)]
+            layers += [nn.Linear(width, w), nn.SELU(), norm(w)]
             width = w
         layers.append(nn.Linear(width, self.out_features))
         self.net = nn.Sequential(*layers)

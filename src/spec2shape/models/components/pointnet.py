@@ -41,6 +41,9 @@ class PointNetEncoder(nn.Module):
         Widths of the tanh layers between pooling and the latent layer (paper: ``(64,)``).
     point_activation : {"none", "relu"}
         Nonlinearity after each per-point batch norm (see the module docstring).
+    bn_momentum, bn_eps : float
+        Settings of the per-point batch norms, torch's convention (default torch's 0.1,
+        1e-5; the authors' Keras layers: 0.01, 1e-3, ``model=pointnet_authors``).
 
     Notes
     -----
@@ -55,6 +58,8 @@ class PointNetEncoder(nn.Module):
         point_features: Sequence[int] = (64, 128),
         hidden: Sequence[int] = (64,),
         point_activation: str = "none",
+        bn_momentum: float = 0.1,
+        bn_eps: float = 1e-5,
     ):
         super().__init__()
         _check_sizes(dim=dim, latent_dim=latent_dim)
@@ -66,7 +71,11 @@ class PointNetEncoder(nn.Module):
         layers: list[nn.Module] = []
         width = self.dim
         for w in map(int, point_features):
-            layers += [nn.Conv1d(width, w, 1), nn.BatchNorm1d(w), _ACTIVATIONS[point_activation]()]
+            layers += [
+                nn.Conv1d(width, w, 1),
+                nn.BatchNorm1d(w, eps=float(bn_eps), momentum=float(bn_momentum)),
+                _ACTIVATIONS[point_activation](),
+            ]
             width = w
         self.point_mlp = nn.Sequential(*layers)
         head: list[nn.Module] = []

@@ -16,7 +16,14 @@ from ...data.pool import WorkerPool
 from ..common import build_or_resume
 from .model import LENGTH_UNIT, N_IDENTITY_FILES, REGIONS, UPSTREAM, load_face_model
 
-__all__ = ["ICTFaceConfig", "sample_face_factors", "sample_ood_factors", "prepare_ict_face"]
+__all__ = [
+    "ICTFaceConfig",
+    "PROTOCOLS",
+    "sample_face_factors",
+    "sample_sequence_factors",
+    "sample_ood_factors",
+    "prepare_ict_face",
+]
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +70,24 @@ class ICTFaceConfig:
         New expression prototypes of that split (combinations unused in training).
     ood_max_active : int or None
         A new prototype activates 1..ood_max_active blendshapes (None: ``max_active``).
+    protocol : {"random", "sequences"}
+        ``"random"``: ``n_identities`` identities split by ``fractions``, each showing
+        ``expressions_per_identity`` random prototypes at one random intensity.
+        ``"sequences"`` (COMA's protocol, :func:`sample_sequence_factors`): every identity
+        performs all ``n_expression_types`` expressive prototypes (no neutral type) as a
+        sequence of ``frames_per_sequence`` frames from onset to the extreme expression;
+        identities are split by count (``identities_per_split``), and the validation and
+        test identities are sub-sampled to ``eval_shapes`` frames each.
+    frames_per_sequence : int
+        ``"sequences"``: frames per expression sequence (intensity j / F, j = 1..F).
+    identities_per_split : (int, int, int)
+        ``"sequences"``: identities in train, val, test (COMA: 11 train, 1 test subject).
+    eval_shapes : int
+        ``"sequences"``: shapes kept per validation / test identity, evenly spaced over its
+        frames (COMA's test set: 100 shapes).
+    subject_variation : float
+        ``"sequences"``: each identity performs prototype ``t`` with the active blendshape
+        weights multiplied by its own ``U(1 − subject_variation, 1)`` factors.
     """
 
     region: str = "narrow"
@@ -85,8 +110,41 @@ class ICTFaceConfig:
     ood_expression_identities: int = 0
     ood_expression_types: int = 12
     ood_max_active: int | None = None
+    protocol: str = "random"
+    frames_per_sequence: int = 14
+    identities_per_split: tuple[int, int, int] = (11, 1, 1)
+    eval_shapes: int = 100
+    subject_variation: float = 0.3
 
     def __post_init__(self):
+        if self.protocol not in PROTOCOLS:
+            raise ValueError(
+                f"ict_face: protocol must be one of {PROTOCOLS}, got {self.protocol!r}."
+            )
+        if self.protocol == "sequences":
+            counts = tuple(int(c) for c in self.identities_per_split)
+            if len(counts) != 3 or min(counts) < 0 or counts[0] < 1:
+                raise ValueError(
+                    f"ict_face: identities_per_split must be three counts (train >= 1, val, "
+                    f"test >= 0), got {self.identities_per_split!r}."
+                )
+            if self.frames_per_sequence < 1 or self.eval_shapes < 1:
+                raise ValueError(
+                    f"ict_face: frames_per_sequence={self.frames_per_sequence} and eval_shapes="
+                    f"{self.eval_shapes} must be >= 1."
+                )
+            if not 0 <= self.subject_variation < 1:
+                raise ValueError(
+                    f"ict_face: subject_variation must lie in [0, 1), got "
+                    f"{self.subject_variation}."
+                )
+            if self.has_ood:
+                raise ValueError(
+                    "ict_face: the out-of-distribution splits (ood_*) are not defined for "
+                    "protocol='sequences'."
+                )
+            self.identities_per_split = counts
+            self.n_identities = sum(counts)
         if self.region not in REGIONS:
             raise ValueError(
                 f"ict_face: region must be one of {sorted(REGIONS)}, got {self.region!r}."
@@ -121,7 +179,26 @@ class ICTFaceConfig:
         if not self.has_ood:
             for key in [k for k in params if k.startswith("ood_")]:
                 del params[key]
+        if self.protocol == "random":
+            for key in _SEQUENCE_KEYS:
+                del params[key]
+        else:
+            params["identities_per_split"] = list(self.identities_per_split)
+            for key in _RANDOM_ONLY_KEYS:
+                del params[key]
         return params
+
+
+PROTOCOLS = ("random", "sequences")
+# Options of one protocol only: left out of the other's provenance (older files keep matching).
+_SEQUENCE_KEYS = (
+    "protocol",
+    "frames_per_sequence",
+    "identities_per_split",
+    "eval_shapes",
+    "subject_variation",
+)
+_RANDOM_ONLY_KEYS = ("expressions_per_identity", "intensity_range", "fractions")
 
 
 def _draw_prototypes(rng, n_types: int, n_ex: int, max_active: int, names, exclude=()):
@@ -193,6 +270,61 @@ def sample_face_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_names: l
         "expression_name": np.asarray([proto_names[t] for t in types]),
         "prototypes": prototypes,
     }
+
+
+def sample_sequence_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_names: list[str]):
+    """COMA-like expression sequences (``cfg.protocol == "sequences"``; deterministic).
+
+    ``cfg.n_expression_types`` prototypes ("extreme expressions", each 1..``max_active``
+    blendshapes with weights in [0.5, 1]) are shared by all identities, as COMA's 12
+    expressions are performed by every subject. Identity ``s`` performs prototype ``t`` with
+    its own weights ``w_t ⊙ u_{s,t}``, ``u ~ U(1 − subject_variation, 1)`` per blendshape,
+    as a sequence of ``F = frames_per_sequence`` frames at intensities ``j / F``,
+    ``j = 1..F`` (onset → extreme). Identities ``0 .. n_train − 1`` are training, then
+    ``n_val`` validation and ``n_test`` test identities (unseen in training); each
+    validation / test identity keeps ``eval_shapes`` of its frames, evenly spaced in
+    sequence order.
+
+    Returns
+    -------
+    dict
+        The fields of :func:`sample_face_factors` (``expression`` = prototype id 0..T−1,
+        ``intensity`` = j / F) plus ``split`` (N,) str; identity-major, then sequence, then
+        frame.
+    """
+    n_ex = len(expression_names)
+    n_train, n_val, n_test = cfg.identities_per_split
+    id_rng, proto_rng, shape_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(3)
+    )
+    ids = id_rng.normal(0.0, cfg.identity_scale, (cfg.n_identities, n_id_modes))
+    prototypes, names = _draw_prototypes(
+        proto_rng, cfg.n_expression_types, n_ex, cfg.max_active, expression_names
+    )
+    n_types, n_frames = cfg.n_expression_types, cfg.frames_per_sequence
+    jitter = shape_rng.uniform(1.0 - cfg.subject_variation, 1.0, (cfg.n_identities, n_types, n_ex))
+    t = np.arange(1, n_frames + 1) / n_frames
+    split_of = np.repeat(["train", "val", "test"], [n_train, n_val, n_test])
+    out = {k: [] for k in ("identity", "expression", "intensity", "split")}
+    for s in range(cfg.n_identities):
+        types = np.repeat(np.arange(n_types), n_frames)
+        frames = np.tile(t, n_types)
+        if split_of[s] != "train" and cfg.eval_shapes < types.size:
+            keep = np.round(np.linspace(0, types.size - 1, cfg.eval_shapes)).astype(np.int64)
+            types, frames = types[keep], frames[keep]
+        out["identity"].append(np.full(types.size, s, dtype=np.int64))
+        out["expression"].append(types.astype(np.int64))
+        out["intensity"].append(frames)
+        out["split"].append(np.full(types.size, split_of[s]))
+    fac = {k: np.concatenate(v) for k, v in out.items()}
+    identity, types = fac["identity"], fac["expression"]
+    fac["identity_weights"] = ids[identity]
+    fac["expression_weights"] = (
+        prototypes[types] * jitter[identity, types] * fac["intensity"][:, None]
+    )
+    fac["expression_name"] = np.asarray([names[i] for i in types])
+    fac["prototypes"] = prototypes
+    return fac
 
 
 def sample_ood_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_names, prototypes):
@@ -307,6 +439,11 @@ def prepare_ict_face(
     ood_expression_identities: int = 0,
     ood_expression_types: int = 12,
     ood_max_active: int | None = None,
+    protocol: str = "random",
+    frames_per_sequence: int = 14,
+    identities_per_split=(11, 1, 1),
+    eval_shapes: int = 100,
+    subject_variation: float = 0.3,
 ) -> Path:
     """Build the ICT face dataset file and compute all spectra (resumable).
 
@@ -320,9 +457,11 @@ def prepare_ict_face(
     max_active, identity_scale, n_identity_modes, expressions, resolutions, point_fraction,
     nonuniform_strength, fractions, seed, ood_identities, ood_identity_scale,
     ood_expression_identities,
-    ood_expression_types, ood_max_active
+    ood_expression_types, ood_max_active, protocol, frames_per_sequence,
+    identities_per_split, eval_shapes, subject_variation
         See :class:`ICTFaceConfig` (the ``ood_*`` options add the out-of-distribution splits
-        ``ood_identity`` and ``ood_expression`` after the in-distribution rows).
+        ``ood_identity`` and ``ood_expression`` after the in-distribution rows;
+        ``protocol="sequences"`` is COMA's protocol, :func:`sample_sequence_factors`).
     K, order : int
         Eigenvalues per shape and FEM order (3 = cubic).
     workers : int
@@ -373,6 +512,11 @@ def prepare_ict_face(
         ood_expression_identities=int(ood_expression_identities),
         ood_expression_types=int(ood_expression_types),
         ood_max_active=None if ood_max_active is None else int(ood_max_active),
+        protocol=protocol,
+        frames_per_sequence=int(frames_per_sequence),
+        identities_per_split=tuple(int(c) for c in identities_per_split),
+        eval_shapes=int(eval_shapes),
+        subject_variation=float(subject_variation),
     )
     params = cfg.parameters(K)
     generator = "spec2shape.sources.ict_facekit.prepare_ict_face"
@@ -383,8 +527,14 @@ def prepare_ict_face(
         )
         if template_vertices is not None:
             model = model.to_template(int(template_vertices))
-        fac = sample_face_factors(cfg, n_identity_modes, model.expression_names)
-        split = random_split(len(fac["identity"]), cfg.fractions, seed=seed, groups=fac["identity"])
+        if cfg.protocol == "sequences":
+            fac = sample_sequence_factors(cfg, n_identity_modes, model.expression_names)
+            split = fac["split"]
+        else:
+            fac = sample_face_factors(cfg, n_identity_modes, model.expression_names)
+            split = random_split(
+                len(fac["identity"]), cfg.fractions, seed=seed, groups=fac["identity"]
+            )
         if cfg.has_ood:
             ood = sample_ood_factors(
                 cfg, n_identity_modes, model.expression_names, fac["prototypes"]

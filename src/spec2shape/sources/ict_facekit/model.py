@@ -231,11 +231,17 @@ def load_face_model(
             f"{region} face region; this is not the ICT Face Model topology. "
             + layout_help(raw_dir)
         )
-    faces = faces_all[(faces_all < n_region).all(axis=1)]
+    # The region's polygons are the file's first ones: its triangles are the leading run of
+    # triangles inside the vertex range. (A plain vertex-range cut is not enough for the full
+    # region: one triangle of an outside polygon, 21,063 of the upstream file, uses only
+    # full-region vertices.)
+    inside = (faces_all < n_region).all(axis=1)
+    lead = int(np.argmin(inside)) if not inside.all() else inside.size
+    faces = faces_all[:lead]
     src = f"{neutral_path} ({region} face region)"
     if not n_polygons <= faces.shape[0] <= 2 * n_polygons:
         raise ValueError(
-            f"{src}: {faces.shape[0]} triangles cut by vertex range, expected the "
+            f"{src}: {faces.shape[0]} leading triangles inside the vertex range, expected the "
             f"triangulation of {n_polygons} polygons; the file's topology differs from ICT-FaceKit."
         )
     neutral, faces = validate_mesh(neutral_all[:n_region], faces, source=src, dim=(3,))
