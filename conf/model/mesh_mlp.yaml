@@ -25,7 +25,7 @@ chamfer_squared: false  # recon=chamfer: the authors' unsquared nearest-neighbou
 standardize_spectrum: true  # ρ predicts standardised eigenvalues (false: raw, the authors')
 grad_norm_every: 50     # log train/grad_encoder/{recon,pi,rho} every N steps (0: never)
 detach_latent: false
-shape_normalization: vertex  # E sees (X - mean shape) / RMS; D outputs the inverse
+shape_normalization: vertex  # E sees (X - mean shape) / RMS; D the inverse (unit: raw metres)
 
 pi:
   in_features: ${..k}

@@ -4,3 +4,5 @@ in_features: ???
 out_features: ???
 hidden: [80, 160, 320, 640, 320, 160, 80]
 input_norm: true
+bn_momentum: 0.1   # torch convention (running ← 0.9 running + 0.1 batch); authors: 0.01
+bn_eps: 1.0e-5     # authors' Keras layers: 1e-3 (model=mesh_mlp_authors)
