@@ -47,3 +47,64 @@ def test_nn_rejects_bad_input():
         nearest_neighbor_latent(np.ones((0, 4)), np.ones((2, 4)))
     with pytest.raises(ValueError, match=r"rows \[1\]"):
         nearest_neighbor_spectrum(np.array([[1.0, 2.0], [np.nan, 1.0]]), np.ones((1, 2)))
+
+
+# -- ridge regression λ → X -------------------------------------------------------------------
+from spec2shape.evaluation.baselines import fit_ridge, select_ridge  # noqa: E402
+
+
+def test_ridge_fit_by_hand():
+    # λ = 1, 2, 3 → a = (λ − 2) / √(2/3) = (−√1.5, 0, √1.5); y = 1, 3, 2 → ȳ = 2, y − ȳ =
+    # (−1, 1, 0); Σ a y = √1.5, Σ a² = 3, so W = √1.5 / (3 + w). At λ = 4, a = 2√1.5 and
+    # ŷ = 2 + 2 · 1.5 / (3 + w): 3 for w = 0 (least squares), 2.75 for w = 1.
+    lam = np.array([[1.0], [2.0], [3.0]])
+    y = np.array([1.0, 3.0, 2.0]).reshape(3, 1, 1)
+    for w, expected in ((0.0, 3.0), (1.0, 2.75), (3.0, 2.5)):
+        pred = fit_ridge(lam, y, w).predict(np.array([[4.0]]))
+        assert pred.shape == (1, 1, 1)
+        assert float(pred[0, 0, 0]) == pytest.approx(expected, rel=1e-12)
+
+
+def test_ridge_matches_normal_equations():
+    rng = np.random.default_rng(0)
+    lam = rng.uniform(1, 50, (40, 5))
+    x = rng.normal(size=(40, 7, 3))
+    w = 2.5
+    a = (lam - lam.mean(0)) / lam.std(0)
+    y = (x - x.mean(0)).reshape(40, -1)
+    coef = np.linalg.solve(a.T @ a + w * np.eye(5), a.T @ y)  # (AᵀA + wI)⁻¹ AᵀY
+    q = rng.uniform(1, 50, (3, 5))
+    expected = x.mean(0) + (((q - lam.mean(0)) / lam.std(0)) @ coef).reshape(3, 7, 3)
+    assert np.allclose(fit_ridge(lam, x, w).predict(q), expected, atol=1e-10)
+
+
+def test_ridge_validation_picks_the_right_weight():
+    rng = np.random.default_rng(1)
+    lam = rng.uniform(1, 10, (30, 3))
+    truth = rng.normal(size=(3, 4 * 3))
+    x = (lam @ truth).reshape(30, 4, 3)
+    val_lam = rng.uniform(1, 10, (10, 3))
+    # Noise-free linear data: the smallest weight wins on a validation set of the same map.
+    exact = select_ridge(lam, x, val_lam, (val_lam @ truth).reshape(10, 4, 3))
+    assert exact.weight == pytest.approx(30 * 1e-8)
+    assert np.allclose(exact.predict(val_lam), (val_lam @ truth).reshape(10, 4, 3), atol=1e-5)
+    # Validation shapes all equal to the training mean: the strongest shrinkage wins.
+    flat = np.broadcast_to(x.mean(0), (10, 4, 3))
+    shrunk = select_ridge(lam, x, val_lam, flat, weights=(1e-3, 1.0, 100.0))
+    assert shrunk.weight == pytest.approx(30 * 100.0)
+    assert list(shrunk.val_errors) == [1e-3, 1.0, 100.0]
+    assert shrunk.val_errors[100.0] < shrunk.val_errors[1.0] < shrunk.val_errors[1e-3]
+    # An intermediate optimum: noisy training targets, validation on the noise-free map;
+    # the chosen weight is the grid's argmin of the recomputed validation errors.
+    noisy = x + rng.normal(scale=30.0, size=x.shape)
+    grid = (1e-4, 1e-2, 1.0, 100.0)
+    chosen = select_ridge(lam, noisy, val_lam, (val_lam @ truth).reshape(10, 4, 3), grid)
+    by_hand = {
+        g: float(
+            (((fit_ridge(lam, noisy, 30 * g).predict(val_lam) - (val_lam @ truth).reshape(10, 4, 3))
+              ** 2).sum(-1).mean(-1).mean())
+        )
+        for g in grid
+    }  # fmt: skip
+    assert chosen.weight == pytest.approx(30 * min(grid, key=by_hand.get))
+    assert chosen.val_errors == pytest.approx(by_hand)

@@ -149,14 +149,36 @@ def test_shape_from_spectrum_table_hand_computed(sphere_file, tmp_path, caplog):
         assert table.results[row][col] == pytest.approx(value, abs=1e-6, rel=1e-5)
         assert logged[f"test/sfs_table/{col}/{row}"] == pytest.approx(value, abs=1e-6, rel=1e-5)
     assert table.results["Ours without ρ"] == {"full": 3e-5, "res42": 4e-5}
+    # Mean shape: radius mean(TRAIN) = 1.5 on the unit sphere's vertices, for both columns.
+    mean_err = ((1.2 - 1.5) ** 2 + (1.9 - 1.5) ** 2) / 2
+    assert table.results["mean_shape"] == pytest.approx({"full": mean_err, "res42": mean_err})
+    assert logged["test/sfs_table/full/mean_shape"] == pytest.approx(mean_err, rel=1e-5)
+    # Ridge: every standardised eigenvalue is the same column u = (t − t̄) / σ_t, t = 1/s², so
+    # with K copies the fit is r(t_q) = r̄ + u_q K Σ u_i (s_i − r̄) / (K Σ u_i² + w).
+    t = 1 / np.array(TRAIN) ** 2
+    u = (t - t.mean()) / t.std()
+    w = json.loads((tmp_path / "evaluation" / "shape_from_spectrum.json").read_text())["ridge"][
+        "weight"
+    ]
+    slope = K * (u * (np.array(TRAIN) - 1.5)).sum() / (K * (u**2).sum() + w)
+
+    def ridge_radius(lam_scale, s):
+        return 1.5 + (lam_scale / s**2 - t.mean()) / t.std() * slope
+
+    for col, lam_scale in (("full", 1.0), ("res42", 1 + EPS)):
+        by_hand = np.mean([(ridge_radius(lam_scale, s) - s) ** 2 for s in TEST])
+        assert table.results["ridge"][col] == pytest.approx(by_hand, rel=1e-5)
+        assert logged[f"test/sfs_table/{col}/ridge"] == pytest.approx(by_hand, rel=1e-5)
 
     out = tmp_path / "evaluation"
     with open(out / "shape_from_spectrum.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["method", "full", "res42"]
-    assert [r[0] for r in rows[1:]] == ["model", "nn_spectrum", "Ours without ρ", "external"]
+    assert [r[0] for r in rows[1:]] == [
+        "model", "nn_spectrum", "ridge", "mean_shape", "Ours without ρ", "external"
+    ]  # fmt: skip
     assert float(rows[2][1]) == pytest.approx(nn_full, rel=1e-5)
-    assert rows[4][2] == ""  # external row has no res42 value
+    assert rows[6][2] == ""  # external row has no res42 value
     meta = json.loads((out / "shape_from_spectrum.json").read_text())
     assert meta["k"] == K and meta["use_rho"] is True
     assert meta["n_shapes"] == {"full": 2, "res42": 2}

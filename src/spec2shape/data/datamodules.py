@@ -252,15 +252,23 @@ class SpectralDataModule(pl.LightningDataModule):
 
     def train_evals(self) -> np.ndarray:
         """(N_train, k) float64 λ1..λk of the training shapes (for baselines)."""
-        return self._evals64[self.split_indices("train")]
+        return self.split_evals("train")
 
     def train_shapes(self) -> np.ndarray:
         """Training shapes as the model sees them: (N_train, n, d) float32 vertices (mesh mode)
         or (N_train, p, d) float32 fixed point subsets (points mode)."""
-        rows = self.split_indices("train")
+        return self.split_shapes("train")
+
+    def split_evals(self, name: str) -> np.ndarray:
+        """(N_split, k) float64 λ1..λk of split ``name``'s shapes."""
+        return self._evals64[self.split_indices(name)]
+
+    def split_shapes(self, name: str) -> np.ndarray:
+        """Split ``name``'s shapes as the model sees them (see :meth:`train_shapes`)."""
+        rows = self.split_indices(name)
         if self.mode == "mesh":
             return self._vertices[rows]
-        ds = self._datasets["train"]
+        ds = self._datasets[name]
         return np.stack([ds.points(int(r)) for r in rows]).astype(np.float32)
 
     @property

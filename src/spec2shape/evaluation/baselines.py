@@ -1,4 +1,4 @@
-"""Nearest-neighbour baselines of the paper.
+"""Baselines of shape from spectrum and spectrum from shape.
 
 * **NN in spectrum space** (Table 1 row "NN"): for a query spectrum λ, return the training
   shape whose first ``k`` eigenvalues are closest to λ in the Euclidean norm; its vertices are
@@ -8,14 +8,34 @@
 
 Both are exact brute-force searches (``torch.cdist`` in float64, in query chunks so memory stays
 ``O(chunk · N)``); ties resolve to the lowest training index.
+
+* **Ridge regression λ → X** (not in the paper; the linear map a learnt method must beat):
+  vertices as an affine function of the standardised eigenvalues, ridge weight chosen on the
+  validation split (:func:`select_ridge`).
+* **Mean shape**: the training mean shape for every query (the constant predictor).
 """
 
 from __future__ import annotations
 
+import logging
+from dataclasses import dataclass, field
+
 import numpy as np
 import torch
 
-__all__ = ["nearest_neighbor_indices", "nearest_neighbor_spectrum", "nearest_neighbor_latent"]
+from spec2shape.errors import InputError
+
+__all__ = [
+    "nearest_neighbor_indices",
+    "nearest_neighbor_spectrum",
+    "nearest_neighbor_latent",
+    "RidgeShapeFromSpectrum",
+    "RIDGE_WEIGHTS",
+    "fit_ridge",
+    "select_ridge",
+]
+
+log = logging.getLogger(__name__)
 
 # Query rows per cdist call: 4096 × N float64 distances, e.g. 4096 × 20k = 640 MB at worst.
 _CHUNK = 4096
@@ -110,3 +130,129 @@ def nearest_neighbor_latent(train_latents, query_latents) -> torch.Tensor:
         Row indices into ``train_latents``.
     """
     return nearest_neighbor_indices(train_latents, query_latents, what="latent codes")
+
+
+# Ridge weights tried on the validation split, relative to the number of training shapes N
+# (the penalty is w · ‖W‖² against Σ over N shapes): w = N · 10^a, a = −8, −7.5, ..., 2.
+RIDGE_WEIGHTS = tuple(float(10.0**a) for a in np.arange(-8.0, 2.01, 0.5))
+
+
+@dataclass
+class RidgeShapeFromSpectrum:
+    """An affine map λ1..λk → vertices: ``X̂ = X̄ + ((λ − μ) / σ) W``.
+
+    Attributes
+    ----------
+    evals_mean, evals_std : ndarray, float64, shape (k,)
+        Training mean and (population) standard deviation of each eigenvalue.
+    shape_mean : ndarray, float64, shape (n, d)
+        Training mean shape (the intercept, not penalised).
+    coef : ndarray, float64, shape (k, n·d)
+        ``W``, minimiser of ``Σ_i ‖a_i W − (x_i − X̄)‖² + weight · ‖W‖²_F`` over the training
+        rows (``a_i`` the standardised spectrum).
+    weight : float
+        The ridge weight (absolute, in the same units as the squared residuals' sum).
+    val_errors : dict of float to float
+        Relative weight ``weight / N`` → validation error, when chosen by :func:`select_ridge`.
+    """
+
+    evals_mean: np.ndarray
+    evals_std: np.ndarray
+    shape_mean: np.ndarray
+    coef: np.ndarray
+    weight: float
+    val_errors: dict[float, float] = field(default_factory=dict)
+
+    def predict(self, evals) -> np.ndarray:
+        """Shapes for spectra: ``(Q, k)`` → ``(Q, n, d)`` float64, in the training units."""
+        a = (_as_matrix(evals, "ridge: query spectra").numpy() - self.evals_mean) / self.evals_std
+        if a.shape[1] != self.coef.shape[0]:
+            raise InputError(
+                f"ridge: the map was fitted on {self.coef.shape[0]} eigenvalues, the queries "
+                f"have {a.shape[1]}."
+            )
+        return self.shape_mean + (a @ self.coef).reshape(len(a), *self.shape_mean.shape)
+
+
+def _ridge_design(train_evals, train_shapes):
+    lam = _as_matrix(train_evals, "ridge: training spectra").numpy()
+    x = np.asarray(train_shapes, dtype=np.float64)
+    if x.ndim != 3 or x.shape[0] != lam.shape[0] or lam.shape[0] < 2:
+        raise InputError(
+            f"ridge: need (N >= 2, k) spectra and (N, n, d) shapes of the same N, got "
+            f"{lam.shape} and {x.shape}."
+        )
+    mean, std = lam.mean(axis=0), lam.std(axis=0)
+    std = np.where(std > 0, std, 1.0)
+    a = (lam - mean) / std
+    shape_mean = x.mean(axis=0)
+    y = (x - shape_mean).reshape(len(x), -1)
+    u, sv, vt = np.linalg.svd(a, full_matrices=False)
+    return mean, std, shape_mean, (u.T @ y), sv, vt
+
+
+def _ridge_coef(uty, sv, vt, weight: float) -> np.ndarray:
+    # (AᵀA + w I)⁻¹ Aᵀ Y = V diag(s / (s² + w)) Uᵀ Y, exact also for w = 0 with full rank.
+    return vt.T @ ((sv / (sv**2 + weight))[:, None] * uty)
+
+
+def fit_ridge(train_evals, train_shapes, weight: float) -> RidgeShapeFromSpectrum:
+    """Ridge regression from the standardised spectrum to the vertices (closed form).
+
+    Parameters
+    ----------
+    train_evals : array_like, shape (N, k)
+    train_shapes : array_like, shape (N, n, d)
+    weight : float
+        Absolute ridge weight ``w >= 0`` (``w = 0``: least squares; needs rank k).
+
+    Returns
+    -------
+    RidgeShapeFromSpectrum
+    """
+    if weight < 0:
+        raise InputError(f"ridge: the weight must be >= 0, got {weight}.")
+    mean, std, shape_mean, uty, sv, vt = _ridge_design(train_evals, train_shapes)
+    coef = _ridge_coef(uty, sv, vt, float(weight))
+    return RidgeShapeFromSpectrum(mean, std, shape_mean, coef, float(weight))
+
+
+def select_ridge(
+    train_evals, train_shapes, val_evals, val_shapes, weights=RIDGE_WEIGHTS
+) -> RidgeShapeFromSpectrum:
+    """:func:`fit_ridge` with the weight ``N · w`` (``w`` in ``weights``) of the smallest
+    validation error, the mean over validation shapes of the mean squared vertex distance.
+
+    Parameters
+    ----------
+    train_evals, train_shapes : array_like, shapes (N, k), (N, n, d)
+    val_evals, val_shapes : array_like, shapes (V, k), (V, n, d)
+    weights : sequence of float
+        Relative weights tried (default :data:`RIDGE_WEIGHTS`); ties go to the larger weight.
+
+    Returns
+    -------
+    RidgeShapeFromSpectrum
+        With ``val_errors`` filled in; a choice at either end of the grid is logged.
+    """
+    mean, std, shape_mean, uty, sv, vt = _ridge_design(train_evals, train_shapes)
+    n_train = np.asarray(train_shapes).shape[0]
+    a_val = (_as_matrix(val_evals, "ridge: validation spectra").numpy() - mean) / std
+    x_val = np.asarray(val_shapes, dtype=np.float64)
+    if x_val.shape[1:] != shape_mean.shape or len(x_val) != len(a_val) or len(a_val) == 0:
+        raise InputError(
+            f"ridge: validation shapes {x_val.shape} and spectra {a_val.shape} do not match "
+            f"the training shapes (·, {shape_mean.shape})."
+        )
+    target = (x_val - shape_mean).reshape(len(x_val), -1)
+    grid = sorted(float(w) for w in weights)
+    errors = {}
+    for w in grid:
+        residual = a_val @ _ridge_coef(uty, sv, vt, n_train * w) - target
+        per_vertex = (residual.reshape(x_val.shape) ** 2).sum(axis=-1).mean(axis=-1)
+        errors[w] = float(per_vertex.mean())
+    best = min(reversed(grid), key=lambda w: errors[w])
+    if best in (grid[0], grid[-1]) and len(grid) > 1:
+        log.warning("ridge: the validation choice %g·N is at the end of the grid", best)
+    coef = _ridge_coef(uty, sv, vt, n_train * best)
+    return RidgeShapeFromSpectrum(mean, std, shape_mean, coef, n_train * best, errors)

@@ -1,7 +1,8 @@
 """Lightning callbacks that reproduce the paper's evaluation.
 
 * :class:`ShapeFromSpectrumTable` — Table 1: shape-from-spectrum error of ``D(π(λ))`` and of
-  the nearest-neighbour-spectrum baseline, at full resolution and for every resolution
+  the baselines (nearest neighbour by spectrum, ridge regression λ → X, the training mean
+  shape), at full resolution and for every resolution
   variant of the dataset (super-resolution protocol: the input is the spectrum of the
   decimated mesh, the target the full-resolution ground truth of ``variant.source_index``).
 * :class:`SpectrumEstimationCurves` — Fig. 11: cumulative relative eigenvalue error of
@@ -28,7 +29,11 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
-from spec2shape.evaluation.baselines import nearest_neighbor_latent, nearest_neighbor_spectrum
+from spec2shape.evaluation.baselines import (
+    nearest_neighbor_latent,
+    nearest_neighbor_spectrum,
+    select_ridge,
+)
 from spec2shape.evaluation.metrics import (
     ChamferShapeError,
     ShapeFromSpectrumError,
@@ -51,6 +56,8 @@ __all__ = ["ShapeFromSpectrumTable", "SpectrumEstimationCurves", "Reconstruction
 log = logging.getLogger(__name__)
 
 FULL = "full"
+# Rows of ShapeFromSpectrumTable: the model and its baselines.
+BASELINE_ROWS = ("model", "nn_spectrum", "ridge", "mean_shape")
 
 
 def _datamodule(trainer: pl.Trainer, who: str):
@@ -109,14 +116,18 @@ class ShapeFromSpectrumTable(pl.Callback):
     """Table 1 of the paper for the model under test.
 
     Rows: ``model`` (this model's ``D(π(λ))``), ``nn_spectrum`` (the training shape whose
-    spectrum is nearest to λ, Euclidean) and one row per entry of ``extra_results``. Columns:
+    spectrum is nearest to λ, Euclidean), ``ridge`` (ridge regression λ → X fitted on the
+    training split, weight chosen on the validation split:
+    :func:`~spec2shape.evaluation.baselines.select_ridge`; absent without a val split),
+    ``mean_shape`` (the training mean shape) and one row per entry of ``extra_results``. Columns:
     ``full`` (test split, input = its own spectrum) and every variant of the datamodule
     (input = the variant's spectrum, target = full-resolution test shape ``source_index``).
 
     Writes to ``<output_dir>/evaluation/``: ``shape_from_spectrum.csv`` (raw errors),
     ``shape_from_spectrum.md`` (×1e-5, as the paper prints), ``shape_from_spectrum.json``
     (k, use_rho, shapes per column, which model), and ``meshes/<column>_<row>_{target,ours,
-    nn}.ply`` for the first ``n_meshes`` test shapes. Logs every value as
+    nn}.ply`` for the first ``n_meshes`` test shapes; the ridge weight and its validation
+    curve go into the JSON. Logs every value as
     ``test/sfs_table/<column>/<row>`` and the Markdown table as TensorBoard text.
 
     Parameters
@@ -172,13 +183,16 @@ class ShapeFromSpectrumTable(pl.Callback):
         self._metric_class = ChamferShapeError if self._points else ShapeFromSpectrumError
         self._columns = resolution_columns(self._variants)
         device = pl_module.device
+        self._train_evals = torch.as_tensor(dm.train_evals(), dtype=torch.float64)
+        self._train_shapes = torch.as_tensor(dm.train_shapes())
+        self._mean_shape = self._train_shapes.double().mean(dim=0)
+        self._ridge = self._fit_ridge(dm)
+        self._rows = tuple(r for r in BASELINE_ROWS if r != "ridge" or self._ridge is not None)
         self._metrics = {
             (col, row): self._metric_class().to(device)
             for col in self._columns
-            for row in ("model", "nn_spectrum")
+            for row in self._rows
         }
-        self._train_evals = torch.as_tensor(dm.train_evals(), dtype=torch.float64)
-        self._train_shapes = torch.as_tensor(dm.train_shapes())
         needed = set()
         for v in self._variants.values():
             needed.update(int(i) for i in v.source_index)
@@ -186,25 +200,52 @@ class ShapeFromSpectrumTable(pl.Callback):
         self._targets: dict[int, torch.Tensor] = {}
         self._examples: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
 
-    def _predict(self, pl_module, evals: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(ours, nn) predictions for a block of spectra, on the module's device."""
+    @staticmethod
+    def _fit_ridge(dm):
+        """Ridge λ → X on the training split, weight chosen on the validation split (None
+        without a non-empty validation split)."""
+        try:
+            val_evals, val_shapes = dm.split_evals("val"), dm.split_shapes("val")
+        except (AttributeError, ValueError):
+            val_evals = val_shapes = None
+        if val_evals is None or len(val_evals) == 0:
+            log.warning("ShapeFromSpectrumTable: no validation split, so no ridge baseline row.")
+            return None
+        return select_ridge(dm.train_evals(), dm.train_shapes(), val_evals, val_shapes)
+
+    def _predict(self, pl_module, evals: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Row → predictions for a block of spectra, on the module's device."""
         with torch.no_grad():
             ours = pl_module.shape_from_spectrum(evals)
-        idx = nearest_neighbor_spectrum(self._train_evals, evals.detach().cpu())
-        nn = self._train_shapes[idx].to(device=ours.device, dtype=ours.dtype)
-        return ours, nn
+        like = {"device": ours.device, "dtype": ours.dtype}
+        q = evals.detach().cpu()
+        out = {
+            "model": ours,
+            "nn_spectrum": self._train_shapes[nearest_neighbor_spectrum(self._train_evals, q)].to(
+                **like
+            ),
+            "mean_shape": self._mean_shape.to(**like).expand_as(ours),
+        }
+        if self._ridge is not None:
+            out["ridge"] = torch.as_tensor(self._ridge.predict(q.double())).to(**like)
+        return out
 
     def on_test_batch_end(self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0):
         x = batch[_shape_key(batch)]
-        ours, nn = self._predict(pl_module, batch["evals"])
-        self._metrics[FULL, "model"].update(ours, x)
-        self._metrics[FULL, "nn_spectrum"].update(nn, x)
+        preds = self._predict(pl_module, batch["evals"])
+        for row in self._rows:
+            self._metrics[FULL, row].update(preds[row], x)
         for j, row in enumerate(batch["index"].tolist()):
             if row in self._needed:
                 self._targets[row] = x[j].detach().cpu()
             if len(self._examples) < self.n_meshes:
                 self._examples.append(
-                    (row, x[j].cpu().numpy(), ours[j].cpu().numpy(), nn[j].cpu().numpy())
+                    (
+                        row,
+                        x[j].cpu().numpy(),
+                        preds["model"][j].cpu().numpy(),
+                        preds["nn_spectrum"][j].cpu().numpy(),
+                    )
                 )
 
     def on_test_epoch_end(self, trainer, pl_module) -> None:
@@ -217,15 +258,15 @@ class ShapeFromSpectrumTable(pl.Callback):
                 continue
             evals = torch.as_tensor(variant.evals[rows], dtype=torch.float32)
             target = torch.stack([self._targets[int(variant.source_index[j])] for j in rows])
-            ours, nn = [], []
-            for i in range(0, len(rows), self.chunk_size):
-                o, n = self._predict(pl_module, evals[i : i + self.chunk_size])
-                ours.append(o)
-                nn.append(n)
-            ours_t, nn_t = torch.cat(ours), torch.cat(nn)
+            blocks = [
+                self._predict(pl_module, evals[i : i + self.chunk_size])
+                for i in range(0, len(rows), self.chunk_size)
+            ]
+            preds = {row: torch.cat([b[row] for b in blocks]) for row in self._rows}
+            ours_t, nn_t = preds["model"], preds["nn_spectrum"]
             target = target.to(ours_t.device)
-            self._metrics[name, "model"].update(ours_t, target)
-            self._metrics[name, "nn_spectrum"].update(nn_t, target)
+            for row in self._rows:
+                self._metrics[name, row].update(preds[row], target)
             examples[name] = [
                 (
                     int(variant.source_index[j]),
@@ -236,7 +277,7 @@ class ShapeFromSpectrumTable(pl.Callback):
                 for m, j in enumerate(rows[: self.n_meshes])
             ]
         # sync_context() sums the states over processes: every rank must enter it.
-        results: dict[str, dict[str, float]] = {"model": {}, "nn_spectrum": {}}
+        results: dict[str, dict[str, float]] = {row: {} for row in self._rows}
         counts: dict[str, int] = {}
         for (col, row), metric in self._metrics.items():
             with metric.sync_context():
@@ -260,14 +301,14 @@ class ShapeFromSpectrumTable(pl.Callback):
             )
         self.results = results
         for col in self._columns:
-            for row in ("model", "nn_spectrum"):
+            for row in self._rows:
                 if not math.isnan(results[row][col]):
                     pl_module.log(
                         f"test/sfs_table/{col}/{row}", results[row][col], rank_zero_only=True
                     )
         if trainer.is_global_zero:
             self._write(trainer, pl_module, results, counts, examples)
-        del self._targets, self._train_shapes
+        del self._targets, self._train_shapes, self._mean_shape
 
     # -- output -------------------------------------------------------------------------------
     def _write(self, trainer, pl_module, results, counts, examples) -> None:
@@ -278,6 +319,8 @@ class ShapeFromSpectrumTable(pl.Callback):
         labels = {
             "model": f"Ours{'' if use_rho else ' without ρ'} (k={k})",
             "nn_spectrum": "NN (spectrum)",
+            "ridge": "ridge regression λ → X",
+            "mean_shape": "training mean shape",
         }
         csv_path = out / RESULTS_CSV
         write_table(csv_path, self._columns, results)
@@ -309,6 +352,15 @@ class ShapeFromSpectrumTable(pl.Callback):
             "dataset": str(getattr(self._dm, "path", "")),
             "mode": getattr(self._dm, "mode", None),
             "ckpt_path": getattr(trainer, "ckpt_path", None),
+            "ridge": None
+            if self._ridge is None
+            else {
+                "weight": self._ridge.weight,
+                "n_train": len(self._train_evals),
+                "val_error_by_relative_weight": {
+                    repr(w): e for w, e in self._ridge.val_errors.items()
+                },
+            },
         }
         (out / RESULTS_JSON).write_text(json.dumps(meta, indent=2))
         self.written = {

@@ -4,7 +4,8 @@ Used by both drivers that test a model (``training.train`` after fitting and ``s
 so a user reads the same lines, in the same units, whichever produced them. The baseline
 beside ``test/sfs_error`` is Table 1's NN row: each test shape answered by the training shape
 whose spectrum is nearest (:func:`spec2shape.evaluation.baselines.nearest_neighbor_spectrum`),
-scored with the model's own reconstruction metric.
+scored with the model's own reconstruction metric. With the Table-1 callback, its ridge
+regression λ → X and training-mean-shape rows are printed beside ours too.
 """
 
 from __future__ import annotations
@@ -35,13 +36,28 @@ def test_summary(metrics: Mapping[str, float], datamodule, model) -> str:
             f"  shape from spectrum D(π(λ)): {metrics['test/sfs_error']:.4g} "
             f"{unit}{'²' if squared else ''}"
         )
-    full_ours = metrics.get("test/sfs_table/full/model")
-    full_nn = metrics.get("test/sfs_table/full/nn_spectrum")
-    if full_ours is not None and full_nn is not None:
+    full = {
+        row: metrics.get(f"test/sfs_table/full/{row}")
+        for row in ("model", "nn_spectrum", "ridge", "mean_shape")
+    }
+    if full["model"] is not None and full["nn_spectrum"] is not None:
+        names = {
+            "model": "ours",
+            "nn_spectrum": "NN (spectrum)",
+            "ridge": "ridge λ → X",
+            "mean_shape": "mean shape",
+        }
         lines.append(
-            f"  Table 1, full resolution: ours {full_ours:.4g} {unit}², "
-            f"NN (spectrum) {full_nn:.4g} {unit}²"
+            "  Table 1, full resolution: "
+            + ", ".join(
+                f"{names[row]} {value:.4g} {unit}²"
+                for row, value in full.items()
+                if value is not None
+            )
         )
+        if full["ridge"] is not None:
+            verdict = "beats" if full["model"] < full["ridge"] else "does NOT beat"
+            lines.append(f"  ours {verdict} the linear map (ridge regression λ → X)")
     elif "test/sfs_error" in metrics:
         nn = nn_spectrum_test_error(datamodule, model)
         if nn is not None:
