@@ -218,3 +218,22 @@ def test_gradient_ratios_from_tensorboard_events(runs, tmp_path):
     ((label, values),) = gradient_ratios([run]).items()
     assert "k=30, ρ=yes, 100 epochs (n=1)" in label
     assert values["rho_over_recon"][0] == pytest.approx(0.2)
+
+
+def test_table1_and_table2_carry_the_ridge_and_mean_shape_rows(tmp_path):
+    paths = []
+    for seed, ridge in enumerate((4e-5, 6e-5)):
+        path = _run(tmp_path / "r", str(seed), 30, True, 1e-5, seed=seed)
+        csv_path = path / "evaluation" / "shape_from_spectrum.csv"
+        columns, rows = read_results_csv(csv_path)
+        rows["ridge"] = {c: ridge for c in columns}
+        rows["mean_shape"] = {c: 9e-5 for c in columns}
+        write_table(csv_path, columns, rows)
+        paths.append(path)
+    results = [load_run(p) for p in paths]
+    _, rows = table1(results, k=30)
+    assert rows["Ridge λ → X (n=2)"]["full"][0] == pytest.approx(5e-5)
+    assert rows["Ridge λ → X (n=2)"]["full"][1] == pytest.approx(math.sqrt(2) * 1e-5)
+    assert rows["Training mean shape (n=2)"]["res200"][0] == pytest.approx(9e-5)
+    _, rows2 = table2(results)
+    assert rows2["Ridge λ → X, k=30 (n=2)"]["res500"][0] == pytest.approx(5e-5)

@@ -2,7 +2,8 @@
 Table 1, Table 2 and Fig. 11, with the paper's numbers beside ours.
 
 Each run directory holds what the evaluation callbacks wrote (anywhere below it):
-``shape_from_spectrum.csv`` (rows ``model`` and ``nn_spectrum``, one column per resolution,
+``shape_from_spectrum.csv`` (rows ``model``, ``nn_spectrum``, ``ridge``, ``mean_shape``, one
+column per resolution,
 raw errors in the data's squared length unit) with ``shape_from_spectrum.json`` (``k``,
 ``use_rho``, ``dataset``), optionally ``spectrum_curves_summary.csv`` (Fig. 11), the saved
 Hydra config (``.hydra/config.yaml``: ``seed``, ``model.*``, ``trainer.max_epochs``) and the
@@ -10,8 +11,10 @@ TensorBoard events with the encoder gradient norms (``train/grad_encoder/*``).
 
 * Runs are grouped by configuration (k, ρ, encoder); a cell is mean ± sample std over the
   group's seeds (std needs ≥ 2 seeds) — a claim needs ≥ 3.
-* **Table 1** — "Ours" (ρ, k = ``table1_k``), "Ours without ρ", "NN" (nearest-neighbour
-  spectrum, over the "Ours" seeds); **Table 2** — Ours for every k; **Fig. 11** — mean total
+* **Table 1** — "Ours" (ρ, k = ``table1_k``), "Ours without ρ", and the baselines over the
+  "Ours" seeds: "NN" (nearest-neighbour spectrum), "Ridge λ → X" (fitted on train, weight
+  chosen on val) and "Training mean shape" (runs that wrote them); **Table 2** — Ours and
+  ridge for every k; **Fig. 11** — mean total
   spectrum error per method and point-cloud test set; **gradient ratios** — median over the
   logged steps of ‖∂(αℓ_ρ)/∂θ_E‖ / ‖∂ℓ_X/∂θ_E‖ (and π).
 * Units: errors are converted to m² with the dataset's ``length_unit`` (or ``length_unit_m``
@@ -391,6 +394,23 @@ def _seeds(runs: Sequence[RunResult]) -> str:
     return f"n={len(runs)}"
 
 
+# Baseline rows of shape_from_spectrum.csv → Table 1 labels (ridge / mean shape only in runs
+# evaluated since they were added).
+BASELINE_LABELS = {
+    "nn_spectrum": "NN",
+    "ridge": "Ridge λ → X",
+    "mean_shape": "Training mean shape",
+}
+
+
+def _baseline_rows(runs: Sequence[RunResult], columns: Sequence[str]) -> dict[str, dict]:
+    return {
+        f"{label} ({_seeds(runs)})": _row(runs, key, columns)
+        for key, label in BASELINE_LABELS.items()
+        if key == "nn_spectrum" or any(key in r.rows for r in runs)
+    }
+
+
 def _paper_rows(table: dict, columns: Sequence[str], labels: dict) -> dict[str, dict]:
     """The paper's values aligned to our columns by vertex count."""
     out = {}
@@ -431,7 +451,7 @@ def table1(runs: Sequence[RunResult], k: int = 30) -> tuple[list[str], dict[str,
                 rows[f"{name}, {variant} ({_seeds(group)})"] = _row(group, "model", columns)
     if no_rho:
         rows[f"Ours without ρ ({_seeds(no_rho)})"] = _row(no_rho, "model", columns)
-    rows[f"NN ({_seeds(ours or no_rho)})"] = _row(ours or no_rho, "nn_spectrum", columns)
+    rows.update(_baseline_rows(ours or no_rho, columns))
     labels = {name: name for name in paper.TABLE1}
     rows.update(_paper_rows(paper.TABLE1, columns, labels))
     return columns, rows
@@ -448,6 +468,8 @@ def table2(runs: Sequence[RunResult]) -> tuple[list[str], dict[str, dict]]:
     for k in ks:
         group = _group([r for r in with_rho if r.k == k], f"k={k} with ρ")
         rows[f"Ours, k={k} ({_seeds(group)})"] = _row(group, "model", columns)
+        if any("ridge" in r.rows for r in group):
+            rows[f"Ridge λ → X, k={k} ({_seeds(group)})"] = _row(group, "ridge", columns)
     rows.update(_paper_rows(paper.TABLE2, columns, {k: f"k={k}" for k in ks}))
     return columns, rows
 
