@@ -65,3 +65,29 @@ def test_summary_prints_the_nn_baseline_hand_computed():
     text = test_summary({"test/sfs_error": 0.1}, dm, model)
     assert "D(π(λ)): 0.1 cm²" in text
     assert "NN baseline (training shape of the nearest spectrum), same metric: 0.75 cm²" in text
+
+
+def test_summary_prints_the_table1_baselines_and_the_ridge_verdict():
+    from types import SimpleNamespace
+
+    from pytorch_lightning.utilities.parsing import AttributeDict
+
+    from spec2shape.evaluation.summary import test_summary
+
+    model = SimpleNamespace(hparams=AttributeDict(recon="mse"))
+    dm = SimpleNamespace(length_unit="cm")
+    metrics = {
+        "test/sfs_error": 0.1,
+        "test/sfs_table/full/model": 0.1,
+        "test/sfs_table/full/nn_spectrum": 0.3,
+        "test/sfs_table/full/ridge": 0.08,
+        "test/sfs_table/full/mean_shape": 0.5,
+    }
+    text = test_summary(metrics, dm, model)
+    assert (
+        "Table 1, full resolution: ours 0.1 cm², NN (spectrum) 0.3 cm², ridge λ → X 0.08 cm², "
+        "mean shape 0.5 cm²" in text
+    )
+    assert "ours does NOT beat the linear map" in text
+    metrics["test/sfs_table/full/ridge"] = 0.2
+    assert "ours beats the linear map" in test_summary(metrics, dm, model)
