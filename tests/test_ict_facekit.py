@@ -20,6 +20,7 @@ from spec2shape.sources.ict_facekit import (
     prepare_ict_face,
     sample_face_factors,
     sample_ood_factors,
+    sample_sequence_factors,
 )
 
 RAW = Path(
@@ -240,3 +241,60 @@ def test_ood_sets_widen_identities_and_use_new_expression_combinations():
     assert ood["identity"].min() == 40 and ood["expression"][~wide].min() >= 12
     # Files made before the options existed keep their provenance parameters.
     assert not any(key.startswith("ood_") for key in ICTFaceConfig().parameters(60))
+
+
+@needs_raw
+def test_full_region_is_the_leading_polygons():
+    """README: the full face area is polygons [0:9229] (quads) over vertices [0:9408]; an
+    outside polygon's triangle that uses only such vertices (21,063) must not be kept."""
+    full = load_face_model(RAW, "full", n_identity_modes=1, expressions=["jawOpen"])
+    assert full.neutral.shape == (9409, 3) and full.faces.shape == (18460, 3)
+    opener = gzip.open if find_obj(RAW, "generic_neutral_mesh").suffix == ".gz" else open
+    with opener(find_obj(RAW, "generic_neutral_mesh"), "rt") as fh:
+        polygons = [
+            [int(tok.split("/")[0]) - 1 for tok in line.split()[1:]]
+            for line in fh
+            if line.startswith("f ")
+        ][:9230]
+    # Triangles 2i, 2i+1 cover polygon i's four vertices, in file order.
+    for i in (0, 1, 4000, 9229):
+        assert set(full.faces[2 * i]) | set(full.faces[2 * i + 1]) == set(polygons[i])
+    check_manifold(full.faces)
+    assert connected_components(full.faces, 9409)[0] == 1
+
+
+def test_sequence_protocol_is_comas():
+    cfg = ICTFaceConfig(protocol="sequences", n_identity_modes=4)
+    names = [f"e{i}" for i in range(20)]
+    fac = sample_sequence_factors(cfg, 4, names)
+    split, ident = fac["split"], fac["identity"]
+    # 11 training identities × 12 sequences × 14 frames; val / test: one identity, 100 frames.
+    assert (split == "train").sum() == 11 * 12 * 14 == 1848
+    assert (split == "val").sum() == (split == "test").sum() == 100
+    assert cfg.n_identities == 13
+    assert np.unique(ident[split == "test"]).tolist() == [12]
+    assert not set(ident[split == "test"]) & set(ident[split == "train"])
+    # Every training identity performs all 12 expressions at intensities 1/14 .. 14/14.
+    for s in range(11):
+        rows = ident == s
+        assert sorted(set(fac["expression"][rows])) == list(range(12))
+        first = rows & (fac["expression"] == 0)
+        np.testing.assert_allclose(fac["intensity"][first], np.arange(1, 15) / 14)
+    # A frame is the identity's own extreme expression scaled by the intensity: the weights
+    # of one sequence are proportional, their support is the prototype's.
+    seq = (ident == 3) & (fac["expression"] == 5)
+    w = fac["expression_weights"][seq]
+    extreme = w[-1]
+    np.testing.assert_allclose(w, fac["intensity"][seq][:, None] * extreme, rtol=1e-12)
+    proto = fac["prototypes"][5]
+    assert (np.flatnonzero(extreme) == np.flatnonzero(proto)).all()
+    ratio = extreme[proto > 0] / proto[proto > 0]  # the identity's U(0.7, 1) variation
+    assert ((ratio >= 0.7 - 1e-12) & (ratio <= 1.0)).all()
+    # Identity weights are constant within an identity and differ between identities.
+    assert np.ptp(fac["identity_weights"][ident == 3], axis=0).max() == 0
+    assert not np.allclose(fac["identity_weights"][ident == 3][0], fac["identity_weights"][0])
+    # The sequence options stay out of the random protocol's provenance (older files match).
+    assert "protocol" not in ICTFaceConfig().parameters(60)
+    assert cfg.parameters(60)["identities_per_split"] == [11, 1, 1]
+    with pytest.raises(ValueError, match="not defined for protocol='sequences'"):
+        ICTFaceConfig(protocol="sequences", ood_identities=2)
