@@ -59,7 +59,12 @@ def test_experiment_composes_with_paper_hyperparameters(experiment):
     cfg = compose_train(f"experiment={experiment}")
     assert cfg.task_name == experiment
     assert cfg.model.optimizer.lr == 1e-4 and cfg.data.batch_size == 16
-    assert cfg.model.alpha == 1e-4 and cfg.model.k == 30 and cfg.model.latent_dim == 30
+    assert cfg.model.k == 30 and cfg.model.latent_dim == 30
+    if experiment.startswith("ict_coma"):
+        # α rescaled to COMA's balance of the terms (n and λ scale; conf/experiment/ict_coma_mesh)
+        assert 0 < cfg.model.alpha < 1e-4
+    else:
+        assert cfg.model.alpha == 1e-4
     assert cfg.trainer.max_epochs >= 1
     pointnet = experiment.endswith("pointnet")
     assert cfg.model.recon == ("chamfer" if pointnet else "mse")
@@ -122,3 +127,9 @@ def test_experiment_fast_dev_run(experiment, tiny, tmp_path):  # noqa: F811
     cfg = tiny_cfg(tiny, tmp_path, f"experiment={experiment}")
     assert cfg.model.k == 4  # tiny_cfg's k=4 override wins over the experiment's 30
     _fast_dev_run(cfg)
+
+
+@pytest.mark.parametrize("preset", ["mesh_mlp_authors", "pointnet_authors"])
+def test_authors_preset_fast_dev_run(preset, tiny, tmp_path):  # noqa: F811
+    over = ["data.mode=points", "data.n_points=0.5"] if preset.startswith("pointnet") else []
+    _fast_dev_run(tiny_cfg(tiny, tmp_path, f"model={preset}", *over))
