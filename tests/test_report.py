@@ -237,3 +237,15 @@ def test_table1_and_table2_carry_the_ridge_and_mean_shape_rows(tmp_path):
     assert rows["Training mean shape (n=2)"]["res200"][0] == pytest.approx(9e-5)
     _, rows2 = table2(results)
     assert rows2["Ridge λ → X, k=30 (n=2)"]["res500"][0] == pytest.approx(5e-5)
+
+
+def test_variant_labels_of_the_authors_preset_and_detach():
+    from spec2shape.evaluation.report import _variant
+
+    authors = {"standardize_spectrum": False, "shape_normalization": "unit",
+               "pi": {"bn_momentum": 0.01}}  # fmt: skip
+    assert _variant(authors) == "authors' parametrisation"
+    assert _variant({"standardize_spectrum": False}) == "raw ρ output"
+    assert _variant({"shape_normalization": "vertex", "detach_latent": True}) == (
+        "ρ, π detached from E"
+    )

@@ -307,8 +307,23 @@ def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> 
 def _variant(model_cfg: dict) -> str:
     """Label of the options that differ from the reproduction defaults ("" = defaults)."""
     parts = []
-    if model_cfg.get("standardize_spectrum") is False:
-        parts.append("raw ρ output")
+    raw_rho = model_cfg.get("standardize_spectrum") is False
+    raw_x = model_cfg.get("shape_normalization") == "unit"
+    keras_bn = (model_cfg.get("pi") or {}).get("bn_momentum") == 0.01
+    if raw_rho and raw_x and keras_bn:
+        parts.append("authors' parametrisation")  # model=mesh_mlp_authors / pointnet_authors
+    else:
+        parts += [
+            label
+            for flag, label in (
+                (raw_rho, "raw ρ output"),
+                (raw_x, "raw metres into E"),
+                (keras_bn, "Keras batch norm"),
+            )
+            if flag
+        ]
+    if model_cfg.get("detach_latent"):
+        parts.append("ρ, π detached from E")
     if model_cfg.get("loss_reduction") == "mean":
         parts.append("mean reduction")
     if model_cfg.get("objective_unit", "m") is None:
