@@ -365,3 +365,32 @@ def test_eval_rejects_missing_checkpoint(tmp_path):
     ecfg = _compose("eval", [f"ckpt_path={tmp_path}/nope.ckpt", f"paths.output_dir={tmp_path}"])
     with pytest.raises(FileNotFoundError, match="nope.ckpt' does not exist; pass ckpt_path="):
         evaluate(ecfg)
+
+
+def test_points_table_baselines_use_independent_clouds_and_print_the_floor(sphere_file, tmp_path):
+    """Points mode: NN / mean shape / floor clouds are an independent vertex subset; the
+    floor is the Chamfer error of the test shape itself through that other subset."""
+    from scipy.spatial import cKDTree
+
+    table = ShapeFromSpectrumTable(n_meshes=0)
+    dm = SpectralDataModule(
+        sphere_file, k=K, batch_size=2, mode="points", points_from="vertices", n_points=0.3
+    )
+    _trainer(tmp_path, [table]).test(SphereOracle(), datamodule=dm)
+    ico = trimesh.creation.icosphere(subdivisions=3).vertices
+    test_idx = dm._datasets["test"].fixed
+    other = table._cloud_index
+    assert len(other) == len(test_idx) and not np.array_equal(other, test_idx)
+
+    def chamfer(a, b):  # squared nearest-neighbour distances, both directions (scipy)
+        return (cKDTree(b).query(a)[0] ** 2).mean() + (cKDTree(a).query(b)[0] ** 2).mean()
+
+    floor = np.mean([chamfer(s * ico[test_idx], s * ico[other]) for s in TEST])
+    assert table.results["sampling_floor"]["full"] == pytest.approx(floor, rel=1e-5)
+    assert table.results["sampling_floor"]["res42"] == pytest.approx(floor, rel=1e-5)
+    assert floor > 0
+    # NN picks radius 1.5 for 1.2 and 2.0 for 1.9, answered through the other subset.
+    nn = np.mean([chamfer(r * ico[other], s * ico[test_idx]) for r, s in ((1.5, 1.2), (2.0, 1.9))])
+    assert table.results["nn_spectrum"]["full"] == pytest.approx(nn, rel=1e-5)
+    mean = np.mean([chamfer(1.5 * ico[other], s * ico[test_idx]) for s in TEST])
+    assert table.results["mean_shape"]["full"] == pytest.approx(mean, rel=1e-5)

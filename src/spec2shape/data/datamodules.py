@@ -263,6 +263,14 @@ class SpectralDataModule(pl.LightningDataModule):
         """(N_split, k) float64 λ1..λk of split ``name``'s shapes."""
         return self._evals64[self.split_indices(name)]
 
+    def file_vertices(self, rows) -> np.ndarray | None:
+        """(len(rows), n, d) float32 mesh vertices of file ``rows`` (any mode), or None when
+        the shapes do not share one connectivity."""
+        self._require_setup()
+        if not isinstance(self._vertices, np.ndarray):
+            return None
+        return self._vertices[np.asarray(rows, dtype=np.int64)]
+
     def split_shapes(self, name: str) -> np.ndarray:
         """Split ``name``'s shapes as the model sees them (see :meth:`train_shapes`)."""
         rows = self.split_indices(name)

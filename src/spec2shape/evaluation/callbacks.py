@@ -56,8 +56,10 @@ __all__ = ["ShapeFromSpectrumTable", "SpectrumEstimationCurves", "Reconstruction
 log = logging.getLogger(__name__)
 
 FULL = "full"
-# Rows of ShapeFromSpectrumTable: the model and its baselines.
-BASELINE_ROWS = ("model", "nn_spectrum", "ridge", "mean_shape")
+# Rows of ShapeFromSpectrumTable: the model and its baselines (sampling_floor: points mode).
+BASELINE_ROWS = ("model", "nn_spectrum", "ridge", "mean_shape", "sampling_floor")
+# Seed (with the datamodule's) of the baselines' independent vertex clouds in points mode.
+INDEPENDENT_CLOUD_SEED = 20
 
 
 def _datamodule(trainer: pl.Trainer, who: str):
@@ -119,7 +121,13 @@ class ShapeFromSpectrumTable(pl.Callback):
     spectrum is nearest to λ, Euclidean), ``ridge`` (ridge regression λ → X fitted on the
     training split, weight chosen on the validation split:
     :func:`~spec2shape.evaluation.baselines.select_ridge`; absent without a val split),
-    ``mean_shape`` (the training mean shape) and one row per entry of ``extra_results``. Columns:
+    ``mean_shape`` (the training mean shape), in points mode ``sampling_floor`` (each test
+    shape answered by itself, seen through another vertex cloud: the Chamfer error of a
+    perfect shape) and one row per entry of ``extra_results``. In points mode with meshes
+    in vertex correspondence the baselines answer with clouds drawn independently of the
+    test clouds (one fixed vertex subset of the same size, seed ``INDEPENDENT_CLOUD_SEED``
+    and the datamodule's): answering with the test clouds' own subset would score them
+    below the sampling floor the decoder cannot escape. Columns:
     ``full`` (test split, input = its own spectrum) and every variant of the datamodule
     (input = the variant's spectrum, target = full-resolution test shape ``source_index``).
 
@@ -184,10 +192,16 @@ class ShapeFromSpectrumTable(pl.Callback):
         self._columns = resolution_columns(self._variants)
         device = pl_module.device
         self._train_evals = torch.as_tensor(dm.train_evals(), dtype=torch.float64)
-        self._train_shapes = torch.as_tensor(dm.train_shapes())
+        self._cloud_index = self._independent_subset(dm) if self._points else None
+        self._train_shapes = torch.as_tensor(self._shapes_of(dm, "train"))
         self._mean_shape = self._train_shapes.double().mean(dim=0)
-        self._ridge = self._fit_ridge(dm)
-        self._rows = tuple(r for r in BASELINE_ROWS if r != "ridge" or self._ridge is not None)
+        self._ridge = self._fit_ridge(dm, self._shapes_of)
+        self._rows = tuple(
+            r
+            for r in BASELINE_ROWS
+            if (r != "ridge" or self._ridge is not None)
+            and (r != "sampling_floor" or self._cloud_index is not None)
+        )
         self._metrics = {
             (col, row): self._metric_class().to(device)
             for col in self._columns
@@ -201,17 +215,39 @@ class ShapeFromSpectrumTable(pl.Callback):
         self._examples: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
 
     @staticmethod
-    def _fit_ridge(dm):
+    def _independent_subset(dm) -> np.ndarray | None:
+        """Points mode: vertex indices of the baselines' clouds, drawn independently of the
+        test clouds (same size), or None when the file's shapes share no vertex order."""
+        probe = dm.file_vertices([0]) if hasattr(dm, "file_vertices") else None
+        if probe is None or dm.n_points is None or dm.n_points > probe.shape[1]:
+            return None
+        rng = np.random.default_rng((INDEPENDENT_CLOUD_SEED, int(getattr(dm, "seed", 0))))
+        return np.sort(rng.choice(probe.shape[1], int(dm.n_points), replace=False))
+
+    def _shapes_of(self, dm, split: str) -> np.ndarray:
+        """A split's shapes as the baselines answer with them: the model's inputs (mesh
+        mode), or each mesh's independently drawn vertex cloud (points mode)."""
+        if self._cloud_index is None:
+            return dm.split_shapes(split)
+        return dm.file_vertices(dm.split_indices(split))[:, self._cloud_index]
+
+    def _floor(self, rows) -> torch.Tensor:
+        """The sampling floor's "prediction" of file ``rows``: the test shape itself, seen
+        through the independent vertex cloud."""
+        return torch.as_tensor(self._dm.file_vertices(rows)[:, self._cloud_index])
+
+    @staticmethod
+    def _fit_ridge(dm, shapes_of):
         """Ridge λ → X on the training split, weight chosen on the validation split (None
         without a non-empty validation split)."""
         try:
-            val_evals, val_shapes = dm.split_evals("val"), dm.split_shapes("val")
+            val_evals, val_shapes = dm.split_evals("val"), shapes_of(dm, "val")
         except (AttributeError, ValueError):
             val_evals = val_shapes = None
         if val_evals is None or len(val_evals) == 0:
             log.warning("ShapeFromSpectrumTable: no validation split, so no ridge baseline row.")
             return None
-        return select_ridge(dm.train_evals(), dm.train_shapes(), val_evals, val_shapes)
+        return select_ridge(dm.train_evals(), shapes_of(dm, "train"), val_evals, val_shapes)
 
     def _predict(self, pl_module, evals: torch.Tensor) -> dict[str, torch.Tensor]:
         """Row → predictions for a block of spectra, on the module's device."""
@@ -224,7 +260,7 @@ class ShapeFromSpectrumTable(pl.Callback):
             "nn_spectrum": self._train_shapes[nearest_neighbor_spectrum(self._train_evals, q)].to(
                 **like
             ),
-            "mean_shape": self._mean_shape.to(**like).expand_as(ours),
+            "mean_shape": self._mean_shape.to(**like).expand(len(q), *self._mean_shape.shape),
         }
         if self._ridge is not None:
             out["ridge"] = torch.as_tensor(self._ridge.predict(q.double())).to(**like)
@@ -233,6 +269,8 @@ class ShapeFromSpectrumTable(pl.Callback):
     def on_test_batch_end(self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0):
         x = batch[_shape_key(batch)]
         preds = self._predict(pl_module, batch["evals"])
+        if "sampling_floor" in self._rows:
+            preds["sampling_floor"] = self._floor(batch["index"].cpu().numpy()).to(x)
         for row in self._rows:
             self._metrics[FULL, row].update(preds[row], x)
         for j, row in enumerate(batch["index"].tolist()):
@@ -262,7 +300,10 @@ class ShapeFromSpectrumTable(pl.Callback):
                 self._predict(pl_module, evals[i : i + self.chunk_size])
                 for i in range(0, len(rows), self.chunk_size)
             ]
-            preds = {row: torch.cat([b[row] for b in blocks]) for row in self._rows}
+            preds = {row: torch.cat([b[row] for b in blocks]) for row in blocks[0]}
+            if "sampling_floor" in self._rows:
+                floor = self._floor(variant.source_index[rows])
+                preds["sampling_floor"] = floor.to(preds["model"])
             ours_t, nn_t = preds["model"], preds["nn_spectrum"]
             target = target.to(ours_t.device)
             for row in self._rows:
@@ -321,6 +362,7 @@ class ShapeFromSpectrumTable(pl.Callback):
             "nn_spectrum": "NN (spectrum)",
             "ridge": "ridge regression λ → X",
             "mean_shape": "training mean shape",
+            "sampling_floor": "sampling floor (same shape, independent cloud)",
         }
         csv_path = out / RESULTS_CSV
         write_table(csv_path, self._columns, results)
