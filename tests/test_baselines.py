@@ -101,8 +101,8 @@ def test_ridge_validation_picks_the_right_weight():
     chosen = select_ridge(lam, noisy, val_lam, (val_lam @ truth).reshape(10, 4, 3), grid)
     by_hand = {
         g: float(
-            (((fit_ridge(lam, noisy, 30 * g).predict(val_lam) - (val_lam @ truth).reshape(10, 4, 3))
-              ** 2).sum(-1).mean(-1).mean())
+            ((fit_ridge(lam, noisy, 30 * g).predict(val_lam) - (val_lam @ truth).reshape(10, 4, 3))
+              ** 2).sum(-1).mean(-1).mean()
         )
         for g in grid
     }  # fmt: skip

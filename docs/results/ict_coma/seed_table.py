@@ -85,9 +85,7 @@ def main(argv: list[str]) -> int:
             v = np.array([r.get(c, np.nan) for _, r in items])
             std = f" ± {np.std(v, ddof=1):.2f}" if len(v) > 1 else ""
             cells.append(f"{np.mean(v):.2f}{std}")
-        signs = ", ".join(
-            f"s{s}: {r['model'] - r['ridge']:+.2f}" for s, r in items if "ridge" in r
-        )
+        signs = ", ".join(f"s{s}: {r['model'] - r['ridge']:+.2f}" for s, r in items if "ridge" in r)
         print(f"| {name} | {len(items)} | " + " | ".join(cells) + f" | {signs} |")
     return 0
 

@@ -135,8 +135,7 @@ class ICTFaceConfig:
                 )
             if not 0 <= self.subject_variation < 1:
                 raise ValueError(
-                    f"ict_face: subject_variation must lie in [0, 1), got "
-                    f"{self.subject_variation}."
+                    f"ict_face: subject_variation must lie in [0, 1), got {self.subject_variation}."
                 )
             if self.has_ood:
                 raise ValueError(
