@@ -41,10 +41,8 @@ Spectrum and shape standardisation (reparametrisations; the loss stays the one a
 ``standardize_spectrum=False`` is the authors' raw output). ``E`` encodes
 ``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)`` (``offset``: training
 mean shape, ``"vertex"``, or mean point, ``"global"``; ``scale``: RMS deviation from it), so
-the first tanh layer does not saturate for data in centimetres. ``"unit"`` is the authors'
-parametrisation: no statistics, E sees the coordinates in ``objective_unit`` (metres) and D
-outputs them (offset 0, scale = data units per objective unit); ``"none"``: the data's own
-coordinates.
+the first tanh layer does not saturate for data in centimetres. ``"unit"`` (the authors'):
+E sees raw coordinates in ``objective_unit`` (metres), D outputs them; ``"none"``: data units.
 """
 
 from __future__ import annotations

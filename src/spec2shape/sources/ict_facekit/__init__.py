@@ -13,11 +13,9 @@ every shape is
     x = x̄ + s_id Σ_k α_k I_k + Σ_j β_j E_j,     α_k ~ N(0, 1),  β_j ∈ [0, 1] sparse,
 
 restricted to a face region (README "Face Area Details": narrow face vertices [0:6705] /
-polygons [0:6559], or full face [0:9408] / [0:9229]). The region's polygons are the file's first
-ones and use only region vertices; the region is cut as the leading run of triangles inside
-the vertex range (checked on the upstream files: for the narrow region no outside triangle
-uses only region vertices; for the full region one does, triangle 21,063, which a plain
-vertex-range cut would wrongly keep).
+polygons [0:6559], or full face [0:9408] / [0:9229]). The region is the leading run of
+triangles inside the vertex range (the region's polygons come first; a plain vertex-range cut
+would keep one outside triangle of the full region, 21,063).
 
 COMA-like protocol. ``n_identities`` random identities; a fixed set of ``n_expression_types``
 expression prototypes (type 0 is neutral; the others activate 1..``max_active`` random
@@ -25,12 +23,7 @@ blendshapes with weights in [0.5, 1]); each identity shows ``expressions_per_ide
 distinct prototypes at a random intensity in [0.3, 1]. Identities are split 80/10/10, so
 test identities are never seen in training ("unseen subject").
 
-COMA's own protocol (``protocol="sequences"``, the ``ict_coma`` benchmark): every identity
-performs the same ``n_expression_types`` extreme expressions (its own variation of each) as
-sequences of ``frames_per_sequence`` frames from onset to extreme, as COMA's 12 expression
-sequences per subject; identities are split by count (COMA: 11 training subjects, one test
-subject; here one more for validation), and the validation / test subjects are sub-sampled
-to ``eval_shapes`` frames.
+``protocol="sequences"``: COMA's own protocol (:func:`sample_sequence_factors`, ``ict_coma``).
 
 Resolution. ``template_vertices`` decimates the neutral region once (quadric decimation);
 every mode is carried over by the fixed barycentric coordinates of the decimated vertices
