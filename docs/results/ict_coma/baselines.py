@@ -1,0 +1,61 @@
+"""The training-free baselines of docs/results/ict_coma/README.md for k = 15 / 30 / 60.
+
+    python docs/results/ict_coma/baselines.py /work/data/ict_coma.h5
+
+NN by spectrum, ridge regression λ → X (fit on train, weight chosen on val) and the training
+mean shape, on the test split at full resolution and on every resolution variant (input:
+the variant's spectrum; target: the full-resolution test shape), with the metric of Table 1
+(mean squared vertex distance, ×1e-5 m²). The same functions as the ShapeFromSpectrumTable
+callback (spec2shape.evaluation.baselines), so the k = 30 rows equal every run's table.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from spec2shape.data.datamodules import SpectralDataModule
+from spec2shape.data.schema import length_unit_metres
+from spec2shape.evaluation.baselines import nearest_neighbor_spectrum, select_ridge
+from spec2shape.evaluation.report import resolution_columns
+
+
+def _err(pred: np.ndarray, target: np.ndarray) -> float:
+    return float(((pred - target) ** 2).sum(-1).mean(-1).mean())
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 1:
+        print(__doc__)
+        return 2
+    for k in (15, 30, 60):
+        dm = SpectralDataModule(argv[0], k=k)
+        dm.setup("fit")
+        scale = length_unit_metres(dm.length_unit) ** 2 / 1e-5  # data unit² → ×1e-5 m²
+        train_x = dm.train_shapes().astype(np.float64)
+        train_l = dm.train_evals()
+        ridge = select_ridge(train_l, train_x, dm.split_evals("val"), dm.split_shapes("val"))
+        test_rows = dm.split_indices("test")
+        target = dict(zip(test_rows.tolist(), dm.split_shapes("test").astype(np.float64)))
+        inputs = {"full": (dm.split_evals("test"), test_rows)}
+        for name, v in dm.variants.items():
+            inputs[name] = (np.asarray(v.evals, np.float64), np.asarray(v.source_index))
+        cols = resolution_columns(dm.variants)
+        rows: dict[str, list[float]] = {"NN (spectrum)": [], "ridge λ → X": [], "mean shape": []}
+        for col in cols:
+            lam, src = inputs[col]
+            y = np.stack([target[int(r)] for r in src])
+            rows["NN (spectrum)"].append(_err(train_x[nearest_neighbor_spectrum(train_l, lam)], y))
+            rows["ridge λ → X"].append(_err(ridge.predict(lam), y))
+            rows["mean shape"].append(_err(np.broadcast_to(train_x.mean(0), y.shape), y))
+        print(f"\nk = {k}: ridge weight {ridge.weight:.3g} = N · {ridge.weight / len(train_l):.3g}")
+        print("| method | " + " | ".join(cols) + " |")
+        print("|---|" + "---:|" * len(cols))
+        for name, values in rows.items():
+            print(f"| {name} | " + " | ".join(f"{v * scale:.2f}" for v in values) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
