@@ -37,7 +37,8 @@ def main(argv: list[str]) -> int:
         train_l = dm.train_evals()
         ridge = select_ridge(train_l, train_x, dm.split_evals("val"), dm.split_shapes("val"))
         test_rows = dm.split_indices("test")
-        target = dict(zip(test_rows.tolist(), dm.split_shapes("test").astype(np.float64)))
+        shapes = dm.split_shapes("test").astype(np.float64)
+        target = dict(zip(test_rows.tolist(), shapes, strict=True))
         inputs = {"full": (dm.split_evals("test"), test_rows)}
         for name, v in dm.variants.items():
             inputs[name] = (np.asarray(v.evals, np.float64), np.asarray(v.source_index))
