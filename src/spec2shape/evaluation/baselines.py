@@ -25,9 +25,6 @@ import torch
 
 from spec2shape.errors import InputError
 
-<<<<<<< HEAD
-__all__ = ["nearest_neighbor_indices", "nearest_neighbor_spectrum", "nearest_neighbor_latent"]
-=======
 __all__ = [
     "nearest_neighbor_indices",
     "nearest_neighbor_spectrum",
@@ -39,7 +36,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
->>>>>>> main
 
 # Query rows per cdist call: 4096 × N float64 distances, e.g. 4096 × 20k = 640 MB at worst.
 _CHUNK = 4096

@@ -18,15 +18,11 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
-<<<<<<< HEAD
 from spec2shape.errors import InputError
-from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
-=======
 from spec2shape.evaluation.baselines import (
     nearest_neighbor_spectrum,
     select_ridge,
 )
->>>>>>> main
 from spec2shape.evaluation.metrics import (
     ChamferShapeError,
     ShapeFromSpectrumError,
