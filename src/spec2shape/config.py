@@ -71,6 +71,7 @@ def check_int(
     fix : str
         Appended to the message (what to pass instead).
     """
+    fix = fix[:1].upper() + fix[1:]
     number = None
     if not isinstance(value, bool):
         try:

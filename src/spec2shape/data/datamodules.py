@@ -132,6 +132,8 @@ class SpectralDataModule(pl.LightningDataModule):
         that was interrupted) is handed to ``prepare`` again, which resumes it (the
         ``prepare_*`` functions keep an existing file and compute only the missing rows).
         """
+        if self.path.is_dir():
+            raise InputError(f"data.path={self.path} is a directory; pass the dataset .h5 file.")
         if self.path.is_file():
             if self.prepare is None:
                 return
