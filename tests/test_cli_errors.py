@@ -441,6 +441,53 @@ def test_sigterm_saves_a_checkpoint_and_resume_continues_the_same_run(fx, tmp_pa
     assert resumed["epoch"] == target - 1
 
 
+# -- one loader: apply and the explorer agree ---------------------------------------------------
+PARITY = {  # file -> accepted?
+    "sphere.obj": True, "cloud.npy": True, "cloud.xyz": True, "good.npy": True,
+    "good.txt": True, "two.obj": True, "seam.obj": True, "far.npy": True,
+    "sphere.weird": False, "adir": False, "empty.obj": False, "nan.obj": False,
+    "nonmanifold.obj": False, "badidx.obj": False, "missing.obj": False, "desc.npy": False,
+    "short.npy": False, "neg.npy": False, "bad.txt": False, "matrix.npy": False,
+}  # fmt: skip
+
+
+def test_apply_and_the_explorer_accept_and_refuse_the_same_files(fx, tmp_path, caplog):
+    import logging
+
+    from spec2shape.apps.drivers.common import Context
+    from spec2shape.apps.outputs import Outputs
+    from spec2shape.errors import Spec2ShapeError
+    from spec2shape.explorer.session import ExplorerSession
+    from spec2shape.runs.checkpoints import load_trained
+    from spec2shape.runs.inputs import RunData
+
+    run = load_trained(fx["ckpt"])
+    ctx = Context(run, RunData.of_run(run), Outputs(tmp_path))  # what src/apply.py uses
+    session = ExplorerSession.from_run(run)
+
+    def outcome(load):
+        caplog.clear()
+        try:
+            result = ("accepted", np.asarray(load()).round(10).tolist())
+        except Spec2ShapeError as err:
+            result = (type(err).__name__, str(err))
+        warned = [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
+        return result, warned
+
+    with caplog.at_level(logging.WARNING):
+        for name, accepted in PARITY.items():
+            path = str(fx["d"] / name)
+            by_apply = outcome(lambda path=path: ctx.spectrum(path).evals)
+            by_explorer = outcome(lambda path=path: session.load_file(path).evals)
+            assert by_apply == by_explorer, name
+            assert (by_apply[0][0] == "accepted") == accepted, (name, by_apply)
+            if name in ("two.obj", "seam.obj", "far.npy"):  # dropped pieces / out of range
+                assert by_apply[1], name
+    # The seam is reported with its count and the weld before the piece is dropped.
+    seam = outcome(lambda: ctx.spectrum(str(fx["d"] / "seam.obj")).evals)[1]
+    assert any("vertices lie exactly on another vertex" in w and "--weld" in w for w in seam)
+
+
 # -- the forking helper -------------------------------------------------------------------------
 def _run_forked(script: str, argv: list[str], stdout: Path, stderr: Path) -> int:
     """Run ``python <script> <argv>`` in a forked child; its exit status."""

@@ -56,8 +56,9 @@ def compute_file_spectrum(
         vertices, faces, _ = clean_mesh(vertices, faces, source=str(path))
     try:
         evals = mesh_spectrum(
-            vertices, faces, k=k, order=order, normalize=normalize, component=component
-        )
+            vertices, faces, k=k, order=order, normalize=normalize, component=component,
+            source=str(path),
+        )  # fmt: skip
     except DisconnectedMeshError as err:
         fix = "pass --weld (merge them) and/or " if err.n_coincident else "pass "
         seam = (
@@ -71,8 +72,6 @@ def compute_file_spectrum(
             f"starts with {err.n_components} zero eigenvalues{seam}; {fix}--component largest "
             "to keep the largest piece."
         ) from err
-    except InputError as err:
-        raise InputError(f"{path}: {str(err).removeprefix('mesh_spectrum: ')}") from err
     target = Path(out_dir) if out_dir else path.parent
     target.mkdir(parents=True, exist_ok=True)
     return [write_eigenvalues(target / f"{_stem(path)}.evals.{fmt}", evals) for fmt in formats]

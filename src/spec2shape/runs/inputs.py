@@ -425,8 +425,9 @@ def load_spectrum(
     elif ext in MESH_FORMATS and not _ply_without_faces(path, ext):
         vertices, faces = load_mesh(path)
         evals = mesh_spectrum(
-            vertices, faces, k=k, order=order, normalize=normalize, component=COMPONENT_POLICY
-        )
+            vertices, faces, k=k, order=order, normalize=normalize, component=COMPONENT_POLICY,
+            source=str(path),
+        )  # fmt: skip
         log.info("%s: %d vertices, λ1..λ%d computed (order %d)", path, len(vertices), k, order)
         s = Spectrum(evals, path.name, vertices, faces)
     else:

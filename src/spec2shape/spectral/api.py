@@ -41,6 +41,7 @@ def mesh_spectrum(
     return_vectors: bool = False,
     normalize: str = "none",
     component: str = "error",
+    source: str = "mesh_spectrum",
 ):
     """First ``k`` non-zero Laplace–Beltrami eigenvalues of a triangle mesh.
 
@@ -71,7 +72,11 @@ def mesh_spectrum(
         area deficit of flat triangles on curved surfaces.
     component : {"error", "largest"}
         A mesh with more than one connected component has one zero eigenvalue per
-        component; ``"error"`` raises, ``"largest"`` keeps the component with most vertices.
+        component; ``"error"`` raises, ``"largest"`` keeps the component with most vertices
+        (logged as a warning, with the count of coincident vertices when a duplicated seam
+        may have split the surface).
+    source : str
+        The mesh's name (its file) in error messages and warnings.
 
     Returns
     -------
@@ -98,8 +103,8 @@ def mesh_spectrum(
         raise InputError(f"component must be one of {COMPONENT_POLICIES}, got {component!r}.")
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise InputError(f"k must be a positive integer, got {k!r}.")
-    v, f = validate_mesh(vertices, faces, source="mesh_spectrum")
-    check_manifold(f, source="mesh_spectrum")
+    v, f = validate_mesh(vertices, faces, source=source)
+    check_manifold(f, source=source)
     n_in = v.shape[0]
 
     if component == "largest":
@@ -109,8 +114,8 @@ def mesh_spectrum(
         if kept.size < n_in:
             # Dropping pieces changes the spectrum: never silently (a split seam is welded).
             logger.warning(
-                "mesh_spectrum: the mesh has %d connected components; kept the largest, %d of "
-                "%d vertices.%s",
+                "%s: the mesh has %d connected components; kept the largest, %d of %d vertices.%s",
+                source,
                 n_comp,
                 kept.size,
                 n_in,
@@ -120,7 +125,7 @@ def mesh_spectrum(
         unused = np.setdiff1d(np.arange(n_in), f.ravel())
         if unused.size:
             raise InputError(
-                f"mesh_spectrum: {unused.size} vertices are used by no face, indices "
+                f"{source}: {unused.size} vertices are used by no face, indices "
                 f"{_list(unused)}; remove them (geometry.io.clean_mesh; src/spectrum.py --weld) or "
                 "pass component='largest' (src/spectrum.py --component largest)."
             )
@@ -128,7 +133,7 @@ def mesh_spectrum(
         if n_comp > 1:
             n_coincident = coincident_vertices(v)
             raise DisconnectedMeshError(
-                f"mesh_spectrum: the mesh has {n_comp} connected components, so its spectrum "
+                f"{source}: the mesh has {n_comp} connected components, so its spectrum "
                 f"starts with {n_comp} zero eigenvalues.{seam_note(n_coincident)} Otherwise "
                 "pass component='largest' to keep the largest one, or compute each component "
                 "separately.",
@@ -141,7 +146,7 @@ def mesh_spectrum(
     n_dofs = K.shape[0]
     if k + 1 > n_dofs:
         raise InputError(
-            f"mesh_spectrum: k={k} is too large: the P{order} discretisation of this mesh has "
+            f"{source}: k={k} is too large: the P{order} discretisation of this mesh has "
             f"{n_dofs} degrees of freedom, so at most k={n_dofs - 1} non-zero eigenvalues; "
             "lower k, raise order or use a finer mesh."
         )

@@ -55,6 +55,7 @@ class Context:
                 order=self.data.order,
                 normalize=self.data.normalize,
                 component=COMPONENT_POLICY,
+                source=f"{spec} decimated to {len(v)} vertices",
             )
             s = Spectrum(evals, f"{s.name} decimated to {len(v)} vertices", v, f, s.row)
         return s
