@@ -1,3 +1,4 @@
+# ruff: noqa: E501  (the case tables read best one case per line)
 """Bad inputs to every entry script: one message, a non-zero exit, no traceback (issue 23).
 
 Each case runs an entry script (``src/*.py``, ``data_prep/*.py``) as ``__main__`` in its own
@@ -251,7 +252,7 @@ CASES = [
     ("synthetic-no-out", "data_prep/synthetic.py", "", 2, "error: the following arguments are required: --out"),
     ("spectra-missing", "data_prep/compute_spectra.py", "{d}/missing.h5", 2, "missing.h5"),
     ("spectra-text", "data_prep/compute_spectra.py", "{d}/text.h5", 2, "text.h5 (6 bytes) cannot be read"),
-    ("mesh-folder-missing", "data_prep/mesh_folder.py", "{d}/nowhere --out {d}/mf.h5", 2, "nowhere"),
+    ("mesh-folder-missing", "data_prep/mesh_folder.py", "{d}/nowhere --out {d}/mf.h5 --length-unit m", 2, "nowhere"),
     ("ict-missing", "data_prep/ict_facekit.py", "--raw-dir {d}/nowhere --out {d}/ict.h5", 2, "nowhere"),
     ("smal-missing", "data_prep/smal.py", "--model {d}/no.pkl --data {d}/no_data.pkl --out {d}/smal.h5", 2, "no.pkl"),
     ("coma-missing", "data_prep/coma.py", "raw {d}/nowhere --out {d}/coma.h5", 2, "nowhere"),
@@ -501,6 +502,8 @@ def _run_forked(script: str, argv: list[str], stdout: Path, stderr: Path) -> int
             os.dup2(err, 2)
             sys.stdout = open(1, "w", buffering=1, closefd=False)  # noqa: SIM115
             sys.stderr = open(2, "w", buffering=1, closefd=False)  # noqa: SIM115
+            if script in HYDRA_SCRIPTS:
+                _as_if_imported_after_logging_setup()
             sys.argv = [script, *argv]
             sys.path[0] = str(Path(script).resolve().parent)
             import runpy
@@ -524,6 +527,22 @@ def _run_forked(script: str, argv: list[str], stdout: Path, stderr: Path) -> int
             os._exit(code)
     _, status = os.waitpid(pid, 0)
     return os.waitstatus_to_exitcode(status)
+
+
+def _as_if_imported_after_logging_setup() -> None:
+    """Undo what importing Lightning did because the root logger had no handler yet.
+
+    A Hydra script imports Lightning inside its task function, after Hydra configured
+    logging (root handlers present), so Lightning's loggers propagate to Hydra's handlers;
+    in this helper Lightning was imported first and gave itself a stderr handler.
+    """
+    import logging
+
+    for name in ("pytorch_lightning", "lightning_fabric"):
+        logger = logging.getLogger(name)
+        for handler in list(logger.handlers):
+            logger.removeHandler(handler)
+        logger.propagate = True
 
 
 def _serve(spec: Path, out: Path) -> None:

@@ -13,4 +13,4 @@ n_points: null
 resample_points: false
 seed: 0
 prepare: null
-prepare_hint: "prepare it with `python data_prep/ict_facekit.py --raw-dir <ICT-FaceKit>/FaceXModel --out ${paths.data_dir}/ict_coma.h5 --protocol sequences --region full --template-vertices 2000 --K 60 --workers 1` (git clone https://github.com/USC-ICT/ICT-FaceKit first)"
+prepare_hint: "prepare it with `python data_prep/ict_facekit.py --raw-dir <ICT-FaceKit>/FaceXModel --out ${.path} --protocol sequences --region full --template-vertices 2000 --K 60 --workers 1` (git clone https://github.com/USC-ICT/ICT-FaceKit first)"

@@ -11,4 +11,4 @@ n_points: null
 resample_points: false
 seed: 0
 prepare: null
-prepare_hint: "prepare it with `python data_prep/mesh_folder.py <folder> --pattern '*.ply' --out ${paths.data_dir}/mesh_folder.h5 [--label subject='REGEX'] --workers 2`"
+prepare_hint: "prepare it with `python data_prep/mesh_folder.py <folder> --pattern '*.ply' --out ${.path} [--label subject='REGEX'] --workers 2`"

@@ -12,4 +12,4 @@ n_points: null
 resample_points: false
 seed: 0
 prepare: null
-prepare_hint: "prepare it with `python data_prep/smal.py --model <SMAL>/smal_CVPR2017.pkl --data <SMAL>/smal_CVPR2017_data.pkl --out ${paths.data_dir}/smal.h5 --workers 2`"
+prepare_hint: "prepare it with `python data_prep/smal.py --model <SMAL>/smal_CVPR2017.pkl --data <SMAL>/smal_CVPR2017_data.pkl --out ${.path} --workers 2`"
