@@ -246,3 +246,18 @@ def test_variant_labels_of_the_authors_preset_and_detach():
     assert _variant({"shape_normalization": "vertex", "detach_latent": True}) == (
         "ρ, π detached from E"
     )
+
+
+def test_no_printed_row_reads_zero_when_rows_differ_in_scale():
+    """Ours ≈ 0.3 m² (synthetic), the paper's ≈ 1e-5 m² (faces): one scale, no 0.00 cells."""
+    from spec2shape.evaluation.report import _all_values
+    from spec2shape.evaluation.tables import choose_scale, format_markdown_table
+
+    rows = {"ours": {"a": (0.329, 0.01)}, "paper [paper, COMA]": {"a": 1.7e-5}}
+    scale = choose_scale(_all_values(rows))
+    table = format_markdown_table(["a"], rows, scale=scale)
+    assert "0.00" not in table
+    cells = [line.split("|")[2].strip() for line in table.splitlines()[2:]]
+    # Read back, each cell is its value times the scale (3 significant digits).
+    assert float(cells[0].split(" ± ")[0]) == pytest.approx(0.329 * scale, rel=1e-2)
+    assert float(cells[1]) == pytest.approx(1.7e-5 * scale, rel=1e-2)

@@ -27,6 +27,7 @@ continues from the saved one. A normal end logs the same two lines.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import shlex
 import signal
@@ -54,7 +55,8 @@ class InterruptCheckpoint(pl.Callback):
 
     Lightning turns SIGTERM into a ``SIGTERMException`` after the running batch and Ctrl-C
     into a ``KeyboardInterrupt``; both reach ``on_exception``. Other exceptions (a diverged
-    loss, a bug) save nothing, so ``last.ckpt`` never holds a broken state.
+    loss, a bug) save nothing, so ``last.ckpt`` never holds a broken state; neither does an
+    interrupted test (the weights under test may be the best, not the last, checkpoint's).
 
     Attributes
     ----------
@@ -78,6 +80,9 @@ class InterruptCheckpoint(pl.Callback):
             self.signal = signal.SIGINT
         else:
             return
+        if trainer.state.fn != "fit":  # testing: last.ckpt already holds the final weights
+            self.path = self.dirpath / "last.ckpt"
+            return
         self.path = self.dirpath / "last.ckpt"
         trainer.save_checkpoint(self.path)
 
@@ -87,6 +92,8 @@ def check_train_config(cfg: DictConfig) -> None:
     check_int(cfg.model.get("k"), "model.k", fix="the number of eigenvalues, e.g. model.k=30.")
     if "batch_size" in cfg.data:
         check_int(cfg.data.batch_size, "data.batch_size", fix="e.g. data.batch_size=16.")
+    if cfg.get("test_ckpt", "last") not in ("last", "best"):
+        raise ConfigError(f"test_ckpt must be 'last' or 'best', got {cfg.test_ckpt!r}.")
     trainer = cfg.trainer
     max_steps = trainer.get("max_steps", -1)
     if max_steps not in (None, -1):
@@ -104,6 +111,25 @@ def check_train_config(cfg: DictConfig) -> None:
             fix="Lightning's -1 (train forever) is refused; give the number of epochs, e.g. "
             "trainer.max_epochs=100.",
         )
+
+
+@contextlib.contextmanager
+def _exit_on_interrupt(trainer: pl.Trainer, interrupt: InterruptCheckpoint):
+    """SIGTERM / SIGINT (saved by ``interrupt``): log the resume command, exit 128 + signal."""
+    try:
+        yield
+    except (SystemExit, KeyboardInterrupt):
+        if interrupt.signal is None:
+            raise
+        log.error(
+            "%s: stopped at epoch %d, global step %d; saved %s\nresume with: %s",
+            interrupt.signal.name,
+            trainer.current_epoch,
+            trainer.global_step,
+            interrupt.path,
+            _resume_command(interrupt.path),
+        )
+        raise SystemExit(128 + int(interrupt.signal)) from None
 
 
 def _resume_command(ckpt: Path) -> str:
@@ -228,20 +254,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
     if cfg.get("train", True):
         if ckpt_path:
             log.info("Resuming from %s", ckpt_path)
-        try:
+        with _exit_on_interrupt(trainer, interrupt):
             trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
-        except (SystemExit, KeyboardInterrupt):
-            if interrupt.signal is None:
-                raise
-            log.error(
-                "%s: stopped at epoch %d, global step %d; saved %s\nresume with: %s",
-                interrupt.signal.name,
-                trainer.current_epoch,
-                trainer.global_step,
-                interrupt.path,
-                _resume_command(interrupt.path),
-            )
-            raise SystemExit(128 + int(interrupt.signal)) from None
         last = ckpt_dir / "last.ckpt"
         if last.is_file():
             log.info("last checkpoint: %s", last)
@@ -253,15 +267,14 @@ def train(cfg: DictConfig) -> dict[str, float]:
         if best:
             log.info("Best-validation checkpoint: %s", best)
         which = cfg.get("test_ckpt", "last")
-        if which not in ("last", "best"):
-            raise InputError(f"test_ckpt must be 'last' or 'best', got {which!r}.")
         if which == "best" and not best:
             log.warning("no best checkpoint: testing the current weights")
         # "last": the weights after the final epoch (fixed-epoch evaluation, the protocol of
         # the paper's tables); "best": the best-validation checkpoint.
         ckpt = best if which == "best" and best else None
         log.info("Testing %s", ckpt or f"the weights after epoch {trainer.current_epoch}")
-        trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
+        with _exit_on_interrupt(trainer, interrupt):
+            trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
         log.info("%s", test_summary(metrics, datamodule, model))
     for tb_dir in tb_dirs:
