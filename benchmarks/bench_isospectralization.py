@@ -303,4 +303,7 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from spec2shape.cli import user_errors
+
+    with user_errors("bench_isospectralization"):  # bad input: one message, exit status 2
+        main()

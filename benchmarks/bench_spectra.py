@@ -214,4 +214,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from spec2shape.cli import user_errors
+
+    with user_errors("bench_spectra"):  # bad input: one message, exit status 2
+        main()

@@ -166,4 +166,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from spec2shape.cli import user_errors
+
+    with user_errors("bench_warm_start"):  # bad input: one message, exit status 2
+        main()
