@@ -256,8 +256,8 @@ def test_no_printed_row_reads_zero_when_rows_differ_in_scale():
     rows = {"ours": {"a": (0.329, 0.01)}, "paper [paper, COMA]": {"a": 1.7e-5}}
     scale = choose_scale(_all_values(rows))
     table = format_markdown_table(["a"], rows, scale=scale)
-    assert "0.00" not in table
     cells = [line.split("|")[2].strip() for line in table.splitlines()[2:]]
+    assert not any(c.split(" ± ")[0] in ("0.00", "-0.00") for c in cells), table
     # Read back, each cell is its value times the scale (3 significant digits).
     assert float(cells[0].split(" ± ")[0]) == pytest.approx(0.329 * scale, rel=1e-2)
     assert float(cells[1]) == pytest.approx(1.7e-5 * scale, rel=1e-2)

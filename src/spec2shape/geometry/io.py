@@ -79,8 +79,13 @@ def check_readable(path, what: str = "file") -> None:
 
 
 def _file_format(path, allowed: tuple[str, ...], what: str, read: bool = True) -> tuple[str, bool]:
-    if read:
-        check_readable(path, what)
+    """The extension (checked against ``allowed``) of a file to read or write.
+
+    A directory is refused as such (not as "format '.'"); a file to read is checked to
+    exist and hold bytes after its extension (:func:`check_readable`).
+    """
+    if os.path.isdir(os.fspath(path)):
+        raise InputError(f"{os.fspath(path)} is a directory; pass a {what} file.")
     ext, gz = _split_name(path)
     if ext not in allowed:
         exts = ", ".join(f".{e}" for e in allowed)
@@ -88,6 +93,8 @@ def _file_format(path, allowed: tuple[str, ...], what: str, read: bool = True) -
             f"{os.fspath(path)}: unsupported {what} format '.{ext}'; use one of {exts} "
             "(optionally followed by .gz)."
         )
+    if read:
+        check_readable(path, what)
     return ext, gz
 
 
