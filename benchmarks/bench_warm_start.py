@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 import scipy.sparse.linalg as sla  # noqa: E402
 import threadpoolctl  # noqa: E402
 
-from spec2shape.spectral import eigs  # noqa: E402
+from spec2shape.spectral import block_krylov, eigs  # noqa: E402
 from spec2shape.spectral.fem import fem_matrices  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -62,13 +62,13 @@ def warm_block(K, M, k, prev):
     sigma = -0.1 / float(M.sum())
     solve = eigs.factorize_spd(K - sigma * M)
     rng = np.random.default_rng(0)
-    first = np.hstack([prev, rng.uniform(-1, 1, (N, eigs.BLOCK_SIZE))])
+    first = np.hstack([prev, rng.uniform(-1, 1, (N, block_krylov.BLOCK_SIZE))])
     block = first.shape[1]
     try:
-        return eigs._block_shift_invert(
-            K, M, k, sigma, solve, rng, eigs.BLOCK_RTOL, block, 4 * block, null, first
+        return block_krylov.block_shift_invert(
+            K, M, k, sigma, solve, rng, block_krylov.BLOCK_RTOL, block, 4 * block, null, first
         )
-    except eigs.BlockNoConvergence as err:  # the cold solver is the fallback
+    except block_krylov.BlockNoConvergence as err:  # the cold solver is the fallback
         print(f"    warm-block: {err}; cold fallback", flush=True)
         return cold(K, M, k, prev)
 

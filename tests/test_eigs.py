@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg
 import trimesh
 
-from spec2shape.spectral import eigs
+from spec2shape.spectral import block_krylov, eigs
 from spec2shape.spectral.eigs import smallest_eigenpairs
 from spec2shape.spectral.fem import fem_matrices
 
@@ -80,7 +80,7 @@ def test_multiplicities_on_symmetric_mesh(symmetric_p1, no_fallback, monkeypatch
     at most 5 copies); a block wider than the largest group finds every copy without the
     deflated pass."""
     K, M, ref = symmetric_p1
-    monkeypatch.setattr(eigs, "BLOCK_SIZE", 6)
+    monkeypatch.setattr(block_krylov, "BLOCK_SIZE", 6)
     groups = np.diff(np.flatnonzero(np.r_[True, np.diff(ref[:36]) > 1e-8 * ref[1:36], True]))
     assert groups.max() > 1  # the reference has repeated eigenvalues
     for seed in range(3):
@@ -92,7 +92,7 @@ def test_deflated_pass_recovers_copies_beyond_block_width(symmetric_p1, no_fallb
     # With blocks of 2, eigenvalues with 3 or more copies lose some; verify="auto" notices
     # the groups of BLOCK_SIZE equal values and completes them.
     K, M, ref = symmetric_p1
-    monkeypatch.setattr(eigs, "BLOCK_SIZE", 2)
+    monkeypatch.setattr(block_krylov, "BLOCK_SIZE", 2)
     partial, _ = smallest_eigenpairs(K, M, 25, method="block", verify=False)
     assert not np.allclose(partial[1:], ref[1:25], rtol=1e-8)
     evals, evecs = smallest_eigenpairs(K, M, 25, method="block")
@@ -101,7 +101,7 @@ def test_deflated_pass_recovers_copies_beyond_block_width(symmetric_p1, no_fallb
 
 def test_thick_restart_and_large_n(symmetric_p1, jittered_p2, no_fallback, monkeypatch):
     K, M, ref = jittered_p2
-    monkeypatch.setattr(eigs, "BLOCK_BASIS_PER_EIGENPAIR", 2)  # forces several restarts
+    monkeypatch.setattr(block_krylov, "BLOCK_BASIS_PER_EIGENPAIR", 2)  # forces several restarts
     evals, evecs = smallest_eigenpairs(K, M, 40, method="block")
     check_pairs(K, M, evals, evecs, ref)
     monkeypatch.undo()
@@ -113,8 +113,8 @@ def test_thick_restart_and_large_n(symmetric_p1, jittered_p2, no_fallback, monke
 
 def test_fallback_to_arpack(jittered_p2, monkeypatch, caplog):
     K, M, ref = jittered_p2
-    monkeypatch.setattr(eigs, "BLOCK_BASIS_PER_EIGENPAIR", 1)
-    monkeypatch.setattr(eigs, "BLOCK_MAX_RESTARTS", 0)
+    monkeypatch.setattr(block_krylov, "BLOCK_BASIS_PER_EIGENPAIR", 1)
+    monkeypatch.setattr(block_krylov, "BLOCK_MAX_RESTARTS", 0)
     with caplog.at_level(logging.WARNING, logger=eigs.__name__):
         evals, evecs = smallest_eigenpairs(K, M, 30, method="block")
     assert (
@@ -164,26 +164,26 @@ def test_skipped_rounds_are_measured(jittered_p3_large, no_fallback, monkeypatch
     the next step measures the skipped block's loss of orthogonality."""
     K, M, ref = jittered_p3_large
     calls = []
-    original = eigs._m_orthonormalize
+    original = block_krylov.m_orthonormalize
 
     def spy(*args, **kwargs):
         out = original(*args, **kwargs)
         calls.append((args[6] if len(args) > 6 else kwargs.get("second", True), out[4]))
         return out
 
-    monkeypatch.setattr(eigs, "_m_orthonormalize", spy)
+    monkeypatch.setattr(block_krylov, "m_orthonormalize", spy)
     evals, evecs = smallest_eigenpairs(K, M, 40, nullspace=np.ones(K.shape[0]))
     check_deflated(K, M, evals, evecs, ref)
     skipped = sum(1 for second, _ in calls if not second)
     omegas = [omega for _, omega in calls if omega is not None]
     assert skipped >= 5 and len(omegas) >= skipped - 1
-    assert max(omegas) <= eigs.SEMI_ORTHOGONALITY
+    assert max(omegas) <= block_krylov.SEMI_ORTHOGONALITY
 
 
 def test_lost_orthogonality_switches_to_full_rounds(jittered_p3_large, monkeypatch, caplog):
     K, M, ref = jittered_p3_large
-    monkeypatch.setattr(eigs, "SEMI_ORTHOGONALITY", 0.0)  # any measured loss is too much
-    with caplog.at_level(logging.DEBUG, logger=eigs.__name__):
+    monkeypatch.setattr(block_krylov, "SEMI_ORTHOGONALITY", 0.0)  # any measured loss is too much
+    with caplog.at_level(logging.DEBUG, logger=block_krylov.__name__):
         evals, evecs = smallest_eigenpairs(K, M, 40, nullspace=np.ones(K.shape[0]))
     assert "reorthogonalising fully" in caplog.text
     assert "falling back to ARPACK" not in caplog.text
@@ -192,7 +192,7 @@ def test_lost_orthogonality_switches_to_full_rounds(jittered_p3_large, monkeypat
 
 def test_final_orthogonality_check(jittered_p3_large, monkeypatch, caplog):
     K, M, ref = jittered_p3_large
-    monkeypatch.setattr(eigs, "ORTHOGONALITY_CHECK", 0.0)
+    monkeypatch.setattr(block_krylov, "ORTHOGONALITY_CHECK", 0.0)
     with caplog.at_level(logging.WARNING, logger=eigs.__name__):
         evals, evecs = smallest_eigenpairs(K, M, 20, nullspace=np.ones(K.shape[0]))
     assert "M-orthogonality" in caplog.text and "falling back to ARPACK" in caplog.text
