@@ -22,8 +22,24 @@ def test_module_docstring_is_a_screen_without_measurement_logs(path):
     assert len(timings) <= 2, f"{path.name}: measurements {timings[:5]} belong in benchmarks.md"
 
 
-def test_benchmarks_hold_the_moved_eigensolver_log():
+# A reference to a section of docs/benchmarks.md: ``docs/benchmarks.md`` ("Title") or , "Title".
+SECTION_REF = re.compile(r"docs/benchmarks\.md`*,? *\(?\"([^\"]+)\"")
+
+
+def test_benchmark_references_name_existing_sections():
+    """Every docstring that sends the reader to a section of docs/benchmarks.md names one that
+    exists (measurement logs moved out of the code must stay findable)."""
     text = (PACKAGE.parents[1] / "docs" / "benchmarks.md").read_text()
-    assert "## Eigensolver design measurements" in text
-    eigs = " ".join((PACKAGE / "spectral" / "eigs.py").read_text().split())
-    assert '``docs/benchmarks.md`` ("Eigensolver design measurements")' in eigs
+    headings = [line[3:].strip() for line in text.splitlines() if line.startswith("## ")]
+    refs = {}
+    for path in MODULES:
+        source = " ".join(path.read_text().split())
+        for match in SECTION_REF.finditer(source):
+            refs.setdefault(match.group(1), path.relative_to(PACKAGE))
+    assert refs, "no module references a docs/benchmarks.md section (is the pattern stale?)"
+    missing = {
+        title: str(path)
+        for title, path in refs.items()
+        if not any(h.startswith(title) for h in headings)
+    }
+    assert not missing, f"sections not in docs/benchmarks.md: {missing}"

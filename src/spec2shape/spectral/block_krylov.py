@@ -69,8 +69,8 @@ def m_orthonormalize(W, M, Vt, local=0, mv_local=None, null=None, second=True, p
     M : scipy.sparse matrix, shape (N, N)
     Vt : ndarray, float64, shape (m, N)
         M-orthonormal basis ``V``, transposed: as rows, the products ``Wᵀ V`` and ``cᵀ Vᵀ``
-        stream through ``V`` at close to memory bandwidth (measured ~1.7x faster than
-        ``Vᵀ W`` and ``V c`` with OpenBLAS for narrow blocks).
+        stream through ``V`` at close to memory bandwidth (faster than ``Vᵀ W`` and ``V c``
+        for narrow blocks, ``docs/benchmarks.md``).
     local : int
         First column of ``V`` of the first round (0: both rounds over all of ``V``).
     mv_local : ndarray, float64, shape (N, m - local), optional
@@ -148,8 +148,7 @@ def block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null=
     its eigenvalue ``μ₀ = 1/|σ|`` is by far the largest of ``A``, so it dominates the
     round-off that Gram–Schmidt must remove. ``A`` maps the M-orthogonal complement of ``Z``
     into itself, and the method runs there (every new block is projected off ``Z``), for the
-    ``n`` smallest non-zero eigenvalues (and needs ~6 % fewer solves: 188–192 instead of 204
-    for n = 60 on the 44 344-DOF P3 pencils of ICT-FaceKit faces).
+    ``n`` smallest non-zero eigenvalues (with fewer solves, ``docs/benchmarks.md``).
 
     With the null space deflated, the second Gram–Schmidt round runs on every other step
     only. In exact arithmetic a Lanczos block is M-orthogonal to all but the last two blocks;
@@ -158,13 +157,11 @@ def block_shift_invert(K, M, n, sigma, solve, rng, rtol, block, max_basis, null=
     (semi-orthogonality, Simon 1984). The loss of a block that skipped the round,
     ``max |V_oldᵀ M q|``, is measured exactly at the next step as a by-product of that
     step's product with ``V`` (the ``probe`` of :func:`m_orthonormalize`); above
-    ``SEMI_ORTHOGONALITY`` every later step reorthogonalises fully. Measured: with the
-    constant deflated the loss after a skipped round is 1e-15 – 4e-12 on the face pencil
-    for n = 30 – 100; without the deflation it is 1e-9 – 2e-7 already on the 642-DOF sphere
-    pencils of the test suite (the huge ``μ₀`` amplifies the round-off), hence only with
-    ``null``. A final check ``XᵀMX = I`` (``ORTHOGONALITY_CHECK``) guards the
-    result either way: a spurious copy of a converged eigenpair would pass the residual
-    check but not this one.
+    ``SEMI_ORTHOGONALITY`` every later step reorthogonalises fully. Without the deflation
+    the huge ``μ₀`` amplifies the round-off so much that the loss exceeds the bound already
+    on small pencils (``docs/benchmarks.md``), hence only with ``null``. A final check
+    ``XᵀMX = I`` (``ORTHOGONALITY_CHECK``) guards the result either way: a spurious copy of a
+    converged eigenpair would pass the residual check but not this one.
 
     ``first`` (optional, shape (N, block)) replaces the random start block.
 

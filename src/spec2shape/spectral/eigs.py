@@ -14,17 +14,14 @@ solves. Two Krylov solvers share the factorisation:
   Lanczos with ``ncv ≈ 5k/3``, for smaller pencils and as the fallback; pencils up to
   ``DENSE_MAX_DOFS`` are solved densely with LAPACK.
 
-Choices. The block width trades the number of vectors a block Krylov space needs (for a
-Weyl-law spectrum about ``√(b n) ln(1/tol)``) against the per-column cost of a solve, which
-is flat from b = 4 on: ``BLOCK_SIZE = 4`` needs 20–25 % fewer solves than 8 at the same cost
-per right-hand side. Its price is paid only on exactly symmetric meshes, whose groups of 4–5
-equal eigenvalues trigger the deflated completion pass of ``verify="auto"`` (Krylov methods
-can miss copies of a repeated eigenvalue); scanned and jittered meshes have at most 2–3
-copies. For small pencils ARPACK is as fast or faster, hence ``BLOCK_MIN_DOFS``. With
-``nullspace=`` (the constants, passed by ``mesh_spectrum``) the block method runs on the
-M-orthogonal complement of K's null space and skips every other second Gram–Schmidt round
-while the measured loss of orthogonality stays below ``SEMI_ORTHOGONALITY``. The timings and
-A/B runs behind each of these choices are in ``docs/benchmarks.md`` ("Eigensolver design
+Choices. ``method="auto"`` uses the block method from ``BLOCK_MIN_DOFS`` on, since for
+smaller pencils ARPACK is as fast or faster. Krylov methods can miss copies of a repeated
+eigenvalue (exactly symmetric meshes: spheres, grids), so ``verify="auto"`` runs a deflated
+completion pass (:func:`_complete_multiplicities`) whenever the first pass may have missed one.
+With ``nullspace=`` (the constants, passed by ``mesh_spectrum``) K's null space is excluded:
+the block method runs on its M-orthogonal complement, the others solve for ``n + p`` and drop
+the zeros. The block method's own choices are in :mod:`spec2shape.spectral.block_krylov`; the
+timings and A/B runs behind every choice are in ``docs/benchmarks.md`` ("Eigensolver design
 measurements").
 """
 
@@ -304,9 +301,8 @@ def _complete_multiplicities(K, M, sigma, solve, evals, evecs, rng, tol, probe=3
 
     In exact arithmetic a Krylov space holds one vector of each eigenspace, so copies of a
     repeated eigenvalue (symmetric meshes: spheres, grids) are found only through round-off
-    and ARPACK can stop before they are. Measured: on the P1 pencil of a 642-vertex
-    icosphere, 14 of 20 random starts returned a wrong λ1..λ30 (a copy of a 5-fold
-    eigenvalue missing). The remedy is a second run on the M-orthogonal complement of the
+    and ARPACK can stop before they are (``docs/benchmarks.md``, "Eigensolver design
+    measurements", multiplicities). The remedy is a second run on the M-orthogonal complement of the
     eigenvectors found, with the operator ``P (K - σM)⁻¹ M P``, ``P = I - V Vᵀ M``: any
     eigenvalue it finds below the largest one kept was missing and is merged in. A few
     probe vectors are enough because it repeats until nothing below is found.
