@@ -14,6 +14,8 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 import torch
 
+from spec2shape.data.batch import batch_shapes
+
 from .baselines import nearest_neighbor_spectrum
 
 __all__ = ["test_summary", "nn_spectrum_test_error"]
@@ -70,8 +72,8 @@ def nn_spectrum_test_error(datamodule, model) -> float | None:
     errors = []
     with torch.no_grad():
         for batch in loader if isinstance(loader, Iterable) else []:
-            x = batch.get("vertices", batch.get("points"))
-            if x is None or x.shape[-1] != train_x.shape[-1]:
+            x, _ = batch_shapes(batch)
+            if x.shape[-1] != train_x.shape[-1]:
                 return None
             answer = train_x[nearest_neighbor_spectrum(train_evals, batch["evals"])]
             if model.hparams.get("recon", "mse") == "mse" and answer.shape != x.shape:

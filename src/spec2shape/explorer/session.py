@@ -38,6 +38,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from spec2shape.apps.editing import Band, band_pass, edit_spectrum, low_pass
+from spec2shape.data.batch import batch_shapes
 from spec2shape.geometry.io import load_mesh, load_points, save_mesh
 
 log = logging.getLogger(__name__)
@@ -265,17 +266,17 @@ class ExplorerSession:
         rows = dm.split_indices(split)[:max_shapes]
         loaders = {"train": dm.train_dataloader, "val": dm.val_dataloader}
         dataset = loaders.get(split, dm.test_dataloader)().dataset
-        key = "vertices" if run.mode == "mesh" else "points"
         shapes = []
         for i in range(len(rows)):
             item = dataset[i]
+            x, kind = batch_shapes(item)
             shapes.append(
                 Shape(
                     f"{split} {int(item['index'])}",
-                    item[key].double().numpy(),
-                    dm.faces if run.mode == "mesh" else None,
+                    x.double().numpy(),
+                    dm.faces if kind == "mesh" else None,
                     item["evals"].double().numpy(),
-                    in_template=run.mode == "mesh",
+                    in_template=kind == "mesh",
                 )
             )
         with open_dataset(dm.path) as ds:

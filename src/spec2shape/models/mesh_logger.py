@@ -8,6 +8,8 @@ import pytorch_lightning as pl
 import torch
 from pytorch_lightning.loggers import TensorBoardLogger
 
+from spec2shape.data.batch import batch_shapes
+
 log = logging.getLogger(__name__)
 
 __all__ = ["MeshLogger"]
@@ -67,8 +69,8 @@ class MeshLogger(pl.Callback):
         writer = self._writer(trainer)
         if writer is None:
             return
-        mesh_mode = "vertices" in batch
-        x = batch["vertices" if mesh_mode else "points"][: self.n_shapes]
+        x, kind = batch_shapes(batch)
+        x, mesh_mode = x[: self.n_shapes], kind == "mesh"
         lam = batch["evals"][: self.n_shapes]
         faces = getattr(getattr(trainer, "datamodule", None), "faces", None) if mesh_mode else None
         faces_t = None if faces is None else torch.as_tensor(faces, dtype=torch.int64)[None]

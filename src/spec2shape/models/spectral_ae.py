@@ -58,6 +58,7 @@ from omegaconf import DictConfig, OmegaConf
 from pytorch_lightning.utilities import rank_zero_warn
 from torch import nn
 
+from spec2shape.data.batch import batch_shapes
 from spec2shape.data.schema import length_unit_metres
 from spec2shape.geometry.chamfer import chamfer_distance
 
@@ -384,16 +385,6 @@ class SpectralAutoencoder(pl.LightningModule):
         return self.decode(self.encode(shapes))
 
     # ------------------------------------------------------------------ losses
-    @staticmethod
-    def _shapes(batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        keys = [key for key in ("vertices", "points") if key in batch]
-        if len(keys) != 1:
-            raise ValueError(
-                "a batch must hold exactly one of 'vertices' (mesh mode) or 'points' "
-                f"(point-cloud mode), got keys {sorted(batch)}."
-            )
-        return batch[keys[0]]
-
     def reconstruction_error(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         """Per-shape reconstruction error in the data's units, shape (B,).
 
@@ -437,7 +428,7 @@ class SpectralAutoencoder(pl.LightningModule):
 
     def _losses(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         hp = self.hparams
-        x, lam = self._shapes(batch), batch["evals"]
+        x, lam = batch_shapes(batch)[0], batch["evals"]
         if lam.ndim != 2 or lam.shape[1] != hp.k:
             raise ValueError(
                 f"batch 'evals' has shape {tuple(lam.shape)} but the model uses k={hp.k} "
@@ -542,7 +533,7 @@ class SpectralAutoencoder(pl.LightningModule):
         return terms["loss"]
 
     def _eval_step(self, batch, batch_idx: int, stage: str) -> dict[str, torch.Tensor]:
-        x, lam = self._shapes(batch), batch["evals"]
+        x, lam = batch_shapes(batch)[0], batch["evals"]
         terms = self._losses(batch)
         self._check_finite(terms, batch, batch_idx, stage)
         terms["sfs_error"] = self.reconstruction_error(self.shape_from_spectrum(lam), x).mean()

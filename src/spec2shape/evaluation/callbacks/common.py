@@ -5,7 +5,6 @@ directory, the TensorBoard writer and small array helpers.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -23,16 +22,6 @@ def attached_datamodule(trainer: pl.Trainer, who: str):
             "trainer.test(model, datamodule=dm) (or trainer.fit/validate with datamodule=dm)."
         )
     return dm
-
-
-def shape_key(batch: Mapping[str, torch.Tensor]) -> str:
-    keys = [key for key in ("vertices", "points") if key in batch]
-    if len(keys) != 1:
-        raise ValueError(
-            "batch must hold exactly one of 'vertices' or 'points' (the datamodule batch "
-            f"contract), got keys {sorted(batch)}."
-        )
-    return keys[0]
 
 
 def has_rho(pl_module: pl.LightningModule) -> bool:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import pytorch_lightning as pl
 import torch
 
+from spec2shape.data.batch import batch_shapes
 from spec2shape.evaluation.metrics import (
     ShapeFromSpectrumError,
     SpectrumError,
@@ -14,7 +15,6 @@ from spec2shape.evaluation.metrics import (
 
 from .common import (
     has_rho,
-    shape_key,
 )
 
 
@@ -46,7 +46,7 @@ class ReconstructionMetrics(pl.Callback):
     def on_validation_batch_end(
         self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0
     ):
-        x, lam = batch[shape_key(batch)], batch["evals"]
+        x, lam = batch_shapes(batch)[0], batch["evals"]
         with torch.no_grad():
             self.sfs.update(pl_module.shape_from_spectrum(lam), x)
             if has_rho(pl_module):

@@ -17,6 +17,7 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
+from spec2shape.data.batch import batch_shapes
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
 from spec2shape.evaluation.metrics import (
     ChamferShapeError,
@@ -38,7 +39,6 @@ from .common import (
     attached_datamodule,
     has_rho,
     results_dir,
-    shape_key,
     tensorboard_writer,
     to_3d,
 )
@@ -136,7 +136,7 @@ class ShapeFromSpectrumTable(pl.Callback):
         return ours, nn
 
     def on_test_batch_end(self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0):
-        x = batch[shape_key(batch)]
+        x = batch_shapes(batch)[0]
         ours, nn = self._predict(pl_module, batch["evals"])
         self._metrics[FULL, "model"].update(ours, x)
         self._metrics[FULL, "nn_spectrum"].update(nn, x)
