@@ -11,6 +11,9 @@ defaults:
 
 task_name: apply
 ckpt_path: ???
-# The run's dataset is read from its .hydra/config.yaml; data_path=<file>.h5 overrides it.
+# The run's dataset is read from its .hydra/config.yaml; data.path=<file>.h5 overrides it
+# (a moved dataset). The old spelling data_path= is refused with the new one in the message.
+data:
+  path: null
 data_path: null
 num_threads: 1

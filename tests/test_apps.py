@@ -15,7 +15,7 @@ import torch
 import trimesh
 from omegaconf import OmegaConf
 
-from run_dirs import save_run
+from helpers.runs import save_run
 from spec2shape.apps import editing, exploration
 from spec2shape.apps.matching import match_from_spectrum
 from spec2shape.apps.point_spectrum import estimate_point_spectrum

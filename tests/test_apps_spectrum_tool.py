@@ -6,20 +6,20 @@ import numpy as np
 import pytest
 import trimesh
 
+from helpers.spectra import sphere_eigenvalues
 from spec2shape.apps.spectrum_tool import main
 from spec2shape.geometry.io import save_mesh
 from spec2shape.runs.inputs import read_eigenvalues
 
 
 def test_sphere_eigenvalues_written_as_npy_and_txt(tmp_path):
-    # Unit sphere: λ = l(l+1) with multiplicity 2l+1 → 2 (×3), 6 (×5), 12 (×7).
     sphere = trimesh.creation.icosphere(subdivisions=3)
     save_mesh(tmp_path / "sphere.ply.gz", sphere.vertices, sphere.faces)
     paths = main([str(tmp_path / "sphere.ply.gz"), "--k", "15", "--out-dir", str(tmp_path / "o")])
     assert [p.name for p in paths] == ["sphere.evals.npy", "sphere.evals.txt"]
     npy, txt = (read_eigenvalues(p, 15) for p in paths)
     np.testing.assert_array_equal(npy, txt)
-    exact = np.repeat([2.0, 6.0, 12.0], [3, 5, 7])
+    exact = sphere_eigenvalues(15)  # 2 (×3), 6 (×5), 12 (×7)
     np.testing.assert_allclose(npy, exact, rtol=2e-2)
     area = main(
         [

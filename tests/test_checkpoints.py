@@ -7,7 +7,7 @@ import pytest
 import torch
 import trimesh
 
-from run_dirs import save_run
+from helpers.runs import save_run
 from spec2shape.data.store import write_dataset
 from spec2shape.models import SpectralAutoencoder
 from spec2shape.runs.checkpoints import load_trained, read_checkpoint

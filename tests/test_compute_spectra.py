@@ -5,28 +5,16 @@ l(l+1)/r² with multiplicity 2l+1 and r measured from the mesh, so that they che
 bookkeeping (rows, chunks, flags, variants) fast; ``test_real_fem_*`` runs the cubic FEM.
 """
 
-import importlib.util
-from pathlib import Path
-
 import h5py
 import numpy as np
 import pytest
 import trimesh
 
 import spec2shape.data.spectra as spectra
+from helpers.spectra import analytic_sphere_spectra, compute_spectra_cli, sphere_eigenvalues
 from spec2shape.data import SpectraFailedError, compute_spectra, open_dataset, write_dataset
 
 RADII = np.array([0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5])
-
-
-def sphere_spectrum(k, r):
-    """λ1..λk of the round sphere of radius r: l(l+1)/r², multiplicity 2l+1."""
-    l = np.repeat(np.arange(1, 20), 2 * np.arange(1, 20) + 1)[:k]
-    return l * (l + 1) / r**2
-
-
-def analytic(vertices, faces, k, order, normalize):
-    return sphere_spectrum(k, float(np.linalg.norm(vertices, axis=1).mean()))
 
 
 def _make(path, K=6, variants=True):
@@ -47,7 +35,7 @@ def _make(path, K=6, variants=True):
 
 @pytest.fixture
 def fake(monkeypatch):
-    monkeypatch.setattr(spectra, "_spectrum", analytic)
+    monkeypatch.setattr(spectra, "_spectrum", analytic_sphere_spectra)
 
 
 def _evals(path):
@@ -60,10 +48,10 @@ def test_fills_main_and_variants(tmp_path, fake):
     report = compute_spectra(path, k=6, chunk_size=3, progress=False)
     assert (report.computed, report.skipped, report.n_failed) == (9, 0, 0)
     with open_dataset(path) as ds:
-        np.testing.assert_allclose(ds.evals, [sphere_spectrum(6, r) for r in RADII], rtol=1e-6)
+        np.testing.assert_allclose(ds.evals, [sphere_eigenvalues(6, r) for r in RADII], rtol=1e-6)
         v = ds.variant("coarse")
         np.testing.assert_allclose(
-            v.evals, [sphere_spectrum(6, 2.0), sphere_spectrum(6, 5.0)], rtol=1e-6
+            v.evals, [sphere_eigenvalues(6, 2.0), sphere_eigenvalues(6, 5.0)], rtol=1e-6
         )
         assert ds.evals_attrs["order"] == 3 and ds.evals_attrs["normalize"] == "none"
     again = compute_spectra(path, progress=False)  # nothing left to do
@@ -85,7 +73,7 @@ def test_resume_after_interruption_matches_clean_run(tmp_path, fake, monkeypatch
         calls.append(1)
         if len(calls) == 5:
             raise Killed
-        return analytic(vertices, faces, k, order, normalize)
+        return analytic_sphere_spectra(vertices, faces, k, order, normalize)
 
     monkeypatch.setattr(spectra, "_spectrum", dies_in_second_chunk)
     with pytest.raises(Killed):
@@ -93,7 +81,7 @@ def test_resume_after_interruption_matches_clean_run(tmp_path, fake, monkeypatch
     with h5py.File(path) as f:  # exactly the first chunk is on disk
         np.testing.assert_array_equal(f["evals_done"][()], [1, 1, 1, 0, 0, 0, 0])
         assert np.isnan(f["evals"][3:]).all()
-    monkeypatch.setattr(spectra, "_spectrum", analytic)
+    monkeypatch.setattr(spectra, "_spectrum", analytic_sphere_spectra)
     report = compute_spectra(path, chunk_size=3, progress=False)
     assert (report.computed, report.skipped) == (6, 3)
     for a, b in zip(_evals(path), _evals(clean), strict=True):
@@ -106,7 +94,7 @@ def test_failures_recorded_and_raised(tmp_path, fake, monkeypatch):
     def fails_on_radius_2(vertices, faces, k, order, normalize):
         if abs(np.linalg.norm(vertices, axis=1).mean() - 2.0) < 1e-3:
             raise ValueError("mesh has 2 connected components")
-        return analytic(vertices, faces, k, order, normalize)
+        return analytic_sphere_spectra(vertices, faces, k, order, normalize)
 
     monkeypatch.setattr(spectra, "_spectrum", fails_on_radius_2)
     with pytest.raises(SpectraFailedError, match=r"2 spectra failed.*--allow-failures") as info:
@@ -124,7 +112,7 @@ def test_failures_recorded_and_raised(tmp_path, fake, monkeypatch):
             assert np.isnan(f["evals"][3]).all() and np.isfinite(f["evals"][4]).all()
     report = compute_spectra(path, progress=False, allow_failures=True)  # retries only those
     assert (report.computed, report.skipped, report.n_failed) == (0, 7, 2)
-    monkeypatch.setattr(spectra, "_spectrum", analytic)
+    monkeypatch.setattr(spectra, "_spectrum", analytic_sphere_spectra)
     report = compute_spectra(path, progress=False)
     assert (report.computed, report.n_failed) == (2, 0)
     assert spectra.stored_failures(path) == {}
@@ -140,7 +128,7 @@ def test_refuses_to_mix_settings(tmp_path, fake):
     compute_spectra(path, k=9, order=1, overwrite_evals=True, progress=False)
     with open_dataset(path) as ds:
         assert ds.K == 9 and ds.evals_attrs["order"] == 1
-        np.testing.assert_allclose(ds.evals_for(9)[1], sphere_spectrum(9, 1.0), rtol=1e-6)
+        np.testing.assert_allclose(ds.evals_for(9)[1], sphere_eigenvalues(9, 1.0), rtol=1e-6)
         assert ds.variant("coarse").evals.shape == (2, 9)
 
 
@@ -153,16 +141,8 @@ def test_workers_match_serial(tmp_path, fake):
         np.testing.assert_array_equal(a, b)
 
 
-def _cli():
-    script = Path(__file__).resolve().parents[1] / "data_prep" / "compute_spectra.py"
-    spec = importlib.util.spec_from_file_location("compute_spectra_cli", script)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.main
-
-
 def test_cli_exit_codes(tmp_path, fake, monkeypatch):
-    main = _cli()
+    main = compute_spectra_cli()
     path = _make(tmp_path / "d.h5", variants=False)
 
     def always_fails(vertices, faces, k, order, normalize):
@@ -171,12 +151,12 @@ def test_cli_exit_codes(tmp_path, fake, monkeypatch):
     monkeypatch.setattr(spectra, "_spectrum", always_fails)
     assert main([str(path), "--no-progress"]) == 1
     assert main([str(path), "--no-progress", "--allow-failures"]) == 0
-    monkeypatch.setattr(spectra, "_spectrum", analytic)
+    monkeypatch.setattr(spectra, "_spectrum", analytic_sphere_spectra)
     assert main([str(path), "--no-progress"]) == 0
     assert main([str(path), "--no-progress", "--k", "4"]) == 1  # would mix K=6 and K=4
     assert main([str(path), "--no-progress", "--k", "4", "--overwrite-evals"]) == 0
     with open_dataset(path) as ds:
-        np.testing.assert_allclose(ds.evals_for(4)[0], sphere_spectrum(4, RADII[0]), rtol=1e-6)
+        np.testing.assert_allclose(ds.evals_for(4)[0], sphere_eigenvalues(4, RADII[0]), rtol=1e-6)
     assert main([str(tmp_path / "missing.h5"), "--no-progress"]) == 1
 
 
@@ -197,7 +177,7 @@ def test_real_fem_scaled_icospheres(tmp_path):
     with open_dataset(paths[0]) as ds, open_dataset(paths[1]) as ds2:
         evals = ds.evals
         np.testing.assert_array_equal(ds2.evals, evals)  # deterministic Lanczos start vector
-    expected = np.array([sphere_spectrum(15, r) for r in radii])
+    expected = np.array([sphere_eigenvalues(15, r) for r in radii])
     # Flat triangles cap the accuracy at O(h²): ~1% at 642 vertices for l <= 3.
     np.testing.assert_allclose(evals, expected, rtol=2e-2)
     np.testing.assert_allclose(evals[1] * 4.0, evals[0], rtol=1e-5)  # λ(2X) = λ(X) / 4

@@ -9,9 +9,9 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from omegaconf import OmegaConf, open_dict
 
+from helpers.datasets import CONF, tiny_cfg
 from spec2shape.models.components import MeshEncoder, PointNetEncoder
 from spec2shape.training import train
-from test_training import CONF, tiny, tiny_cfg  # noqa: F401  (fixture re-export)
 
 DATA = sorted(p.stem for p in (Path(CONF) / "data").glob("*.yaml"))
 MODELS = ["mesh_mlp", "pointnet"]

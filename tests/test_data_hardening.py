@@ -11,15 +11,15 @@ import pytest
 import trimesh
 
 import spec2shape.data.spectra as spectra
+from helpers.spectra import analytic_sphere_spectra, compute_spectra_cli, sphere_eigenvalues
 from spec2shape.data import SpectralDataModule, compute_spectra, open_dataset, write_dataset
-from test_compute_spectra import _cli, analytic, sphere_spectrum
 
 RADII = np.array([0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
 
 
 @pytest.fixture
 def fake(monkeypatch):
-    monkeypatch.setattr(spectra, "_spectrum", analytic)
+    monkeypatch.setattr(spectra, "_spectrum", analytic_sphere_spectra)
 
 
 def _dataset(path, K=6):
@@ -57,7 +57,7 @@ def test_reader_refuses_invalid_done_rows_and_the_command_fixes_them(tmp_path, f
     command = message.split("`")[1].split()
     assert command[:2] == ["python", "data_prep/compute_spectra.py"]
     # The command it gives recomputes exactly those rows (plain compute_spectra would not).
-    main = _cli()
+    main = compute_spectra_cli()
     assert main([str(path), "--no-progress"]) == 0
     with open_dataset(path) as ds, pytest.raises(ValueError):
         ds.evals_for(3)
@@ -74,7 +74,7 @@ def test_recompute_invalid_touches_only_invalid_rows(tmp_path, fake, monkeypatch
 
     def recording(vertices, faces, k, order, normalize):
         seen.append(float(np.linalg.norm(vertices, axis=1).mean()))
-        return analytic(vertices, faces, k, order, normalize)
+        return analytic_sphere_spectra(vertices, faces, k, order, normalize)
 
     monkeypatch.setattr(spectra, "_spectrum", recording)
     report = compute_spectra(path, progress=False, recompute_invalid=True)
@@ -112,7 +112,7 @@ def test_interrupted_first_use_preparation_is_resumed_by_the_datamodule(tmp_path
     dm.prepare_data()
     assert calls == [path]
     dm.setup("fit")
-    np.testing.assert_allclose(dm.train_evals()[3], sphere_spectrum(4, RADII[3]), rtol=1e-3)
+    np.testing.assert_allclose(dm.train_evals()[3], sphere_eigenvalues(4, RADII[3]), rtol=1e-3)
     # A complete file is not prepared again.
     SpectralDataModule(path, k=4, prepare=prepare).prepare_data()
     assert calls == [path]

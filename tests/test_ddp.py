@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 import torch
 
+from helpers.datasets import ROOT, read_csv_metrics, tiny_cfg, write_tiny_dataset
 from spec2shape.evaluation.metrics import per_shape_squared_error
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.training import train
-from test_training import ROOT, read_csv_metrics, tiny_cfg, write_tiny_dataset
 
 pytestmark = pytest.mark.skipif(
     not torch.distributed.is_available() or not torch.distributed.is_gloo_available(),

@@ -9,12 +9,12 @@ import pytest
 import pytorch_lightning as pl
 import torch
 
+from helpers.models import linear_autoencoder
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.linear_model import write_linear_model
 from spec2shape.data.store import write_dataset
 from spec2shape.evaluation.shift import DistributionShiftTable, aggregate_shift_tables
 from spec2shape.evaluation.tables import read_results_csv
-from test_linear_latent import linear_autoencoder
 
 N, C = 12, 5
 

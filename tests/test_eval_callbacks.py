@@ -22,6 +22,7 @@ from omegaconf import OmegaConf
 from pytorch_lightning.loggers import TensorBoardLogger
 from torch import nn
 
+from helpers.spectra import sphere_eigenvalues
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import write_dataset
 from spec2shape.evaluate import evaluate
@@ -34,8 +35,7 @@ from spec2shape.evaluation.callbacks import (
 from spec2shape.evaluation.tables import read_results_csv, write_table
 from spec2shape.training import train
 
-# Unit-sphere Laplace–Beltrami eigenvalues l(l+1), multiplicity 2l+1: λ1..λ9.
-LAM_UNIT = np.array([2, 2, 2, 6, 6, 6, 6, 6, 12], dtype=np.float64)
+LAM_UNIT = sphere_eigenvalues(9)  # unit sphere: 2 (×3), 6 (×5), 12
 K = len(LAM_UNIT)
 TRAIN, VAL, TEST = [1.0, 1.5, 2.0], [1.3, 1.7], [1.2, 1.9]
 EPS = 0.21  # variant spectra are (1 + EPS) λ: the oracle then predicts s / sqrt(1.21) = s / 1.1

@@ -21,7 +21,7 @@ import pytest
 import torch
 from PIL import Image
 
-from run_dirs import save_run
+from helpers.runs import save_run
 from spec2shape.apps.editing import Band, edit_spectrum, low_pass
 from spec2shape.explorer import ExplorerSession, load_shape_file
 from spec2shape.explorer.app import ExplorerApp, displacement_colors

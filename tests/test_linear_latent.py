@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 
+from helpers.datasets import train_cfg
+from helpers.models import linear_autoencoder
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.linear_model import read_linear_model, write_linear_model
 from spec2shape.data.store import write_dataset
@@ -43,21 +44,6 @@ def _blendshape_file(path: Path, with_model: bool = True) -> tuple[Path, dict]:
     if with_model:
         write_linear_model(path, mean, modes, ["identity_weights", "expression_weights"])
     return path, {"vertices": vertices.astype(np.float32), "coefficients": np.hstack([ident, expr])}
-
-
-def linear_autoencoder(
-    basis: str, latent_dim: int, n_vertices: int = N_VERTICES, k: int = 4, normalization="vertex"
-) -> SpectralAutoencoder:
-    """A SpectralAutoencoder with the linear encoder/decoder and tiny π, ρ."""
-    net = {"n_vertices": n_vertices, "dim": 3, "latent_dim": latent_dim, "basis": basis}
-    spectral = {"_target_": "spec2shape.models.components.SpectralMLP", "hidden": [8]}
-    return SpectralAutoencoder(
-        encoder={"_target_": "spec2shape.models.components.LinearEncoder", **net},
-        decoder={"_target_": "spec2shape.models.components.LinearDecoder", **net},
-        pi={**spectral, "in_features": k, "out_features": latent_dim},
-        rho={**spectral, "in_features": latent_dim, "out_features": k},
-        k=k, latent_dim=latent_dim, n_vertices=n_vertices, shape_normalization=normalization,
-    )  # fmt: skip
 
 
 def _model(basis: str, latent_dim: int, normalization: str = "vertex") -> SpectralAutoencoder:
@@ -137,19 +123,6 @@ def test_pca_rank_and_size_errors(blend):
         _fit(_model("stored", 5), dm)
     with pytest.raises(RuntimeError, match="no basis yet"):
         _model("pca", 3).encode(torch.zeros(1, N_VERTICES, 3))
-
-
-def train_cfg(out: Path, *overrides: str):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose(
-            "train",
-            overrides=[
-                f"paths.output_dir={out}", "model.k=4", "data.batch_size=4",
-                "trainer.accelerator=cpu", "trainer.enable_progress_bar=false",
-                "trainer.enable_model_summary=false", "trainer.log_every_n_steps=1",
-                "logger=csv", *overrides,
-            ],
-        )  # fmt: skip
 
 
 def test_ict_basis_config_reads_latent_size_from_the_file(tmp_path):

@@ -7,15 +7,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg
 import trimesh
 
+from helpers.spectra import sphere_eigenvalues
 from spec2shape.spectral.api import mesh_spectrum
 from spec2shape.spectral.eigs import smallest_eigenpairs
 from spec2shape.spectral.fem import fem_matrices
-
-
-def sphere_eigenvalues(k):
-    """λ1..λk of the unit sphere: l(l+1) with multiplicity 2l+1."""
-    l = np.arange(1, 20)
-    return np.repeat(l * (l + 1), 2 * l + 1)[:k].astype(float)
 
 
 def rectangle_eigenvalues(k, width, height):

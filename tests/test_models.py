@@ -10,58 +10,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from helpers.models import model_kwargs, scaled_family
 from spec2shape.models import SpectralAutoencoder
 from spec2shape.models.components import MeshDecoder, MeshEncoder, PointNetEncoder, SpectralMLP
-
-MLP = "spec2shape.models.components.mlp."
-
-
-def model_kwargs(n=40, dim=3, k=6, latent=5, pointnet=False, **over):
-    enc = (
-        {
-            "_target_": "spec2shape.models.components.pointnet.PointNetEncoder",
-            "dim": dim,
-            "latent_dim": latent,
-        }
-        if pointnet
-        else {"_target_": MLP + "MeshEncoder", "n_vertices": n, "dim": dim, "latent_dim": latent}
-    )
-    kw = dict(
-        encoder=enc,
-        decoder={
-            "_target_": MLP + "MeshDecoder",
-            "n_vertices": n,
-            "dim": dim,
-            "latent_dim": latent,
-        },
-        pi={"_target_": MLP + "SpectralMLP", "in_features": k, "out_features": latent},
-        rho={"_target_": MLP + "SpectralMLP", "in_features": latent, "out_features": k},
-        k=k,
-        latent_dim=latent,
-        n_vertices=n,
-        dim=dim,
-        recon="chamfer" if pointnet else "mse",
-        shape_normalization="global" if pointnet else "vertex",
-    )
-    kw.update(over)
-    return kw
-
-
-def scaled_family(n_shapes=16, n=40, k=6, seed=0):
-    """Shapes ``s · T`` of a fixed random template T and their exactly scaled spectra.
-
-    Laplace–Beltrami eigenvalues scale as ``λ(sT) = λ(T) / s²``, so the spectrum determines
-    the shape and shape-from-spectrum is well posed on this family.
-    """
-    g = torch.Generator().manual_seed(seed)
-    template = torch.randn(n, 3, generator=g)
-    base = torch.cumsum(torch.rand(k, generator=g) + 0.5, 0)
-    s = torch.linspace(0.6, 1.4, n_shapes)
-    return {
-        "vertices": s[:, None, None] * template,
-        "evals": base / s[:, None] ** 2,
-        "index": torch.arange(n_shapes),
-    }
 
 
 def test_spectral_mlp_layout_and_shapes():

@@ -15,10 +15,10 @@ import pytest
 import torch
 from torch import nn
 
+from helpers.models import model_kwargs, scaled_family
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import open_dataset, write_dataset
 from spec2shape.models import SpectralAutoencoder
-from test_models import model_kwargs, scaled_family
 
 
 class _Constant(nn.Module):

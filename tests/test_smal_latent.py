@@ -10,6 +10,8 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
+from helpers.datasets import train_cfg
+from helpers.smal import toy_model_arrays, write_families, write_model
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.smal_model import GROUP, has_smal_model, read_smal_model
 from spec2shape.geometry import smal as body
@@ -18,8 +20,6 @@ from spec2shape.models.components import SMALDecoder, SMALEncoder
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.sources import smal
 from spec2shape.training import train
-from test_linear_latent import train_cfg
-from test_smal import toy_model_arrays, write_families, write_model
 
 N_SHAPES = 20
 

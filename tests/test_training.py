@@ -6,76 +6,13 @@ import csv
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-import trimesh
-from hydra import compose, initialize_config_dir
 
-from spec2shape.data.store import write_dataset
+from helpers.datasets import ROOT, read_csv_metrics, tiny_cfg, write_tiny_dataset
 from spec2shape.training import train
-
-ROOT = Path(__file__).resolve().parents[1]
-CONF = str(ROOT / "conf")
-K_STORED = 10
-
-
-def sphere_evals(radius: np.ndarray, K: int) -> np.ndarray:
-    """λ1..λK of round spheres: l(l+1)/r² with multiplicity 2l+1 (l >= 1)."""
-    base = np.concatenate([np.full(2 * l + 1, l * (l + 1.0)) for l in range(1, 6)])[:K]
-    return base[None, :] / radius[:, None] ** 2
-
-
-def write_tiny_dataset(path: Path, n_shapes: int = 24, scale: float = 1.0) -> Path:
-    """Spheres of random radius (icosphere, 42 vertices) with their analytic spectra.
-
-    Splits 16/4/4 train/val/test, plus a stored 20-point vertex subset for point-cloud mode.
-    """
-    sphere = trimesh.creation.icosphere(subdivisions=1)
-    rng = np.random.default_rng(0)
-    radius = rng.uniform(0.7, 1.3, n_shapes)
-    vertices = scale * radius[:, None, None] * np.asarray(sphere.vertices)[None]
-    index = np.sort(rng.choice(len(sphere.vertices), 20, replace=False))
-    split = ["train"] * 16 + ["val"] * 4 + ["test"] * (n_shapes - 20)
-    return write_dataset(
-        path, vertices=vertices.astype(np.float32), faces=np.asarray(sphere.faces), K=K_STORED,
-        split=split, points=vertices[:, index].astype(np.float32), point_index=index,
-        evals=sphere_evals(radius, K_STORED) / scale**2,
-        attrs={"source": "test", "generator": "icosphere"},
-    )  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def tiny(tmp_path_factory) -> Path:
-    return write_tiny_dataset(tmp_path_factory.mktemp("data") / "tiny.h5")
-
-
-def tiny_cfg(data_path: Path, out: Path, *overrides: str):
-    """Compose conf/train.yaml for CPU runs on the tiny file, writing under ``out``."""
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        cfg = compose(
-            "train",
-            overrides=[
-                f"data.path={data_path}",
-                f"paths.output_dir={out}",
-                "data.batch_size=8",
-                "model.k=4",
-                "trainer.accelerator=cpu",
-                "trainer.enable_progress_bar=false",
-                "trainer.enable_model_summary=false",
-                "trainer.log_every_n_steps=1",
-                "logger=many_loggers",
-                *overrides,
-            ],
-        )
-    return cfg
-
-
-def read_csv_metrics(out: Path) -> list[dict[str, str]]:
-    with open(out / "csv" / "metrics.csv") as f:
-        return list(csv.DictReader(f))
 
 
 def test_train_logs_checkpoints_and_metrics(tiny, tmp_path):

@@ -7,8 +7,8 @@ import logging
 
 import pytest
 
+from helpers.datasets import tiny_cfg
 from spec2shape.training import train
-from test_training import tiny, tiny_cfg  # noqa: F401  (fixture re-export)
 
 
 @pytest.mark.parametrize(

@@ -3,13 +3,16 @@
 Behind ``python src/eval.py ckpt_path=… [data=…]`` (``conf/eval.yaml``).
 
 Config restoration. The model is rebuilt from the checkpoint alone
-(``load_from_checkpoint``: its hyper-parameters hold the full network configs). The data
-config is taken from the training run's saved Hydra config — ``.hydra/config.yaml`` in the
-checkpoint's run directory (``<run>/checkpoints/x.ckpt`` → ``<run>``) — so the model is tested
-on the data it was trained for, unless the eval command line selects a data config
-(``data=ict_face``) or ``data_from=config``; ``data.<key>=…`` overrides on the command line are
-applied on top of either. Interpolations in the restored data config (``${paths.data_dir}``,
-``${model.k}``) resolve against the eval run, whose ``model.k`` is set to the checkpoint's.
+(``load_from_checkpoint``: its hyper-parameters hold the full network configs), so a
+``model.<key>=…`` override cannot be honoured and is refused with a ``ConfigError`` (only
+``model._target_``, the class to load when the run's config is gone, is read). The data
+config is the training run's, restored by :meth:`TrainedRun.data_config` from
+``.hydra/config.yaml`` in the checkpoint's run directory (``<run>/checkpoints/x.ckpt`` →
+``<run>``) — so the model is tested on the data it was trained for — unless the eval
+command line selects a data config (``data=ict_face``) or ``data_from=config``. The command
+line is read as Hydra parsed it; its ``data.<key>=…`` values are applied on top of either
+config. In the restored config ``${paths.…}`` resolves against the eval job's paths and
+``${seed}`` against the training run's; ``data.k`` is the checkpoint's k.
 """
 
 from __future__ import annotations
@@ -20,9 +23,12 @@ from pathlib import Path
 
 import hydra.utils
 import pytorch_lightning as pl
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.core.override_parser.types import Override
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from spec2shape.runs.checkpoints import find_run_config, load_trained
+from spec2shape.errors import ConfigError
+from spec2shape.runs.checkpoints import TrainedRun, find_run_config, load_trained
 
 log = logging.getLogger(__name__)
 
@@ -31,27 +37,52 @@ __all__ = ["evaluate", "find_run_config"]
 DATA_FROM = ("auto", "run", "config")
 
 
-def _command_line_overrides() -> list[str]:
-    """This Hydra job's command-line overrides (empty outside a Hydra app)."""
+def _command_line_overrides() -> list[Override]:
+    """This Hydra job's command-line overrides, parsed by Hydra (empty outside a Hydra app)."""
     from hydra.core.hydra_config import HydraConfig
 
     if not HydraConfig.initialized():
         return []
-    return list(HydraConfig.get().overrides.task)
+    return parse_overrides(HydraConfig.get().overrides.task)
 
 
-def _restore_data(cfg: DictConfig, run_cfg: DictConfig | None, overrides: list[str]) -> None:
-    """Replace ``cfg.data`` by the training run's data config where the policy says so."""
+def parse_overrides(overrides: list[str]) -> list[Override]:
+    """Command-line override strings as Hydra parses them (``key_or_group``, ``value()``…)."""
+    return OverridesParser.create().parse_overrides(overrides=list(overrides))
+
+
+# What eval.py reads from the model section: the class to load when the run's config is gone.
+MODEL_KEYS_USED = ("_target_",)
+
+
+def _refuse_model_overrides(overrides: list[Override]) -> None:
+    """``model.<key>=…`` cannot change a trained model: refuse it instead of ignoring it."""
+    for o in overrides:
+        key = o.key_or_group
+        if key.startswith("model.") and key[len("model.") :] not in MODEL_KEYS_USED:
+            raise ConfigError(
+                f"eval.py uses the checkpoint's model; {key} cannot be changed at evaluation "
+                f"— retrain, or drop the override ({o.input_line})."
+            )
+
+
+def _restore_data(cfg: DictConfig, trained: TrainedRun, overrides: list[Override]) -> None:
+    """Replace ``cfg.data`` by the training run's data config where the policy says so.
+
+    ``data=<name>`` on the command line (or ``data_from=config``) keeps the eval config's
+    data; otherwise the run's is restored by :meth:`TrainedRun.data_config`, with the
+    command line's ``data.<key>=…`` values (as composed into ``cfg``) applied on top.
+    """
     data_from = cfg.get("data_from", "auto")
     if data_from not in DATA_FROM:
-        raise ValueError(f"data_from must be one of {DATA_FROM}, got {data_from!r}.")
-    group_chosen = any(o.split("=", 1)[0].lstrip("+~") == "data" for o in overrides)
+        raise ConfigError(f"data_from must be one of {DATA_FROM}, got {data_from!r}.")
+    group_chosen = any(o.key_or_group == "data" and o.package is None for o in overrides)
     use_run = data_from == "run" or (data_from == "auto" and not group_chosen)
     if not use_run:
         return
-    if run_cfg is None or "data" not in run_cfg:
+    if trained.run_config is None or "data" not in trained.run_config:
         if data_from == "run":
-            raise ValueError(
+            raise ConfigError(
                 f"data_from=run but no .hydra/config.yaml with a data section was found next "
                 f"to {cfg.ckpt_path}; pass data=<config> (and data.path=...) instead."
             )
@@ -61,19 +92,18 @@ def _restore_data(cfg: DictConfig, run_cfg: DictConfig | None, overrides: list[s
             cfg.data.get("_target_"),
         )
         return
-    data = run_cfg.data.copy()
-    # Re-apply command-line data.<key>=value overrides on top of the restored config.
-    for o in overrides:
-        key, _, value = o.partition("=")
-        key = key.lstrip("+~")
-        if key.startswith("data.") and "=" in o:
-            OmegaConf.update(data, key[len("data.") :], OmegaConf.select(cfg, key), merge=False)
-            log.info("data override kept on the restored config: %s=%s", key, value)
+    data_keys = {
+        o.key_or_group[len("data.") :]: OmegaConf.select(cfg, o.key_or_group)
+        for o in overrides
+        if o.key_or_group.startswith("data.") and not o.is_delete()
+    }
+    for key, value in data_keys.items():
+        log.info("data override kept on the restored config: data.%s=%s", key, value)
     with open_dict(cfg):
-        cfg.data = data
+        cfg.data = trained.data_config(paths=cfg.paths, rebuild_missing=True, **data_keys)
 
 
-def evaluate(cfg: DictConfig) -> dict[str, float]:
+def evaluate(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, float]:
     """Evaluate a checkpoint with the configured callbacks in ``trainer.test``.
 
     Parameters
@@ -83,6 +113,9 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         ``_target_`` is used: the class to load), ``callbacks``, ``logger``, ``trainer``,
         ``seed``, ``data_from`` (``auto`` | ``run`` | ``config``). Modified in place (the
         restored data config, ``model.k``).
+    overrides : list of str, optional
+        The command-line overrides ``cfg`` was composed with; default: this Hydra job's
+        (``python src/eval.py …``). Pass them when composing with Hydra's compose API.
 
     Returns
     -------
@@ -96,12 +129,16 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         Missing checkpoint.
     ValueError
         Unreadable checkpoint, or data whose k differs from the model's.
+    ConfigError
+        A ``model.<key>`` override (the model is the checkpoint's), or a bad ``data_from``.
     """
     from spec2shape.config import instantiate_collection
     from spec2shape.evaluation.summary import test_summary
 
     if not str(cfg.get("ckpt_path") or ""):
         raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+    parsed = _command_line_overrides() if overrides is None else parse_overrides(overrides)
+    _refuse_model_overrides(parsed)
     if cfg.get("seed") is not None:
         pl.seed_everything(int(cfg.seed), workers=True)
 
@@ -114,7 +151,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     target = f"{type(model).__module__}.{type(model).__qualname__}"
     k = trained.k
 
-    _restore_data(cfg, run_cfg, _command_line_overrides())
+    _restore_data(cfg, trained, parsed)
     with open_dict(cfg):
         # The model section serves interpolations only (${model.k}): the checkpoint's values.
         cfg.model = OmegaConf.merge(cfg.model, {"k": k, "_target_": target})

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.errors import ConfigError
 from spec2shape.runs.checkpoints import load_trained
 
 from ..runs.inputs import RunData
@@ -51,8 +52,14 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
     name = cfg.app.name
     if name not in APPS:
         raise ValueError(f"unknown app {name!r}; choose one of {sorted(APPS)}.")
+    if cfg.get("data_path"):
+        raise ConfigError(
+            f"data_path={cfg.data_path} is spelled data.path= now (as in train.py and eval.py): "
+            f"pass data.path={cfg.data_path}"
+        )
     run = load_trained(cfg.ckpt_path)
-    data = RunData.open(cfg.data_path, run.k) if cfg.get("data_path") else RunData.of_run(run)
+    path = OmegaConf.select(cfg, "data.path")
+    data = RunData.of_run(run, **({"path": str(path)} if path else {}))
     ctx = Context(run, data, Outputs(output_dir))
     numbers = APPS[name](ctx, cfg.app)
     numbers = {

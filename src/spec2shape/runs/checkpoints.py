@@ -27,6 +27,8 @@ import hydra.utils
 import torch
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.errors import ConfigError
+
 log = logging.getLogger(__name__)
 
 __all__ = ["TrainedRun", "find_run_config", "load_trained", "read_checkpoint"]
@@ -114,30 +116,63 @@ class TrainedRun:
         """``"points"`` for point-cloud models (Chamfer reconstruction), else ``"mesh"``."""
         return "points" if self.model.hparams.recon == "chamfer" else "mesh"
 
-    def data_config(self, **overrides: Any) -> DictConfig:
-        """The training data config with ``overrides`` (e.g. ``path=…``), interpolations resolved.
+    def data_config(
+        self,
+        *,
+        paths: DictConfig | None = None,
+        rebuild_missing: bool = False,
+        **overrides: Any,
+    ) -> DictConfig:
+        """The training run's data config, restored: the one place that does it.
+
+        The run's saved ``data`` section with ``overrides`` applied (``path=…``, or any
+        ``data.<key>`` of a command line, dotted keys allowed), ``k`` set to the model's, and
+        every interpolation resolved: ``${paths.…}`` against ``paths`` when given (the
+        evaluating job's, so ``paths.data_dir=…`` relocates the data) else the run's saved
+        paths, ``${seed}`` / ``${k}`` against the run's own values (the data must be split and
+        subsampled as in training).
+
+        Parameters
+        ----------
+        paths : DictConfig, optional
+            The ``paths`` section to resolve ``${paths.…}`` against.
+        rebuild_missing : bool
+            Keep the data config's ``prepare`` (a missing synthetic file is rebuilt, an
+            interrupted one resumed). Default False: a trained run's dataset exists, so a
+            missing one is an error naming the file, never silently regenerated.
+        **overrides
+            Data keys and values applied on top of the saved config.
+
+        Returns
+        -------
+        DictConfig
+            Resolved, ready for ``hydra.utils.instantiate``.
 
         Raises
         ------
-        ValueError
+        ConfigError
             If the run's config was not found next to the checkpoint and no ``path`` is given.
         """
         if self.run_config is None or "data" not in self.run_config:
             if "path" not in overrides:
-                raise ValueError(
+                raise ConfigError(
                     f"no .hydra/config.yaml found next to {self.ckpt_path}: the training "
-                    "dataset is unknown; pass its path explicitly (data path=<file>.h5)."
+                    "dataset is unknown; pass its path explicitly (data.path=<file>.h5)."
                 )
             base = OmegaConf.create(
                 {"data": {"_target_": "spec2shape.data.datamodules.SpectralDataModule"}}
             )
         else:
-            base = OmegaConf.masked_copy(self.run_config, ["data", "paths"])
+            keep = [key for key in ("data", "paths", "seed", "k") if key in self.run_config]
+            base = OmegaConf.masked_copy(self.run_config, keep)
         cfg = OmegaConf.merge(base, {"model": {"k": self.k}})
+        if paths is not None:
+            cfg.paths = paths
         for key, value in overrides.items():
             OmegaConf.update(cfg, f"data.{key}", value, merge=False)
         cfg.data.k = self.k
-        cfg.data.pop("prepare", None)  # a trained run's dataset exists: never rebuild it here
+        if not rebuild_missing:
+            cfg.data.pop("prepare", None)
         return OmegaConf.create(OmegaConf.to_container(cfg.data, resolve=True))
 
     def datamodule(self, stage: str | None = "test", **overrides: Any):

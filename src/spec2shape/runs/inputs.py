@@ -123,9 +123,13 @@ class RunData:
             )
 
     @classmethod
-    def of_run(cls, run) -> RunData:
-        """The dataset a :class:`~spec2shape.runs.checkpoints.TrainedRun` was trained on."""
-        return cls.open(run.data_config().path, run.k)
+    def of_run(cls, run, **overrides) -> RunData:
+        """The dataset a :class:`~spec2shape.runs.checkpoints.TrainedRun` was trained on.
+
+        Its path comes from :meth:`TrainedRun.data_config` (``overrides``: data keys, e.g.
+        ``path=`` for a moved dataset).
+        """
+        return cls.open(run.data_config(**overrides).path, run.k)
 
     @property
     def k(self) -> int:
