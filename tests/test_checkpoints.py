@@ -2,53 +2,12 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 import torch
-import trimesh
 
-from helpers.runs import save_run
-from spec2shape.data.store import write_dataset
-from spec2shape.models import SpectralAutoencoder
 from spec2shape.runs.checkpoints import load_trained, read_checkpoint
 
-MLP = "spec2shape.models.components.mlp."
-N, K, LATENT = 42, 4, 3
-
-
-def _model():
-    mesh = {"n_vertices": N, "dim": 3, "latent_dim": LATENT}
-    return SpectralAutoencoder(
-        encoder={"_target_": MLP + "MeshEncoder", **mesh},
-        decoder={"_target_": MLP + "MeshDecoder", **mesh},
-        pi={"_target_": MLP + "SpectralMLP", "in_features": K, "out_features": LATENT},
-        rho={"_target_": MLP + "SpectralMLP", "in_features": LATENT, "out_features": K},
-        k=K,
-        latent_dim=LATENT,
-        n_vertices=N,
-        shape_normalization="vertex",
-    )
-
-
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    """A run directory as src/train.py leaves it: checkpoint + .hydra/config.yaml + data."""
-    root = tmp_path_factory.mktemp("run")
-    ico = trimesh.creation.icosphere(subdivisions=1)
-    radius = np.linspace(0.7, 1.3, 8)
-    data = write_dataset(
-        root / "spheres.h5",
-        vertices=radius[:, None, None] * ico.vertices[None],
-        faces=ico.faces,
-        K=K,
-        split=["train"] * 6 + ["test"] * 2,
-        evals=np.array([2.0, 2.0, 2.0, 6.0]) / radius[:, None] ** 2,
-    )
-    torch.manual_seed(0)
-    model = _model()
-    model.set_shape_stats(torch.as_tensor(radius[:, None, None] * ico.vertices[None]).float())
-    save_run(root, model, "spheres.h5", K, batch_size=2)
-    return root, data, model.eval()
+K = 4  # helpers.runs.write_sphere_run
 
 
 def test_model_and_data_come_back(run_dir):

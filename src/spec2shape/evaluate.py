@@ -11,8 +11,9 @@ config is the training run's, restored by :meth:`TrainedRun.data_config` from
 ``<run>``) — so the model is tested on the data it was trained for — unless the eval
 command line selects a data config (``data=ict_face``) or ``data_from=config``. The command
 line is read as Hydra parsed it; its ``data.<key>=…`` values are applied on top of either
-config. In the restored config ``${paths.…}`` resolves against the eval job's paths and
-``${seed}`` against the training run's; ``data.k`` is the checkpoint's k.
+config, and its ``paths.<key>=…`` values (a moved data directory) replace the run's. In the
+restored config every interpolation (``${paths.…}``, ``${seed}``) resolves against the
+training run's saved values; ``data.k`` is the checkpoint's k.
 """
 
 from __future__ import annotations
@@ -92,15 +93,18 @@ def _restore_data(cfg: DictConfig, trained: TrainedRun, overrides: list[Override
             cfg.data.get("_target_"),
         )
         return
-    data_keys = {
-        o.key_or_group[len("data.") :]: OmegaConf.select(cfg, o.key_or_group)
-        for o in overrides
-        if o.key_or_group.startswith("data.") and not o.is_delete()
-    }
+    data_keys, path_keys = (
+        {
+            o.key_or_group[len(section) + 1 :]: OmegaConf.select(cfg, o.key_or_group)
+            for o in overrides
+            if o.key_or_group.startswith(section + ".") and not o.is_delete()
+        }
+        for section in ("data", "paths")
+    )
     for key, value in data_keys.items():
         log.info("data override kept on the restored config: data.%s=%s", key, value)
     with open_dict(cfg):
-        cfg.data = trained.data_config(paths=cfg.paths, rebuild_missing=True, **data_keys)
+        cfg.data = trained.data_config(paths=path_keys, rebuild_missing=True, **data_keys)
 
 
 def evaluate(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, float]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import os
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -119,7 +120,7 @@ class TrainedRun:
     def data_config(
         self,
         *,
-        paths: DictConfig | None = None,
+        paths: Mapping[str, Any] | None = None,
         rebuild_missing: bool = False,
         **overrides: Any,
     ) -> DictConfig:
@@ -127,15 +128,15 @@ class TrainedRun:
 
         The run's saved ``data`` section with ``overrides`` applied (``path=…``, or any
         ``data.<key>`` of a command line, dotted keys allowed), ``k`` set to the model's, and
-        every interpolation resolved: ``${paths.…}`` against ``paths`` when given (the
-        evaluating job's, so ``paths.data_dir=…`` relocates the data) else the run's saved
-        paths, ``${seed}`` / ``${k}`` against the run's own values (the data must be split and
-        subsampled as in training).
+        every interpolation resolved against the run's own saved values — ``${paths.…}``
+        (with ``paths`` merged on top), ``${seed}``, ``${k}`` — so the data is found, split and
+        subsampled as in training.
 
         Parameters
         ----------
-        paths : DictConfig, optional
-            The ``paths`` section to resolve ``${paths.…}`` against.
+        paths : mapping, optional
+            ``paths`` keys that replace the run's (e.g. an evaluating job's
+            ``paths.data_dir=…``: the datasets moved).
         rebuild_missing : bool
             Keep the data config's ``prepare`` (a missing synthetic file is rebuilt, an
             interrupted one resumed). Default False: a trained run's dataset exists, so a
@@ -166,8 +167,8 @@ class TrainedRun:
             keep = [key for key in ("data", "paths", "seed", "k") if key in self.run_config]
             base = OmegaConf.masked_copy(self.run_config, keep)
         cfg = OmegaConf.merge(base, {"model": {"k": self.k}})
-        if paths is not None:
-            cfg.paths = paths
+        if paths:
+            cfg.paths = OmegaConf.merge(cfg.get("paths") or {}, paths)
         for key, value in overrides.items():
             OmegaConf.update(cfg, f"data.{key}", value, merge=False)
         cfg.data.k = self.k
