@@ -18,5 +18,7 @@ seed: 42
 ckpt_path: ???
 data_from: auto   # auto | run | config
 
+# As in train.yaml (used with data=<name>; a restored run's data keeps the run's values).
 data:
   k: ${model.k}
+  seed: ${seed}

@@ -29,7 +29,12 @@ ckpt_path: null   # resume: path to a Lightning checkpoint (e.g. .../checkpoints
 # oversubscription (several threads busy-waiting on a shared machine slowed steps ~10x
 # here); null = torch's default (all cores), worth it for large meshes on an idle machine.
 num_threads: 1
+# hparams_search=optuna: the metric train.py returns to the sweeper (null: none).
+optimized_metric: null
 
-# The number of eigenvalues is a model option; the data module reads the same k.
+# One source of truth per key (docs/architecture.md, "Configs"): the number of eigenvalues is
+# model.k (the model's latent_dim follows it unless set), the data module reads the same k;
+# the data's seed (point subsets, epoch sampling) is the run's seed unless data.seed is set.
 data:
   k: ${model.k}
+  seed: ${seed}

@@ -11,10 +11,11 @@ os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
 
 
 @hydra.main(config_path="../conf", config_name="train", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    from spec2shape.training import train
+def main(cfg: DictConfig) -> float | None:
+    from spec2shape.training import optimized_metric, train
 
-    train(cfg)
+    # The value a sweeper optimises (hparams_search=optuna), None otherwise.
+    return optimized_metric(cfg, train(cfg))
 
 
 if __name__ == "__main__":

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -9,7 +12,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from omegaconf import OmegaConf, open_dict
 
-from helpers.datasets import CONF, tiny_cfg
+from helpers.datasets import CONF, ROOT, tiny_cfg
 from spec2shape.models.components import MeshEncoder, PointNetEncoder
 from spec2shape.training import train
 
@@ -66,6 +69,80 @@ def test_experiment_composes_with_paper_hyperparameters(experiment):
     assert cfg.data.mode == ("points" if pointnet else "mesh")
 
 
+@pytest.mark.parametrize("k", [15, 60])
+@pytest.mark.parametrize("experiment", [None, *EXPERIMENTS])
+def test_k_sweep_means_the_same_with_and_without_an_experiment(experiment, k):
+    """The rule (docs/architecture.md, "Configs"): model.k is the one key of the number of
+    eigenvalues; data.k follows it, and so does the latent size unless model.latent_dim is
+    set. `-m model.k=15,60` is these two compositions."""
+    base = [] if experiment is None else [f"experiment={experiment}"]
+    cfg = compose_train(*base, f"model.k={k}")
+    assert cfg.model.k == cfg.data.k == k
+    assert cfg.model.latent_dim == k
+    assert cfg.model.pi.in_features == cfg.model.rho.out_features == k
+    assert cfg.model.pi.out_features == cfg.model.rho.in_features == k
+    pinned = compose_train(*base, f"model.k={k}", "model.latent_dim=12")
+    assert pinned.model.latent_dim == pinned.model.pi.out_features == 12 and pinned.data.k == k
+
+
+def test_no_data_config_or_experiment_pins_k_seed_or_latent():
+    for group in ("data", "experiment"):
+        for path in sorted((Path(CONF) / group).glob("*.yaml")):
+            cfg = OmegaConf.load(path)
+            data = cfg.get("data") if group == "experiment" else cfg
+            model = cfg.get("model") or {}
+            assert "k" not in (data or {}) and "seed" not in (data or {}), path
+            assert "k" not in model and "latent_dim" not in model, path
+
+
+@pytest.mark.parametrize("experiment", [None, "ict_mesh"])
+def test_data_seed_is_the_run_seed_unless_set(experiment):
+    base = [] if experiment is None else [f"experiment={experiment}"]
+    cfg = compose_train(*base)
+    assert cfg.data.seed == cfg.seed == (42 if experiment is None else 1234)
+    assert compose_train(*base, "seed=7").data.seed == 7
+    own = compose_train(*base, "seed=7", "data.seed=3")
+    assert own.data.seed == 3 and own.seed == 7
+
+
+def test_optuna_search_composes_over_alpha_and_lr():
+    cfg = compose_train("hparams_search=optuna", hydra_cfg=True)
+    assert cfg.optimized_metric == "val/sfs_error"
+    sweeper = cfg.hydra.sweeper
+    assert sweeper._target_.endswith("OptunaSweeper") and sweeper.direction == "minimize"
+    assert set(sweeper.params) == {"model.alpha", "model.optimizer.lr"}
+    assert str(cfg.hydra.mode) == "RunMode.MULTIRUN"
+
+
+@pytest.mark.slow
+def test_optuna_search_runs_two_trials(tiny, tmp_path):
+    """Two fast_dev_run trials of src/train.py hparams_search=optuna on the tiny dataset."""
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "src" / "train.py"), "hparams_search=optuna",
+         "debug=fast_dev_run", f"data.path={tiny}", "model.k=4", "data.batch_size=8",
+         "trainer.accelerator=cpu", "hydra.sweeper.n_trials=2",
+         "hydra.sweeper.sampler.n_startup_trials=2", f"paths.log_dir={tmp_path}"],
+        capture_output=True, text=True, timeout=600,
+        env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    results = next(tmp_path.rglob("optimization_results.yaml"))
+    best = OmegaConf.load(results)
+    assert set(best.best_params) == {"model.alpha", "model.optimizer.lr"}
+    assert 1e-6 <= best.best_params["model.alpha"] <= 1e-2 and best.best_value >= 0
+
+
+def test_optimized_metric_must_be_logged():
+    from spec2shape.errors import ConfigError
+    from spec2shape.training import optimized_metric
+
+    cfg = OmegaConf.create({"optimized_metric": "val/nope"})
+    with pytest.raises(ConfigError, match="val/nope was not logged by this run"):
+        optimized_metric(cfg, {"val/sfs_error": 1.0})
+    assert optimized_metric(OmegaConf.create({"optimized_metric": None}), {}) is None
+    assert optimized_metric(OmegaConf.create({"optimized_metric": "a"}), {"a": 2}) == 2.0
+
+
 @pytest.mark.parametrize(
     "overrides, check",
     [
@@ -110,15 +187,17 @@ def _fast_dev_run(cfg):
     return metrics
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("data", DATA)
-def test_data_model_fast_dev_run(data, model, tiny, tmp_path):  # noqa: F811
+def test_data_model_fast_dev_run(data, model, tiny, tmp_path):
     cfg = tiny_cfg(tiny, tmp_path, f"data={data}", f"model={model}")
     _fast_dev_run(cfg)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
-def test_experiment_fast_dev_run(experiment, tiny, tmp_path):  # noqa: F811
+def test_experiment_fast_dev_run(experiment, tiny, tmp_path):
     cfg = tiny_cfg(tiny, tmp_path, f"experiment={experiment}")
     assert cfg.model.k == 4  # tiny_cfg's k=4 override wins over the experiment's 30
     _fast_dev_run(cfg)

@@ -4,12 +4,10 @@
 # authors' coma_FEM.mat release; prepared once with data_prep/coma.py (commands below).
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/coma.h5
-k: 30                 # train.yaml sets data.k: ${model.k}
 mode: mesh            # mesh | points (points: the stored 20% vertex subset / PI_coma.mat)
 batch_size: 16
 num_workers: 0
 n_points: null
 resample_points: false
-seed: 0
 prepare: null
 prepare_hint: "prepare it with `python data_prep/coma.py raw <COMA>/ --out ${paths.data_dir}/coma.h5 --workers 2` (raw layout <COMA>/<subject>/<expression>/<expression>.<frame>.ply) or `python data_prep/coma.py mat <data_dir_with_coma_FEM.mat> --faces-from <any COMA .ply> --out ${paths.data_dir}/coma.h5`"

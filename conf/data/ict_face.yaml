@@ -3,12 +3,10 @@
 # prepared once with data_prep/ict_facekit.py (the command below).
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/ict_face.h5
-k: 30                 # train.yaml sets data.k: ${model.k}
 mode: mesh            # mesh | points (points: the stored 20% vertex subset)
 batch_size: 16
 num_workers: 0
 n_points: null
 resample_points: false
-seed: 0
 prepare: null
 prepare_hint: "prepare it with `python data_prep/ict_facekit.py --raw-dir <ICT-FaceKit>/FaceXModel --out ${paths.data_dir}/ict_face.h5 --workers 2` (git clone https://github.com/USC-ICT/ICT-FaceKit first)"

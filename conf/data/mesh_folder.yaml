@@ -3,12 +3,10 @@
 # docs/datasets.md#mesh_folder
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/mesh_folder.h5
-k: 30                 # train.yaml sets data.k: ${model.k}
 mode: mesh            # mesh | points (points drawn from the vertices: set n_points)
 batch_size: 16
 num_workers: 0
 n_points: null
 resample_points: false
-seed: 0
 prepare: null
 prepare_hint: "prepare it with `python data_prep/mesh_folder.py <folder> --pattern '*.ply' --out ${paths.data_dir}/mesh_folder.h5 [--label subject='REGEX'] --workers 2`"

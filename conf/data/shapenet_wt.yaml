@@ -5,12 +5,10 @@
 # data_prep/shapenet_wt.py (command below).
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/shapenet_wt.h5
-k: 30                 # train.yaml sets data.k: ${model.k}
 mode: points          # ragged storage: mesh mode is not possible
 batch_size: 16
 num_workers: 0
 n_points: null        # all 500 stored surface points
 resample_points: false
-seed: 0
 prepare: null
 prepare_hint: "prepare it with `python data_prep/shapenet_wt.py <ShapeNet-watertight root> --out ${paths.data_dir}/shapenet_wt.h5 --workers 2` (layout <root>/<synset>/<model>.obj)"

@@ -4,12 +4,10 @@
 # required; chumpy not needed); prepared once with data_prep/smal.py (command below).
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/smal.h5
-k: 30                 # train.yaml sets data.k: ${model.k}
 mode: mesh            # mesh | points (points: the stored 20% vertex subset)
 batch_size: 16
 num_workers: 0
 n_points: null
 resample_points: false
-seed: 0
 prepare: null
 prepare_hint: "prepare it with `python data_prep/smal.py --model <SMAL>/smal_CVPR2017.pkl --data <SMAL>/smal_CVPR2017_data.pkl --out ${paths.data_dir}/smal.h5 --workers 2`"

@@ -7,13 +7,11 @@
 # preparation is resumed by the next `python src/train.py`.
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/synthetic.h5
-k: 30                 # first k of the stored K=60; train.yaml sets data.k: ${model.k}
 mode: mesh            # mesh | points (points: the stored 20% vertex subset)
 batch_size: 16
 num_workers: 0
 n_points: null
 resample_points: false
-seed: 0
 prepare:
   _target_: spec2shape.sources.synthetic.prepare_synthetic
   _partial_: true

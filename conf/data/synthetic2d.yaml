@@ -3,13 +3,11 @@
 # the enclosed domain. docs/datasets.md#synthetic2d
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/synthetic2d.h5
-k: 30                 # train.yaml sets data.k: ${model.k}
 mode: mesh
 batch_size: 16
 num_workers: 0
 n_points: null
 resample_points: false
-seed: 0
 prepare:
   _target_: spec2shape.sources.synthetic.prepare_synthetic2d
   _partial_: true

@@ -14,7 +14,6 @@ data:
   batch_size: 16
 
 model:
-  k: 30              # latent_dim follows k (model=ict_basis: the face model's coefficients)
   alpha: 1.0e-4
   optimizer:
     lr: 1.0e-4

@@ -17,8 +17,6 @@ data:
   resample_points: true
 
 model:
-  k: 30
-  latent_dim: 30
   alpha: 1.0e-4
   optimizer:
     lr: 1.0e-4

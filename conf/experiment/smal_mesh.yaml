@@ -13,7 +13,6 @@ data:
   batch_size: 16
 
 model:
-  k: 30              # latent_dim follows k (model=smal_params: the SMAL parameters)
   alpha: 1.0e-4
   optimizer:
     lr: 1.0e-4

@@ -13,8 +13,6 @@ data:
   batch_size: 16
 
 model:
-  k: 30
-  latent_dim: 30
   alpha: 1.0e-4
   optimizer:
     lr: 1.0e-4

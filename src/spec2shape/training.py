@@ -21,12 +21,13 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 from pytorch_lightning.loggers import TensorBoardLogger
 
 from spec2shape.config import instantiate_collection
+from spec2shape.errors import ConfigError
 from spec2shape.evaluation.summary import test_summary
 from spec2shape.runs.checkpoints import read_checkpoint
 
 log = logging.getLogger(__name__)
 
-__all__ = ["train"]
+__all__ = ["optimized_metric", "train"]
 
 
 def _not_a_cloud_tip(record: logging.LogRecord) -> bool:
@@ -157,3 +158,24 @@ def train(cfg: DictConfig) -> dict[str, float]:
     for tb_dir in tb_dirs:
         log.info("TensorBoard logs written to %s", tb_dir)
     return metrics
+
+
+def optimized_metric(cfg: DictConfig, metrics: dict[str, float]) -> float | None:
+    """The value of ``cfg.optimized_metric`` (``hparams_search=…``) in ``metrics``, else None.
+
+    What ``src/train.py`` returns to a Hydra sweeper (Optuna minimises it).
+
+    Raises
+    ------
+    ConfigError
+        ``optimized_metric`` names a metric the run did not log.
+    """
+    name = cfg.get("optimized_metric")
+    if not name:
+        return None
+    if name not in metrics:
+        raise ConfigError(
+            f"optimized_metric={name} was not logged by this run; choose one of "
+            f"{sorted(metrics)} (e.g. optimized_metric=val/sfs_error)."
+        )
+    return float(metrics[name])

@@ -58,8 +58,9 @@ class SpectralDataModule(pl.LightningDataModule):
         (default) or always from the mesh vertices (with ``n_points`` and
         ``resample_points``: a fresh ≈20 % vertex subset per shape and epoch, the paper's
         PointNet training).
-    seed : int
-        Seed of shuffling and point subsets.
+    seed : int or None
+        Seed of shuffling and point subsets (the configs pass the run's ``seed``); None (an
+        unseeded run) uses 0, so the data order stays reproducible and equal on every rank.
     prepare : callable, optional
         ``prepare(path)`` creates the file when it is missing, or resumes it when its spectra
         are incomplete (e.g. a partial of the synthetic generator); without it a missing file
@@ -77,7 +78,7 @@ class SpectralDataModule(pl.LightningDataModule):
         num_workers: int = 0,
         n_points: int | None = None,
         resample_points: bool = False,
-        seed: int = 0,
+        seed: int | None = 0,
         prepare: Callable[[Path], object] | None = None,
         pin_memory: bool = False,
         prepare_hint: str | None = None,
@@ -97,7 +98,7 @@ class SpectralDataModule(pl.LightningDataModule):
         self.num_workers = int(num_workers)
         self._n_points_arg = n_points
         self.resample_points = bool(resample_points)
-        self.seed = int(seed)
+        self.seed = 0 if seed is None else int(seed)
         self.prepare = prepare
         self.points_from = points_from
         self.pin_memory = bool(pin_memory)
