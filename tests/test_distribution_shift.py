@@ -67,7 +67,7 @@ def test_table_rows_match_an_independent_computation(tmp_path):
                                                           "mean_shape"}  # fmt: skip
     meta = json.loads((tmp_path / "out" / "evaluation" / "distribution_shift.json").read_text())
     assert meta["sets"] == {"test": 4, "ood_wide": 6} and meta["latent"] == "stored"
-    assert meta["unit"] == "cm^2"
+    assert meta["length_unit"] == "cm"  # the file's legacy "units" attribute, recorded
 
     # Two "seeds": mean ± std (ddof=1) per cell.
     other = tmp_path / "other" / "distribution_shift.csv"

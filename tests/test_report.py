@@ -33,6 +33,7 @@ def _run(
     seed=0,
     epochs=100,
     dataset=None,
+    length_unit=...,
 ) -> Path:
     """A fake run directory: model errors base·(1, 2, 3, 4), NN errors 10× larger."""
     out = root / name / "evaluation"
@@ -44,6 +45,8 @@ def _run(
         {"model": model, "nn_spectrum": {c: 10 * v for c, v in model.items()}},
     )
     meta = {"k": k, "use_rho": use_rho, "dataset": str(dataset or "")}
+    if length_unit is not ...:  # results written since the JSON records it
+        meta["length_unit"] = length_unit
     if json_meta:
         (out / "shape_from_spectrum.json").write_text(json.dumps(meta))
     hydra = root / name / ".hydra"
@@ -199,6 +202,30 @@ def test_dataset_length_unit_converts_our_rows_to_square_metres(tmp_path):
     legacy = _run(tmp_path / "runs", "1", 15, True, 2e-1)
     md = write_report([str(legacy)], tmp_path / "r2", length_unit_m=0.01)["report_md"]
     assert "| Ours, k=15 (n=1) | 2.00 |" in md.read_text()
+
+
+def test_recorded_length_unit_needs_no_dataset_file(tmp_path, caplog):
+    """The unit recorded in shape_from_spectrum.json wins; the dataset file is not opened
+    (here it does not even exist). Older JSONs without it fall back to the file, saying so."""
+    import logging
+
+    run = _run(tmp_path / "runs", "0", 15, True, 2e-1, dataset=tmp_path / "gone.h5",
+               length_unit="cm")  # fmt: skip
+    assert load_run(run).length_unit_m == 0.01
+    md = write_report([str(run)], tmp_path / "r")["report_md"].read_text()
+    assert "×1e-5 m²" in md and "| Ours, k=15 (n=1) | 2.00 |" in md
+    data = write_dataset_with_unit(tmp_path / "mm.h5", "mm")
+    old = _run(tmp_path / "runs", "1", 15, True, 2e-1, dataset=data)
+    with caplog.at_level(logging.INFO, logger="spec2shape.evaluation.report"):
+        assert load_run(old).length_unit_m == 0.001
+    assert "records no length_unit" in caplog.text and "mm.h5" in caplog.text
+
+
+def write_dataset_with_unit(path, unit):
+    from spec2shape.data.store import write_dataset
+
+    return write_dataset(path, vertices=np.zeros((2, 3, 3)), faces=np.array([[0, 1, 2]]), K=2,
+                         attrs={"length_unit": unit})  # fmt: skip
 
 
 def test_gradient_ratios_from_tensorboard_events(runs, tmp_path):

@@ -4,9 +4,10 @@ Table 1, Table 2 and Fig. 11, with the paper's numbers beside ours.
 Each run directory holds what the evaluation callbacks wrote (anywhere below it):
 ``shape_from_spectrum.csv`` (rows ``model`` and ``nn_spectrum``, one column per resolution,
 raw errors in the data's squared length unit) with ``shape_from_spectrum.json`` (``k``,
-``use_rho``, ``dataset``), optionally ``spectrum_curves_summary.csv`` (Fig. 11), the saved
-Hydra config (``.hydra/config.yaml``: ``seed``, ``model.*``, ``trainer.max_epochs``) and the
-TensorBoard events with the encoder gradient norms (``train/grad_encoder/*``).
+``use_rho``, ``dataset``, ``length_unit``), optionally ``spectrum_curves_summary.csv``
+(Fig. 11), the saved Hydra config (``.hydra/config.yaml``: ``seed``, ``model.*``,
+``trainer.max_epochs``) and the TensorBoard events with the encoder gradient norms
+(``train/grad_encoder/*``).
 
 * Runs are grouped by configuration (k, ρ, encoder); a cell is mean ± sample std over the
   group's seeds (std needs ≥ 2 seeds) — a claim needs ≥ 3.
@@ -14,9 +15,9 @@ TensorBoard events with the encoder gradient norms (``train/grad_encoder/*``).
   spectrum, over the "Ours" seeds); **Table 2** — Ours for every k; **Fig. 11** — mean total
   spectrum error per method and point-cloud test set; **gradient ratios** — median over the
   logged steps of ‖∂(αℓ_ρ)/∂θ_E‖ / ‖∂ℓ_X/∂θ_E‖ (and π).
-* Units: errors are converted to m² with the dataset's ``length_unit`` (or ``length_unit_m``
-  for files without it), and printed at one power-of-ten scale chosen from the values
-  (×1e-5 m² for faces, like the paper); the paper's rows (``evaluation.paper``) are in m².
+* Units: errors are converted to m² with the ``length_unit`` the results file records
+  (older results: the dataset file's; ``length_unit_m`` where neither says), and printed at
+  one power-of-ten scale chosen from the values (×1e-5 m² for faces, like the paper); the paper's rows (``evaluation.paper``) are in m².
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import OmegaConf
 
+from spec2shape.data.schema import length_unit_metres
 from spec2shape.evaluation import paper
 from spec2shape.evaluation.tables import (
     RESULTS_CSV,
@@ -110,9 +112,10 @@ def _hydra_cfg(run_dir: Path) -> dict:
 def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> RunResult:
     """Load one run's results (the CSV may sit anywhere below ``run_dir``).
 
-    ``length_unit_m`` (metres per data unit) is used when the run's dataset file declares no
-    ``length_unit``; with neither the errors stay in the data's units (``length_unit_m``
-    None on the result).
+    The errors' length unit is the ``length_unit`` recorded in ``shape_from_spectrum.json``
+    (results written before it was recorded: the run's dataset file's). ``length_unit_m``
+    (metres per data unit) is used when neither declares one; with none of them the errors
+    stay in the data's units (``length_unit_m`` None on the result).
 
     Raises
     ------
@@ -135,7 +138,16 @@ def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> 
             f"{csv_path}: the number of eigenvalues k is unknown (no 'k' in {RESULTS_JSON} and "
             "no model.k in a .hydra/config.yaml above it); re-run the evaluation."
         )
-    unit_m = _dataset_unit_m(meta.get("dataset"))
+    if "length_unit" in meta:
+        unit_m = None if meta["length_unit"] is None else length_unit_metres(meta["length_unit"])
+    else:
+        log.info(
+            "%s records no length_unit (written before it did): reading it from the dataset "
+            "file %s",
+            json_path,
+            meta.get("dataset"),
+        )
+        unit_m = _dataset_unit_m(meta.get("dataset"))
     if unit_m is None:
         unit_m = None if length_unit_m is None else float(length_unit_m)
     epochs = (cfg.get("trainer") or {}).get("max_epochs")
@@ -177,7 +189,6 @@ def _dataset_unit_m(path) -> float | None:
     """Metres per length unit of a dataset file, None if unknown (missing file/attribute)."""
     if not path or not Path(path).is_file():
         return None
-    from spec2shape.data.schema import length_unit_metres
     from spec2shape.data.store import open_dataset
 
     with open_dataset(path) as ds:

@@ -137,8 +137,8 @@ class DistributionShiftTable(pl.Callback):
             vertices = ds.load_vertices()
             evals = ds.evals_for(dm.k)
             rows = {s: ds.split_indices(s) for s in sets}
-            unit = str(ds.attrs.get("units", "") or "data unit")
         train_shapes, train_evals = dm.train_shapes(), dm.train_evals()
+        unit = dm.length_unit  # the file's (legacy files: its "units" attribute, else metres)
         was_training = pl_module.training
         pl_module.eval()
         results = {
@@ -159,7 +159,7 @@ class DistributionShiftTable(pl.Callback):
         hp = pl_module.hparams
         meta = {
             "sets": {s: int(len(rows[s])) for s in results},
-            "unit": f"{unit}^2",
+            "length_unit": unit,  # the errors are in length_unit²
             "k": int(hp.get("k", dm.k)),
             "latent": _latent_name(hp),
             "latent_dim": int(hp.get("latent_dim", 0)),

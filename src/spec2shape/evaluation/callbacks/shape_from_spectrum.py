@@ -248,6 +248,8 @@ class ShapeFromSpectrumTable(pl.Callback):
             "n_shapes": counts,
             "model_class": f"{type(pl_module).__module__}.{type(pl_module).__qualname__}",
             "dataset": str(getattr(self._dm, "path", "")),
+            # The errors of the CSV are in length_unit² (report.py converts them to m²).
+            "length_unit": getattr(self._dm, "length_unit", None),
             "mode": getattr(self._dm, "mode", None),
             "ckpt_path": getattr(trainer, "ckpt_path", None),
         }
