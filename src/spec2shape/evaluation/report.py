@@ -17,7 +17,8 @@ raw errors in the data's squared length unit) with ``shape_from_spectrum.json`` 
   logged steps of ‖∂(αℓ_ρ)/∂θ_E‖ / ‖∂ℓ_X/∂θ_E‖ (and π).
 * Units: errors are converted to m² with the ``length_unit`` the results file records
   (older results: the dataset file's; ``length_unit_m`` where neither says), and printed at
-  one power-of-ten scale chosen from the values (×1e-5 m² for faces, like the paper); the paper's rows (``evaluation.paper``) are in m².
+  one power-of-ten scale chosen from the values (×1e-5 m² for faces, like the paper); the
+  paper's rows (``evaluation.paper``) are in m².
 """
 
 from __future__ import annotations
