@@ -20,7 +20,8 @@ explore:
   color_scale: 0.05        # displacement at the top of the colour map / input bbox diagonal
   up: "+y"                 # the shapes' up axis: +y | +z
   environment_map: true    # image-based lighting; false is lighter for software WebGL
-  save_dir: ${paths.output_dir}/saved
+  out: ${paths.output_dir}/saved   # where the Save button writes (PLY + μ .npy)
+  save_dir: null  # the old spelling of out: setting it is refused with the new one
   # Extra buttons in the page's Actions folder: name -> Hydra object of a callable
   # fn(session) (ExplorerSession: edit session.edit, add/select inputs with add_shape).
   # Style transfer (Eq. 8): pose = the current input, style = Interpolation's "to shape".

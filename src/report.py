@@ -3,7 +3,7 @@ Fig. 11 and the encoder gradient ratios, with the paper's numbers beside ours.
 
 Usage (OmegaConf/Hydra-style overrides; globs are expanded here, so quote them)::
 
-    python src/report.py 'runs=[outputs/i10/runs/*]' [out_dir=outputs/report] \
+    python src/report.py 'runs=[outputs/i10/runs/*]' [out=outputs/report] \
         [table1_k=30] [length_unit_m=0.01]
 
 Cells are mean ± sample std over the seeds of one configuration (k, ρ, encoder, epochs).
@@ -12,7 +12,8 @@ Errors are converted to m² with the dataset file's ``length_unit``; ``length_un
 
 Each run directory must contain (anywhere below it) the ``shape_from_spectrum.csv`` written
 by ``python src/eval.py`` / the ShapeFromSpectrumTable callback. Writes ``table1.csv``,
-``table2.csv``, ``fig11.csv`` and ``report.md`` to ``out_dir``.
+``table2.csv``, ``fig11.csv`` and ``report.md`` to ``out`` (a directory; the spelling of
+every CLI's output location, docs/architecture.md).
 """
 
 import logging
@@ -23,15 +24,23 @@ from omegaconf import OmegaConf
 
 from spec2shape.evaluation.report import write_report
 
-DEFAULTS = {"runs": None, "out_dir": None, "table1_k": 30, "length_unit_m": None}
+DEFAULTS = {"runs": None, "out": None, "table1_k": 30, "length_unit_m": None}
+# Old spellings, refused with the new one.
+RENAMED = {"out_dir": "out"}
 
 
 def main(argv: list[str]) -> int:
     cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), OmegaConf.from_cli(argv))
+    renamed = [key for key in RENAMED if key in cfg]
+    if renamed:
+        key = renamed[0]
+        print(f"report: {key}= is spelled {RENAMED[key]}= now: pass {RENAMED[key]}={cfg[key]}",
+              file=sys.stderr)  # fmt: skip
+        return 2
     unknown = sorted(set(cfg) - set(DEFAULTS))
     if unknown or cfg.runs is None:
         print(
-            "report: expected runs=[dir_or_glob,...] and optionally out_dir=..., table1_k=..., "
+            "report: expected runs=[dir_or_glob,...] and optionally out=..., table1_k=..., "
             f"length_unit_m=...; "
             f"got unknown keys {unknown}"
             if unknown
@@ -40,7 +49,7 @@ def main(argv: list[str]) -> int:
         )
         return 2
     runs = [cfg.runs] if isinstance(cfg.runs, str) else list(cfg.runs)
-    out_dir = cfg.out_dir or time.strftime("outputs/report/%Y-%m-%d_%H-%M-%S")
+    out_dir = cfg.out or time.strftime("outputs/report/%Y-%m-%d_%H-%M-%S")
     try:
         written = write_report(
             runs, out_dir, table1_k=int(cfg.table1_k), length_unit_m=cfg.length_unit_m

@@ -15,7 +15,7 @@ from spec2shape.runs.inputs import read_eigenvalues
 def test_sphere_eigenvalues_written_as_npy_and_txt(tmp_path):
     sphere = trimesh.creation.icosphere(subdivisions=3)
     save_mesh(tmp_path / "sphere.ply.gz", sphere.vertices, sphere.faces)
-    paths = main([str(tmp_path / "sphere.ply.gz"), "--k", "15", "--out-dir", str(tmp_path / "o")])
+    paths = main([str(tmp_path / "sphere.ply.gz"), "--k", "15", "--out", str(tmp_path / "o")])
     assert [p.name for p in paths] == ["sphere.evals.npy", "sphere.evals.txt"]
     npy, txt = (read_eigenvalues(p, 15) for p in paths)
     np.testing.assert_array_equal(npy, txt)
@@ -30,7 +30,7 @@ def test_sphere_eigenvalues_written_as_npy_and_txt(tmp_path):
             "area",
             "--format",
             "npy",
-            "--out-dir",
+            "--out",
             str(tmp_path / "a"),
         ]
     )
@@ -43,3 +43,10 @@ def test_eigenvalue_files_with_lambda0_or_too_few_values_are_refused(tmp_path):
         read_eigenvalues(tmp_path / "with0.txt", 2)
     with pytest.raises(ValueError, match="holds 3 eigenvalues but the model needs k=30"):
         read_eigenvalues(tmp_path / "with0.txt", 30)
+
+
+def test_old_out_dir_spelling_names_the_new_one(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["x.ply", "--out-dir", str(tmp_path)])
+    assert exit_.value.code == 2
+    assert f"--out-dir is spelled --out now: pass --out {tmp_path}" in capsys.readouterr().err

@@ -216,8 +216,12 @@ def test_missing_checkpoint_and_dataset_errors(run_dir, tmp_path):
     from spec2shape.explorer.run import build_app
 
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("explore", overrides=[f"explore.save_dir={tmp_path}", "ckpt_path=x"])
+        cfg = compose("explore", overrides=[f"explore.out={tmp_path}", "ckpt_path=x"])
     assert cfg.explore.host == "127.0.0.1"  # localhost unless asked otherwise
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        old = compose("explore", overrides=[f"explore.save_dir={tmp_path}", "ckpt_path=x"])
+    with pytest.raises(ValueError, match="explore.save_dir is spelled explore.out now"):
+        build_app(old)
     cfg.ckpt_path = str(tmp_path / "nope.ckpt")
     with pytest.raises(FileNotFoundError, match="nope.ckpt"):
         build_app(cfg)
@@ -282,7 +286,7 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
         "src/explore.py",
         f"ckpt_path={ckpt}",
         f"explore.port={port}",
-        f"explore.save_dir={saved}",
+        f"explore.out={saved}",
         f"hydra.run.dir={tmp_path / 'hydra'}",
         "explore.environment_map=false",  # lighter for software WebGL
     ]

@@ -162,7 +162,7 @@ def test_write_report_and_cli_with_glob(runs, tmp_path):
             sys.executable,
             str(script),
             f"runs=[{tmp_path}/multirun/*,{runs['norho30']}]",
-            f"out_dir={out}",
+            f"out={out}",
         ],
         capture_output=True,
         text=True,
@@ -177,6 +177,13 @@ def test_write_report_and_cli_with_glob(runs, tmp_path):
         timeout=120,
     )
     assert bad.returncode != 0 and "matches no directory" in bad.stderr
+    old = subprocess.run(
+        [sys.executable, str(script), f"runs=[{runs['norho30']}]", f"out_dir={out}"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert old.returncode == 2 and f"out_dir= is spelled out= now: pass out={out}" in old.stderr
 
 
 def test_dataset_length_unit_converts_our_rows_to_square_metres(tmp_path):

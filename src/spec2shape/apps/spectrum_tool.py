@@ -66,9 +66,14 @@ def main(argv=None) -> list[Path]:
         choices=("error", "largest"),
         help="several connected components: refuse, or keep the largest",
     )
-    parser.add_argument("--out-dir", default=None, help="default: next to each mesh")
+    parser.add_argument(
+        "--out", default=None, metavar="DIR", help="output directory; default: next to each mesh"
+    )
+    parser.add_argument("--out-dir", default=None, help=argparse.SUPPRESS)  # renamed to --out
     parser.add_argument("--format", nargs="+", default=["npy", "txt"], choices=("npy", "txt"))
     args = parser.parse_args(argv)
+    if args.out_dir is not None:
+        parser.error(f"--out-dir is spelled --out now: pass --out {args.out_dir}")
     written = []
     for mesh in args.meshes:
         written += compute_file_spectrum(
@@ -77,7 +82,7 @@ def main(argv=None) -> list[Path]:
             args.order,
             args.normalize,
             args.component,
-            args.out_dir,
+            args.out,
             tuple(args.format),
         )
     return written

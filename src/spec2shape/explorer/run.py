@@ -18,6 +18,7 @@ from pathlib import Path
 import hydra.utils
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.errors import ConfigError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
 from spec2shape.runs.checkpoints import load_trained
@@ -32,6 +33,10 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
     if not str(cfg.get("ckpt_path") or ""):
         raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     ex = cfg.explore
+    if ex.get("save_dir"):
+        raise ConfigError(
+            f"explore.save_dir is spelled explore.out now: pass explore.out={ex.save_dir}"
+        )
     run = load_trained(cfg.ckpt_path)
     data = cfg.get("data")
     overrides = OmegaConf.to_container(data, resolve=True) if data else {}
@@ -45,7 +50,7 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
         session,
         host=ex.host,
         port=int(ex.port),
-        save_dir=Path(ex.save_dir),
+        save_dir=Path(ex.out),
         gain_range=tuple(ex.gain_range),
         color_scale=float(ex.color_scale),
         up=ex.up,
