@@ -25,10 +25,13 @@ from spec2shape.evaluation.metrics import per_shape_squared_error
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.training import train
 
-pytestmark = pytest.mark.skipif(
-    not torch.distributed.is_available() or not torch.distributed.is_gloo_available(),
-    reason="torch.distributed with gloo is needed",
-)
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not torch.distributed.is_available() or not torch.distributed.is_gloo_available(),
+        reason="torch.distributed with gloo is needed",
+    ),
+]
 
 
 def test_ddp_two_cpu_processes_sync_metrics_and_resume(tmp_path):

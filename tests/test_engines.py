@@ -80,6 +80,7 @@ def reference(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_dask_matches_process_engine_bitwise(tmp_path, cluster, reference):
     path = _write(tmp_path / "d.h5")
     report = compute_spectra(
@@ -102,6 +103,7 @@ def test_dask_matches_process_engine_bitwise(tmp_path, cluster, reference):
     assert np.isfinite(good).all() and (np.diff(good, axis=1) >= 0).all() and (good > 0).all()
 
 
+@pytest.mark.slow
 def test_killed_driver_resumes_on_dask(tmp_path, cluster, reference, monkeypatch):
     path = _write(tmp_path / "d.h5")
     real_write = spectra._write_chunk
@@ -126,6 +128,7 @@ def test_killed_driver_resumes_on_dask(tmp_path, cluster, reference, monkeypatch
         np.testing.assert_array_equal(a, b)
 
 
+@pytest.mark.slow
 def test_cli_engine_dask(tmp_path, cluster, reference):
     script = Path(__file__).resolve().parents[1] / "data_prep" / "compute_spectra.py"
     spec = importlib.util.spec_from_file_location("compute_spectra_cli", script)

@@ -282,6 +282,7 @@ COMMON = [
 ]
 
 
+@pytest.mark.slow
 def test_eval_reproduces_training_test_metric(tiny_spheres, tmp_path):
     train_dir = tmp_path / "train"
     cfg = _compose(

@@ -273,6 +273,7 @@ def _settled(page, timeout: float = 300.0) -> np.ndarray:
     raise AssertionError("the decoded mesh did not appear / settle on the page")
 
 
+@pytest.mark.slow
 def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
     if find_chromium() is None:
         pytest.skip(

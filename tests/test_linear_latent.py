@@ -138,6 +138,7 @@ def test_ict_basis_config_reads_latent_size_from_the_file(tmp_path):
                                atol=5e-5, rtol=1e-6)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_pi_trains_on_the_pca_latent_of_the_synthetic_default(tmp_path):
     # The synthetic default (conf/data/synthetic.yaml), generated small into tmp_path.
     cfg = train_cfg(

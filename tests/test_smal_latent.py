@@ -205,6 +205,7 @@ def test_size_and_attachment_errors(prepared):
         SMALEncoder(42, 3, 13)(torch.zeros(1, 42, 3))
 
 
+@pytest.mark.slow
 def test_pi_trains_on_the_smal_latent_and_the_checkpoint_is_self_contained(prepared, tmp_path):
     path, x, codes = prepared
     cfg = train_cfg(tmp_path / "run", "experiment=smal_mesh", "model=smal_params",

@@ -39,6 +39,7 @@ def test_train_logs_checkpoints_and_metrics(tiny, tmp_path):
     assert "shapes/2/from_spectrum_VERTEX" in mesh_tags
 
 
+@pytest.mark.slow
 def test_resume_continues_epochs_exactly(tiny, tmp_path):
     straight = tmp_path / "straight"
     train(tiny_cfg(tiny, straight, "trainer.max_epochs=4", "test=false", "callbacks=none"))
@@ -83,6 +84,7 @@ def test_diverging_loss_stops_with_message(tmp_path):
         train(tiny_cfg(path, tmp_path / "out", "trainer.max_epochs=1", "callbacks=none"))
 
 
+@pytest.mark.slow
 def test_multirun_over_k_one_run_per_value(tiny, tmp_path):
     sweep = tmp_path / "sweep"
     cmd = [

@@ -22,7 +22,7 @@ from spec2shape.training import train
         ),
     ],
 )
-def test_resume_from_a_bad_checkpoint_names_the_file(tiny, tmp_path, content, error, match):  # noqa: F811
+def test_resume_from_a_bad_checkpoint_names_the_file(tiny, tmp_path, content, error, match):
     ckpt = tmp_path / ("missing.ckpt" if content is None else "bad.ckpt")
     if content is not None:
         ckpt.write_bytes(content)
@@ -32,7 +32,7 @@ def test_resume_from_a_bad_checkpoint_names_the_file(tiny, tmp_path, content, er
     assert not (tmp_path / "run" / "checkpoints").exists()  # failed before training started
 
 
-def test_no_cloud_logging_tip(tiny, tmp_path, caplog):  # noqa: F811
+def test_no_cloud_logging_tip(tiny, tmp_path, caplog):
     caplog.set_level(logging.INFO)
     train(tiny_cfg(tiny, tmp_path, "trainer.max_epochs=1", "test=false", "callbacks=none"))
     assert "GPU available" in caplog.text  # Lightning's other rank-zero messages still show

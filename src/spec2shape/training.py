@@ -23,6 +23,7 @@ from pytorch_lightning.loggers import TensorBoardLogger
 from spec2shape.config import instantiate_collection
 from spec2shape.errors import ConfigError
 from spec2shape.evaluation.summary import test_summary
+from spec2shape.models.hooks import LatentSizedByData
 from spec2shape.runs.checkpoints import read_checkpoint
 
 log = logging.getLogger(__name__)
@@ -67,7 +68,7 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
         # A latent given by the data (the coefficients of the file's stored linear model, the
         # SMAL parameters): the decoder class reads its size from the file.
         decoder = hydra.utils.get_class(cfg.model.decoder._target_)
-        if not hasattr(decoder, "latent_dim_from_data"):
+        if not issubclass(decoder, LatentSizedByData):
             raise ValueError(
                 f"model.latent_dim=null needs a decoder whose latent is given by the data "
                 f"(model=ict_basis, model=smal_params); {cfg.model.decoder._target_} is not."

@@ -61,6 +61,7 @@ from torch import nn
 from spec2shape.data.batch import batch_shapes
 from spec2shape.data.schema import length_unit_metres
 from spec2shape.geometry.chamfer import chamfer_distance
+from spec2shape.models.hooks import DecoderAttached, FittedToData
 
 log = logging.getLogger(__name__)
 
@@ -204,7 +205,7 @@ class SpectralAutoencoder(pl.LightningModule):
         # No ρ parameters at all in the ablation (not merely an unused module).
         self.rho = hydra.utils.instantiate(rho) if use_rho else None
         # A fitting encoder (models.components.smal) decodes with the model's decoder.
-        if hasattr(self.encoder, "attach_decoder"):
+        if isinstance(self.encoder, DecoderAttached):
             self.encoder.attach_decoder(self.decoder)
         self._check_interfaces()
 
@@ -309,9 +310,10 @@ class SpectralAutoencoder(pl.LightningModule):
         if dm is not None and hasattr(dm, "train_evals") and hasattr(dm, "train_shapes"):
             self.set_shape_stats(dm.train_shapes())
             # A fixed (parametric) decoder, e.g. models.components.linear, is fitted here.
-            fit = getattr(self.decoder, "fit_to_data", None)
-            if fit is not None:
-                fit(dm, self.shape_offset, self.shape_scale, encoder=self.encoder)
+            if isinstance(self.decoder, FittedToData):
+                self.decoder.fit_to_data(
+                    dm, self.shape_offset, self.shape_scale, encoder=self.encoder
+                )
             if self.rho is not None and self.hparams.standardize_spectrum:
                 self.set_spectrum_stats(dm.train_evals())
             if hasattr(dm, "length_unit"):

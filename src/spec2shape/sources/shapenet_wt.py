@@ -94,10 +94,6 @@ _MAD_TO_SIGMA = 0.6745
 DEFAULT_OUTLIER_THRESHOLD = 6.0
 
 
-class _Pruned(Exception):
-    """A mesh rejected by a quality check (the message is the logged reason)."""
-
-
 def resolve_classes(classes: Sequence[str] | None = None) -> list[tuple[str, str]]:
     """(name, synset) pairs for class names, aliases or synset ids.
 

@@ -38,6 +38,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from spec2shape.models.hooks import InverseOfLinear
+
 from .fixed import FixedModel
 
 log = logging.getLogger(__name__)
@@ -172,7 +174,7 @@ class LinearDecoder(_LinearMap):
         self.mean.copy_(torch.as_tensor(mean))
         self.weight.copy_(torch.as_tensor(weight))
         self.fitted.fill_(True)
-        if encoder is not None and hasattr(encoder, "set_inverse"):
+        if isinstance(encoder, InverseOfLinear):
             encoder.set_inverse(mean, weight)
 
     def _check_template(self, shape, what: str) -> None:

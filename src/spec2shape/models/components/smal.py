@@ -44,6 +44,7 @@ import torch
 from torch import nn
 
 from spec2shape.geometry.skinning import blend_skinning
+from spec2shape.models.hooks import StoredCodes
 
 from .fixed import FixedModel
 
@@ -172,7 +173,7 @@ class SMALDecoder(_DataSizedBuffers):
         self.offset = offset.detach().to(self.scale).clone()
         self.scale = scale.detach().to(self.scale).clone()
         self.fitted.fill_(True)
-        if encoder is not None and hasattr(encoder, "set_codes"):
+        if isinstance(encoder, StoredCodes):
             encoder.set_codes(
                 np.concatenate([stored.betas, stored.pose.reshape(len(stored.pose), -1)], 1)
             )
