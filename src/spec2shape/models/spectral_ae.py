@@ -59,8 +59,10 @@ from omegaconf import DictConfig, OmegaConf
 from pytorch_lightning.utilities import rank_zero_warn
 from torch import nn
 
+from spec2shape.data.batch import batch_shapes
 from spec2shape.data.schema import length_unit_metres
 from spec2shape.geometry.chamfer import chamfer_distance
+from spec2shape.models.hooks import DecoderAttached, FittedToData
 
 log = logging.getLogger(__name__)
 
@@ -205,7 +207,7 @@ class SpectralAutoencoder(pl.LightningModule):
         # No ρ parameters at all in the ablation (not merely an unused module).
         self.rho = hydra.utils.instantiate(rho) if use_rho else None
         # A fitting encoder (models.components.smal) decodes with the model's decoder.
-        if hasattr(self.encoder, "attach_decoder"):
+        if isinstance(self.encoder, DecoderAttached):
             self.encoder.attach_decoder(self.decoder)
         self._check_interfaces()
 
@@ -313,9 +315,10 @@ class SpectralAutoencoder(pl.LightningModule):
         if dm is not None and hasattr(dm, "train_evals") and hasattr(dm, "train_shapes"):
             self.set_shape_stats(dm.train_shapes())
             # A fixed (parametric) decoder, e.g. models.components.linear, is fitted here.
-            fit = getattr(self.decoder, "fit_to_data", None)
-            if fit is not None:
-                fit(dm, self.shape_offset, self.shape_scale, encoder=self.encoder)
+            if isinstance(self.decoder, FittedToData):
+                self.decoder.fit_to_data(
+                    dm, self.shape_offset, self.shape_scale, encoder=self.encoder
+                )
             if self.rho is not None and self.hparams.standardize_spectrum:
                 self.set_spectrum_stats(dm.train_evals())
             if hasattr(dm, "length_unit"):
@@ -389,16 +392,6 @@ class SpectralAutoencoder(pl.LightningModule):
         return self.decode(self.encode(shapes))
 
     # ------------------------------------------------------------------ losses
-    @staticmethod
-    def _shapes(batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        keys = [key for key in ("vertices", "points") if key in batch]
-        if len(keys) != 1:
-            raise ValueError(
-                "a batch must hold exactly one of 'vertices' (mesh mode) or 'points' "
-                f"(point-cloud mode), got keys {sorted(batch)}."
-            )
-        return batch[keys[0]]
-
     def reconstruction_error(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         """Per-shape reconstruction error in the data's units, shape (B,).
 
@@ -442,7 +435,7 @@ class SpectralAutoencoder(pl.LightningModule):
 
     def _losses(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         hp = self.hparams
-        x, lam = self._shapes(batch), batch["evals"]
+        x, lam = batch_shapes(batch)[0], batch["evals"]
         if lam.ndim != 2 or lam.shape[1] != hp.k:
             raise ValueError(
                 f"batch 'evals' has shape {tuple(lam.shape)} but the model uses k={hp.k} "
@@ -547,7 +540,7 @@ class SpectralAutoencoder(pl.LightningModule):
         return terms["loss"]
 
     def _eval_step(self, batch, batch_idx: int, stage: str) -> dict[str, torch.Tensor]:
-        x, lam = self._shapes(batch), batch["evals"]
+        x, lam = batch_shapes(batch)[0], batch["evals"]
         terms = self._losses(batch)
         self._check_finite(terms, batch, batch_idx, stage)
         terms["sfs_error"] = self.reconstruction_error(self.shape_from_spectrum(lam), x).mean()
