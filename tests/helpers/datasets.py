@@ -38,6 +38,12 @@ def write_tiny_dataset(path: Path, n_shapes: int = 24, scale: float = 1.0) -> Pa
     )  # fmt: skip
 
 
+def compose_train(*overrides: str, hydra_cfg: bool = False):
+    """Compose conf/train.yaml with ``overrides`` (the Hydra config too with ``hydra_cfg``)."""
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        return compose("train", overrides=list(overrides), return_hydra_config=hydra_cfg)
+
+
 def tiny_cfg(data_path: Path, out: Path, *overrides: str):
     """Compose conf/train.yaml for CPU runs on the tiny file, writing under ``out``."""
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
