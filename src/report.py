@@ -3,7 +3,7 @@ Fig. 11 and the encoder gradient ratios, with the paper's numbers beside ours.
 
 Usage (OmegaConf/Hydra-style overrides; globs are expanded here, so quote them)::
 
-    python src/report.py 'runs=[outputs/i10/runs/*]' [out_dir=outputs/report] \
+    python src/report.py 'runs=[outputs/i10/runs/*]' [out=outputs/report] \
         [table1_k=30] [length_unit_m=0.01]
 
 Cells are mean ± sample std over the seeds of one configuration (k, ρ, encoder, epochs).
@@ -12,7 +12,8 @@ Errors are converted to m² with the dataset file's ``length_unit``; ``length_un
 
 Each run directory must contain (anywhere below it) the ``shape_from_spectrum.csv`` written
 by ``python src/eval.py`` / the ShapeFromSpectrumTable callback. Writes ``table1.csv``,
-``table2.csv``, ``fig11.csv`` and ``report.md`` to ``out_dir``.
+``table2.csv``, ``fig11.csv`` and ``report.md`` to ``out`` (a directory; the spelling of
+every CLI's output location, docs/architecture.md).
 """
 
 import logging
@@ -25,22 +26,28 @@ from spec2shape.config import check_int
 from spec2shape.errors import ConfigError
 from spec2shape.evaluation.report import write_report
 
-DEFAULTS = {"runs": None, "out_dir": None, "table1_k": 30, "length_unit_m": None}
+DEFAULTS = {"runs": None, "out": None, "table1_k": 30, "length_unit_m": None}
+# Old spellings, refused with the new one.
+RENAMED = {"out_dir": "out"}
 
 
 def main(argv: list[str]) -> int:
     argv = [a for a in argv if a != DEBUG_FLAG]
     cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), OmegaConf.from_cli(argv))
+    renamed = [key for key in RENAMED if key in cfg]
+    if renamed:
+        key = renamed[0]
+        raise ConfigError(f"{key}= is spelled {RENAMED[key]}= now: pass {RENAMED[key]}={cfg[key]}")
     unknown = sorted(set(cfg) - set(DEFAULTS))
     if unknown:
         raise ConfigError(
             f"unknown keys {unknown}; expected runs=[dir_or_glob,...] and optionally "
-            "out_dir=..., table1_k=..., length_unit_m=..."
+            "out=..., table1_k=..., length_unit_m=..."
         )
     if cfg.runs is None:
         raise ConfigError("runs=[dir_or_glob,...] is required (the run directories to merge).")
     runs = [cfg.runs] if isinstance(cfg.runs, str) else list(cfg.runs)
-    out_dir = cfg.out_dir or time.strftime("outputs/report/%Y-%m-%d_%H-%M-%S")
+    out_dir = cfg.out or time.strftime("outputs/report/%Y-%m-%d_%H-%M-%S")
     table1_k = check_int(cfg.table1_k, "table1_k")
     written = write_report(runs, out_dir, table1_k=table1_k, length_unit_m=cfg.length_unit_m)
     print(written["report_md"].read_text())

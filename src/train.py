@@ -14,7 +14,7 @@ register_resolvers()  # resume_dir: a resumed run continues in its own directory
 
 
 @hydra.main(config_path="../conf", config_name="train", version_base="1.3")
-def main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> float | None:
     from hydra.core.hydra_config import HydraConfig
 
     from spec2shape.cli import user_errors
@@ -22,9 +22,10 @@ def main(cfg: DictConfig) -> None:
     with user_errors(
         "train", output_dir=HydraConfig.get().runtime.output_dir, log_dir=cfg.paths.log_dir
     ):
-        from spec2shape.training import train
+        from spec2shape.training import optimized_metric, train
 
-        train(cfg)
+        # The value a sweeper optimises (hparams_search=optuna), None otherwise.
+        return optimized_metric(cfg, train(cfg))
 
 
 if __name__ == "__main__":

@@ -31,6 +31,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from helpers.datasets import tiny_cfg, write_tiny_dataset
+from helpers.spectra import sphere_eigenvalues
+
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 K = 4  # the tiny checkpoint's k
@@ -39,22 +42,18 @@ pytestmark = pytest.mark.slow
 
 
 # -- fixtures -----------------------------------------------------------------------------------
-def _sphere_dataset(path: Path, subdivisions: int, n_shapes: int = 24) -> Path:
-    """Icospheres of random radius with analytic spectra (as tests/test_training.py)."""
+def _big_dataset(path: Path) -> Path:
+    """The tiny dataset's spheres at the next subdivision (162 vertices): another model size."""
     import trimesh
 
     from spec2shape.data.store import write_dataset
 
-    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
-    rng = np.random.default_rng(0)
-    radius = rng.uniform(0.7, 1.3, n_shapes)
-    vertices = radius[:, None, None] * np.asarray(sphere.vertices)[None]
-    base = np.concatenate([np.full(2 * l + 1, l * (l + 1.0)) for l in range(1, 6)])[:10]
-    split = ["train"] * 16 + ["val"] * 4 + ["test"] * (n_shapes - 20)
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    radius = np.random.default_rng(0).uniform(0.7, 1.3, 24)
     return write_dataset(
-        path, vertices=vertices.astype(np.float32), faces=np.asarray(sphere.faces), K=10,
-        split=split, evals=base[None] / radius[:, None] ** 2,
-        attrs={"source": "test", "generator": "icosphere", "length_unit": "m"},
+        path, vertices=(radius[:, None, None] * np.asarray(sphere.vertices)[None]).astype(np.float32),
+        faces=np.asarray(sphere.faces), K=10, split=["train"] * 16 + ["val"] * 4 + ["test"] * 4,
+        evals=sphere_eigenvalues(10, radius), attrs={"source": "test", "generator": "icosphere"},
     )  # fmt: skip
 
 
@@ -120,26 +119,19 @@ def _write_files(d: Path, sphere_v: np.ndarray, sphere_f: np.ndarray) -> None:
 def fx(tmp_path_factory):
     """Files, a tiny dataset (42-vertex spheres) and a checkpoint trained on it (1 epoch)."""
     import trimesh
-    from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from spec2shape.training import train
 
     d = tmp_path_factory.mktemp("cli")
-    tiny = _sphere_dataset(d / "tiny.h5", 1)
-    _sphere_dataset(d / "big.h5", 2)  # 162 vertices
+    tiny = write_tiny_dataset(d / "tiny.h5")  # 42-vertex spheres
+    _big_dataset(d / "big.h5")
     _spoil_evals(tiny, d / "nan_evals.h5", "nan")
     _spoil_evals(tiny, d / "unsorted_evals.h5", "unsorted")
     sphere = trimesh.creation.icosphere(subdivisions=2)
     _write_files(d, np.asarray(sphere.vertices), np.asarray(sphere.faces))
     run = d / "run"
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(
-            "train",
-            overrides=[f"data.path={tiny}", f"paths.output_dir={run}", "data.batch_size=8",
-                       f"model.k={K}", "trainer.max_epochs=1", "test=false", "logger=csv",
-                       "trainer.enable_progress_bar=false", "trainer.enable_model_summary=false"],
-        )  # fmt: skip
+    cfg = tiny_cfg(tiny, run, f"model.k={K}", "trainer.max_epochs=1", "test=false", "logger=csv")
     train(cfg)
     (run / ".hydra").mkdir()
     OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
@@ -204,7 +196,8 @@ CASES = [
     ("apply-decimate-text", APPLY, "ckpt_path={ckpt} app.decimate=abc", 2, "app.decimate='abc': expected an integer"),
     ("apply-steps", APPLY, "ckpt_path={ckpt} app=style_transfer app.steps=-1", 2, "app.steps=-1 is out of range"),
     ("apply-grid-n", APPLY, "ckpt_path={ckpt} app=exploration app.n=0", 2, "app.n=0 is out of range"),
-    ("apply-data-path", APPLY, "ckpt_path={ckpt} data_path={d}/missing.h5", 2, "missing.h5"),
+    ("apply-data-path", APPLY, "ckpt_path={ckpt} data.path={d}/missing.h5", 2, "missing.h5 does not exist"),
+    ("apply-old-spelling", APPLY, "ckpt_path={ckpt} data_path={d}/tiny.h5", 2, "data_path=" ),
     ("apply-unknown-app", APPLY, "ckpt_path={ckpt} app=nope", 1, "Could not find 'app/nope'"),
     # train.py
     ("train-k-text", TRAIN, "data.path={tiny} model.k=abc", 2, "model.k='abc': expected an integer"),

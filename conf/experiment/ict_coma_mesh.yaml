@@ -18,7 +18,6 @@ data:
   batch_size: 16
 
 model:
-  k: 30
   alpha: 1.59e-5
   optimizer:
     lr: 1.0e-4

@@ -94,13 +94,18 @@ def main(argv=None) -> list[Path]:
         choices=("error", "largest"),
         help="several connected components: refuse, or keep the largest",
     )
-    parser.add_argument("--out-dir", default=None, help="default: next to each mesh")
+    parser.add_argument(
+        "--out", default=None, metavar="DIR", help="output directory; default: next to each mesh"
+    )
+    parser.add_argument("--out-dir", default=None, help=argparse.SUPPRESS)  # renamed to --out
     parser.add_argument("--format", nargs="+", default=["npy", "txt"], choices=("npy", "txt"))
     parser.add_argument(
         "--weld", action="store_true", help="merge vertices at identical positions first"
     )
     add_debug_flag(parser)
     args = parser.parse_args(argv)
+    if args.out_dir is not None:
+        parser.error(f"--out-dir is spelled --out now: pass --out {args.out_dir}")
     check_int(args.k, "--k", fix="pass the number of eigenvalues λ1..λk, e.g. --k 30.")
     written = []
     for mesh in args.meshes:
@@ -110,7 +115,7 @@ def main(argv=None) -> list[Path]:
             args.order,
             args.normalize,
             args.component,
-            args.out_dir,
+            args.out,
             tuple(args.format),
             weld=args.weld,
         )

@@ -37,6 +37,10 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
     # Checked before the (slow) checkpoint load and before any server starts.
     check_int(ex.port, "explore.port", minimum=1, maximum=65535, fix="e.g. explore.port=8080.")
     check_int(ex.max_shapes, "explore.max_shapes", fix="e.g. explore.max_shapes=100.")
+    if ex.get("save_dir"):
+        raise ConfigError(
+            f"explore.save_dir is spelled explore.out now: pass explore.out={ex.save_dir}"
+        )
     run = load_trained(cfg.ckpt_path)
     data = cfg.get("data")
     # data.<key>: null (conf/explore.yaml lists data.path) means "the training run's value".
@@ -52,7 +56,7 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
         session,
         host=ex.host,
         port=int(ex.port),
-        save_dir=Path(ex.save_dir),
+        save_dir=Path(ex.out),
         gain_range=tuple(ex.gain_range),
         color_scale=float(ex.color_scale),
         up=ex.up,

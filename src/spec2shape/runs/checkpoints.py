@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import os
 import zipfile
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -27,7 +28,7 @@ import hydra.utils
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from spec2shape.errors import InputError, MissingFileError
+from spec2shape.errors import ConfigError, InputError, MissingFileError
 
 log = logging.getLogger(__name__)
 
@@ -116,30 +117,63 @@ class TrainedRun:
         """``"points"`` for point-cloud models (Chamfer reconstruction), else ``"mesh"``."""
         return "points" if self.model.hparams.recon == "chamfer" else "mesh"
 
-    def data_config(self, **overrides: Any) -> DictConfig:
-        """The training data config with ``overrides`` (e.g. ``path=…``), interpolations resolved.
+    def data_config(
+        self,
+        *,
+        paths: Mapping[str, Any] | None = None,
+        rebuild_missing: bool = False,
+        **overrides: Any,
+    ) -> DictConfig:
+        """The training run's data config, restored: the one place that does it.
+
+        The run's saved ``data`` section with ``overrides`` applied (``path=…``, or any
+        ``data.<key>`` of a command line, dotted keys allowed), ``k`` set to the model's, and
+        every interpolation resolved against the run's own saved values — ``${paths.…}``
+        (with ``paths`` merged on top), ``${seed}``, ``${k}`` — so the data is found, split and
+        subsampled as in training.
+
+        Parameters
+        ----------
+        paths : mapping, optional
+            ``paths`` keys that replace the run's (e.g. an evaluating job's
+            ``paths.data_dir=…``: the datasets moved).
+        rebuild_missing : bool
+            Keep the data config's ``prepare`` (a missing synthetic file is rebuilt, an
+            interrupted one resumed). Default False: a trained run's dataset exists, so a
+            missing one is an error naming the file, never silently regenerated.
+        **overrides
+            Data keys and values applied on top of the saved config.
+
+        Returns
+        -------
+        DictConfig
+            Resolved, ready for ``hydra.utils.instantiate``.
 
         Raises
         ------
-        ValueError
+        ConfigError
             If the run's config was not found next to the checkpoint and no ``path`` is given.
         """
         if self.run_config is None or "data" not in self.run_config:
             if "path" not in overrides:
-                raise InputError(
+                raise ConfigError(
                     f"no .hydra/config.yaml found next to {self.ckpt_path}: the training "
-                    "dataset is unknown; pass its path explicitly (data path=<file>.h5)."
+                    "dataset is unknown; pass its path explicitly (data.path=<file>.h5)."
                 )
             base = OmegaConf.create(
                 {"data": {"_target_": "spec2shape.data.datamodules.SpectralDataModule"}}
             )
         else:
-            base = OmegaConf.masked_copy(self.run_config, ["data", "paths"])
+            keep = [key for key in ("data", "paths", "seed", "k") if key in self.run_config]
+            base = OmegaConf.masked_copy(self.run_config, keep)
         cfg = OmegaConf.merge(base, {"model": {"k": self.k}})
+        if paths:
+            cfg.paths = OmegaConf.merge(cfg.get("paths") or {}, paths)
         for key, value in overrides.items():
             OmegaConf.update(cfg, f"data.{key}", value, merge=False)
         cfg.data.k = self.k
-        cfg.data.pop("prepare", None)  # a trained run's dataset exists: never rebuild it here
+        if not rebuild_missing:
+            cfg.data.pop("prepare", None)
         return OmegaConf.create(OmegaConf.to_container(cfg.data, resolve=True))
 
     def datamodule(self, stage: str | None = "test", **overrides: Any):

@@ -18,6 +18,7 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
+from spec2shape.data.batch import batch_shapes
 from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import (
     nearest_neighbor_spectrum,
@@ -43,7 +44,6 @@ from .common import (
     attached_datamodule,
     has_rho,
     results_dir,
-    shape_key,
     tensorboard_writer,
     to_3d,
 )
@@ -209,7 +209,7 @@ class ShapeFromSpectrumTable(pl.Callback):
         return out
 
     def on_test_batch_end(self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0):
-        x = batch[shape_key(batch)]
+        x = batch_shapes(batch)[0]
         preds = self._predict(pl_module, batch["evals"])
         if "sampling_floor" in self._rows:
             preds["sampling_floor"] = self._floor(batch["index"].cpu().numpy()).to(x)
@@ -334,6 +334,8 @@ class ShapeFromSpectrumTable(pl.Callback):
             "n_shapes": counts,
             "model_class": f"{type(pl_module).__module__}.{type(pl_module).__qualname__}",
             "dataset": str(getattr(self._dm, "path", "")),
+            # The errors of the CSV are in length_unit² (report.py converts them to m²).
+            "length_unit": getattr(self._dm, "length_unit", None),
             "mode": getattr(self._dm, "mode", None),
             "ckpt_path": getattr(trainer, "ckpt_path", None),
             "ridge": None
