@@ -23,6 +23,7 @@ prepare:
   seed: 0
   workers: 2
 # Generated automatically only at its own default path: a missing other data.path (a typo)
-# is an error with the command below, not 2,000 new shapes there.
+# is an error with the command below, not 2,000 new shapes there. To generate it elsewhere on
+# purpose, name that path twice: data.path=<file> data.prepare_path=<file>.
 prepare_path: ${paths.data_dir}/synthetic.h5
 prepare_hint: "run `python data_prep/synthetic.py --out ${.path}`"
