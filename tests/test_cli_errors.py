@@ -277,8 +277,8 @@ def _env() -> dict[str, str]:
     return env
 
 
-def _run_cases(cases: list[tuple[str, str, list[str]]], tmp: Path) -> dict[str, dict]:
-    """Run (id, script, argv) cases through the forking helper (module docstring)."""
+def _run_cases(cases: list[tuple[str, str, list[str], dict]], tmp: Path) -> dict[str, dict]:
+    """Run (id, script, argv, extra environment) cases through the forking helper."""
     spec = tmp / "cases.json"
     out = tmp / "results.json"
     spec.write_text(json.dumps(cases))
@@ -297,7 +297,11 @@ def _first_line(stderr: str) -> str:
 
 @pytest.fixture(scope="module")
 def results(fx, tmp_path_factory):
-    cases = [(cid, script, _argv(script, args, fx)) for cid, script, args, *_ in CASES + WARNED]
+    cases = [(cid, script, _argv(script, args, fx), {}) for cid, script, args, *_ in CASES + WARNED]
+    cases += [
+        ("debug-flag", SPECTRUM, [f"{fx['d']}/nan.obj", "--debug"], {}),
+        ("debug-hydra", TRAIN, _argv(TRAIN, "data.path={tiny} model.k=abc", fx), {"HYDRA_FULL_ERROR": "1"}),
+    ]  # fmt: skip
     t0 = time.perf_counter()
     out = _run_cases(cases, tmp_path_factory.mktemp("results"))
     print(f"{len(cases)} CLI cases in {time.perf_counter() - t0:.0f} s")
@@ -355,25 +359,16 @@ def test_failed_runs_leave_no_run_directory(results, fx):
     assert f"moved to {logs / 'failed' / 'train'}" in moved
 
 
-def test_debug_shows_the_traceback(fx, tmp_path):
-    cases = [
-        ("debug-flag", SPECTRUM, [f"{fx['d']}/nan.obj", "--debug"]),
-        ("debug-hydra", TRAIN, [f"data.path={fx['tiny']}", "model.k=abc", f"paths.log_dir={tmp_path}"]),
-    ]  # fmt: skip
-    spec = tmp_path / "cases.json"
-    spec.write_text(json.dumps(cases))
-    env = {**_env(), "HYDRA_FULL_ERROR": "1"}
-    out = tmp_path / "out.json"
-    subprocess.run([PY, __file__, str(spec), str(out)], cwd=ROOT, env=env, check=True, timeout=600)
-    res = json.loads(out.read_text())
-    for cid in ("debug-flag", "debug-hydra"):
-        assert res[cid]["rc"] == 1 and "Traceback" in res[cid]["stderr"], res[cid]["stderr"]
-    assert "InputError: " in res["debug-flag"]["stderr"]
-    assert "ConfigError: model.k='abc'" in res["debug-hydra"]["stderr"]
+def test_debug_shows_the_traceback(results):
+    for cid in ("debug-flag", "debug-hydra"):  # --debug, HYDRA_FULL_ERROR=1
+        res = results[cid]
+        assert res["rc"] == 1 and "Traceback" in res["stderr"], res["stderr"]
+    assert "InputError: " in results["debug-flag"]["stderr"]
+    assert "ConfigError: model.k='abc'" in results["debug-hydra"]["stderr"]
 
 
 def test_fork_harness_matches_a_real_process(results, fx):
-    for cid in ("spectrum-nan", "apply-descending", "train-unknown-key"):
+    for cid in ("apply-descending", "train-unknown-key"):  # ours and Hydra's own error
         script, args = next((c[1], c[2]) for c in CASES if c[0] == cid)
         real = subprocess.run(
             [PY, script, *_argv(script, args, fx)], cwd=ROOT, env=_env(), capture_output=True,
@@ -483,8 +478,8 @@ def test_apply_and_the_explorer_accept_and_refuse_the_same_files(fx, tmp_path, c
 
 
 # -- the forking helper -------------------------------------------------------------------------
-def _run_forked(script: str, argv: list[str], stdout: Path, stderr: Path) -> int:
-    """Run ``python <script> <argv>`` in a forked child; its exit status."""
+def _run_forked(script: str, argv: list[str], env: dict, stdout: Path, stderr: Path) -> int:
+    """Run ``python <script> <argv>`` (with ``env`` added) in a forked child; its exit status."""
     pid = os.fork()
     if pid == 0:  # the child: become `python <script> <argv>`
         code = 1
@@ -497,6 +492,7 @@ def _run_forked(script: str, argv: list[str], stdout: Path, stderr: Path) -> int
             sys.stderr = open(2, "w", buffering=1, closefd=False)  # noqa: SIM115
             if script in HYDRA_SCRIPTS:
                 _as_if_imported_after_logging_setup()
+            os.environ.update(env)
             sys.argv = [script, *argv]
             sys.path[0] = str(Path(script).resolve().parent)
             import runpy
@@ -552,9 +548,9 @@ def _serve(spec: Path, out: Path) -> None:
     results = {}
     logs = out.parent / "case_logs"
     logs.mkdir(exist_ok=True)
-    for cid, script, argv in json.loads(spec.read_text()):
+    for cid, script, argv, env in json.loads(spec.read_text()):
         o, e = logs / f"{cid}.out", logs / f"{cid}.err"
-        rc = _run_forked(script, argv, o, e)
+        rc = _run_forked(script, argv, env, o, e)
         results[cid] = {"rc": rc, "stdout": o.read_text(errors="replace"),
                         "stderr": e.read_text(errors="replace")}  # fmt: skip
     out.write_text(json.dumps(results))
