@@ -13,7 +13,7 @@ from spec2shape.geometry.checks import (
     validate_mesh,
 )
 
-from .eigs import smallest_eigenpairs
+from .boundary import check_boundary, pencil_eigenpairs
 from .fem import fem_matrices
 
 __all__ = ["mesh_spectrum"]
@@ -37,19 +37,23 @@ def mesh_spectrum(
     return_vectors: bool = False,
     normalize: str = "none",
     component: str = "error",
+    boundary: str = "neumann",
 ):
-    """First ``k`` non-zero Laplace–Beltrami eigenvalues of a triangle mesh.
+    """First ``k`` Laplace–Beltrami eigenvalues of a triangle mesh.
 
     Solves ``K φ = λ M φ`` for Lagrange elements of degree ``order`` on the flat triangles
-    (:func:`spec2shape.spectral.fem.fem_matrices`) with natural (Neumann) conditions on
-    boundary edges, by shift-invert Lanczos (:func:`spec2shape.spectral.eigs.
-    smallest_eigenpairs`) on the complement of the constant mode ``λ0 = 0``.
+    (:func:`spec2shape.spectral.fem.fem_matrices`) by shift-invert Lanczos
+    (:func:`spec2shape.spectral.eigs.smallest_eigenpairs`). With ``boundary="neumann"``
+    (natural conditions on boundary edges, and the only spectrum of a closed mesh) the
+    constant mode ``λ0 = 0`` is excluded; with ``"dirichlet"`` the nodes of boundary edges
+    are removed and ``λ1 > 0`` is the first eigenvalue
+    (:mod:`spec2shape.spectral.boundary`).
 
     Parameters
     ----------
     vertices : array_like, float, shape (n, d), d ∈ {2, 3}
-        Vertex positions (length unit L). A planar mesh (d = 2) gives the Neumann spectrum
-        of the domain.
+        Vertex positions (length unit L). A planar mesh (d = 2) gives the spectrum of the
+        domain.
     faces : array_like, int, shape (m, 3)
         Triangles of a 2-manifold (possibly with boundary): no duplicated faces, at most two
         faces per edge, one fan of faces around every vertex; every vertex must belong to at
@@ -72,10 +76,12 @@ def mesh_spectrum(
     Returns
     -------
     evals : ndarray, float64, shape (k,)
-        ``λ1 ≤ … ≤ λk``; tiny negative round-off values are clipped to 0.
+        ``λ1 ≤ … ≤ λk``: the smallest non-zero (Neumann) or smallest (Dirichlet)
+        eigenvalues; tiny negative round-off values are clipped to 0.
     evecs : ndarray, float64, shape (n, k)
         Only with ``return_vectors``: eigenfunction values at the input vertices, normalised
-        so that ``φ_iᵀ M φ_j = δ_ij`` in the full FEM space (before ``normalize``). With
+        so that ``φ_iᵀ M φ_j = δ_ij`` in the full FEM space (before ``normalize``), zero on
+        the boundary with ``"dirichlet"``. With
         ``component="largest"`` the rows of dropped vertices are NaN.
 
     Raises
@@ -86,7 +92,8 @@ def mesh_spectrum(
         :func:`spec2shape.geometry.checks.check_manifold`; ``geometry.io.clean_mesh`` removes
         duplicates and, with ``split_nonmanifold=True``, cuts the mesh apart there), vertices
         used by no face, several connected components (with ``component="error"``), bad
-        options, or ``k`` too large for the discretisation.
+        options, ``boundary="dirichlet"`` on a closed mesh, or ``k`` too large for the
+        discretisation.
     """
     if normalize not in NORMALIZATIONS:
         raise ValueError(f"normalize must be one of {NORMALIZATIONS}, got {normalize!r}.")
@@ -94,6 +101,7 @@ def mesh_spectrum(
         raise ValueError(f"component must be one of {COMPONENT_POLICIES}, got {component!r}.")
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise ValueError(f"k must be a positive integer, got {k!r}.")
+    check_boundary(boundary, "mesh_spectrum")
     v, f = validate_mesh(vertices, faces, source="mesh_spectrum")
     check_manifold(f, source="mesh_spectrum")
     n_in = v.shape[0]
@@ -122,15 +130,7 @@ def mesh_spectrum(
         kept = None
 
     K, M = fem_matrices(v, f, order=order)
-    n_dofs = K.shape[0]
-    if k + 1 > n_dofs:
-        raise ValueError(
-            f"mesh_spectrum: k={k} is too large: the P{order} discretisation of this mesh has "
-            f"{n_dofs} degrees of freedom, so at most k={n_dofs - 1} non-zero eigenvalues; "
-            "lower k, raise order or use a finer mesh."
-        )
-    # Natural boundary conditions on a connected mesh: K's null space is the constants.
-    evals, evecs = smallest_eigenpairs(K, M, k, nullspace=np.ones(n_dofs))
+    evals, evecs = pencil_eigenpairs(K, M, k, f, v.shape[0], order, boundary, where="mesh_spectrum")
     evals = np.maximum(evals, 0.0)
     if normalize == "area":
         # 1ᵀ M 1 = ∫ 1 dA is the exact total area of the flat triangles.

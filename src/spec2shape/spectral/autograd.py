@@ -1,16 +1,19 @@
 """Differentiable Laplace–Beltrami eigenvalues of a triangle mesh (torch autograd layer).
 
-Forward: the ``k`` smallest non-zero eigenvalues ``λ_1 ≤ … ≤ λ_k`` of the FEM pencil
-``K(X) φ = λ M(X) φ`` (:func:`spec2shape.spectral.fem.fem_matrices`, natural boundary
-conditions, the constant mode excluded) by the sparse shift-invert solver
-:func:`spec2shape.spectral.eigs.smallest_eigenpairs`, in float64 whatever the input dtype.
+Forward: the eigenvalues ``λ_1 ≤ … ≤ λ_k`` of the FEM pencil ``K(X) φ = λ M(X) φ``
+(:func:`spec2shape.spectral.fem.fem_matrices`) under natural (Neumann: the ``k`` smallest
+non-zero, the constant mode excluded) or Dirichlet boundary conditions (the ``k`` smallest
+of the pencil restricted to the interior nodes), by
+:func:`spec2shape.spectral.boundary.pencil_eigenpairs`, in float64 whatever the input dtype.
 
 Backward: for a simple eigenvalue with ``M``-normalised eigenvector ``φ`` (``φᵀ M φ = 1``),
 differentiating ``K φ = λ M φ`` and multiplying by ``φᵀ`` gives
 
     dλ = φᵀ (dK − λ dM) φ,
 
-so no derivative of ``φ`` is needed. Both matrices are sums of element matrices that depend
+so no derivative of ``φ`` is needed. With Dirichlet conditions ``φ`` is zero on the
+removed boundary nodes and the formula holds with the full matrices: the restricted pencil
+is a submatrix of the full one, and the constraint does not move with ``X``. Both matrices are sums of element matrices that depend
 only on each triangle's first fundamental form ``g = Jᵀ J`` (``J = [x1 − x0, x2 − x0]``,
 see :mod:`spec2shape.spectral.fem`):
 
@@ -47,10 +50,11 @@ import numpy as np
 import scipy.sparse as sp
 import torch
 
-from .eigs import smallest_eigenpairs
+from .boundary import check_boundary, pencil_eigenpairs
+from .eigs import BLOCK_MIN_DOFS, BLOCK_RTOL
 from .fem import _local_to_global, fem_matrices, reference_matrices
 
-__all__ = ["FEMEigenvalues", "MASS_TYPES", "fem_eigenvalues", "fem_pencil"]
+__all__ = ["FEMEigenvalues", "MASS_TYPES", "fem_eigenvalues", "fem_pencil", "solver_tol"]
 
 MASS_TYPES = ("consistent", "lumped")
 
@@ -126,19 +130,17 @@ class FEMEigenvalues(torch.autograd.Function):
     """``λ_1..λ_k(X)`` of the FEM pencil with the analytic backward of the module docstring.
 
     Use through :func:`fem_eigenvalues`; ``apply(vertices, faces, k, order, mass,
-    cluster_rtol, tol)`` with ``faces`` an int64 numpy array.
+    cluster_rtol, tol, boundary)`` with ``faces`` an int64 numpy array.
     """
 
     @staticmethod
-    def forward(ctx, vertices, faces, k, order, mass, cluster_rtol, tol):
+    def forward(ctx, vertices, faces, k, order, mass, cluster_rtol, tol, boundary):
         v = vertices.detach().cpu().double().numpy()
         K, M = fem_pencil(v, faces, order=order, mass=mass)
-        if k + 1 > K.shape[0]:
-            raise ValueError(
-                f"fem_eigenvalues: k={k} needs k + 1 <= {K.shape[0]} (the P{order} degrees "
-                "of freedom of this mesh); lower k or refine the mesh."
-            )
-        evals, evecs = smallest_eigenpairs(K, M, k, tol=tol, nullspace=np.ones(K.shape[0]))
+        tol = solver_tol(tol, K.shape[0])
+        evals, evecs = pencil_eigenpairs(
+            K, M, k, faces, v.shape[0], order, boundary, tol=tol, where="fem_eigenvalues"
+        )
         ctx.save_for_backward(vertices)
         ctx.fem = (v, faces, order, mass, cluster_rtol, evals, evecs)
         return torch.as_tensor(evals, dtype=vertices.dtype, device=vertices.device)
@@ -165,7 +167,34 @@ class FEMEigenvalues(torch.autograd.Function):
         lam = evals @ avg  # cluster-mean eigenvalues (= evals when simple)
         grad = _vertex_gradient(v, f, a11 @ w, a12 @ w, a22 @ w, -(am @ (w * lam)))
         out = torch.as_tensor(grad, dtype=vertices.dtype, device=vertices.device)
-        return out, None, None, None, None, None, None
+        return out, None, None, None, None, None, None, None
+
+
+def solver_tol(tol: float, n_dofs: int) -> float:
+    """The residual tolerance actually passed to the eigensolver for a requested ``tol``.
+
+    :func:`~spec2shape.spectral.eigs.smallest_eigenpairs` uses its block method for pencils
+    of ``n_dofs ≥ BLOCK_MIN_DOFS``, and that method ends with a backward-error check at a
+    fixed ~1e-8, independent of ``tol``: a looser ``tol`` lets the iteration stop at Ritz
+    residuals the check then rejects, and the solver falls back to ARPACK (measured on a P3
+    face pencil: 12 s instead of 3 s per solve). On those pencils the tolerance is therefore
+    capped at the block method's own ``BLOCK_RTOL`` (1e-8), which the check honours; on
+    smaller pencils (ARPACK or dense) ``tol`` is passed through.
+
+    Parameters
+    ----------
+    tol : float
+        Requested relative residual tolerance (0: the solver's default).
+    n_dofs : int
+        Size of the pencil before any Dirichlet restriction.
+
+    Returns
+    -------
+    float
+    """
+    if n_dofs >= BLOCK_MIN_DOFS and tol > 0:
+        return min(tol, BLOCK_RTOL)
+    return tol
 
 
 def fem_eigenvalues(
@@ -177,8 +206,9 @@ def fem_eigenvalues(
     mass: str = "consistent",
     cluster_rtol: float = 1e-8,
     tol: float = 0.0,
+    boundary: str = "neumann",
 ) -> torch.Tensor:
-    """The ``k`` smallest non-zero Laplace–Beltrami eigenvalues, differentiable in ``vertices``.
+    """The first ``k`` Laplace–Beltrami eigenvalues, differentiable in ``vertices``.
 
     Parameters
     ----------
@@ -186,9 +216,10 @@ def fem_eigenvalues(
         Vertex positions (length unit L); any float dtype (solved in float64, returned in
         the input dtype).
     faces : array_like or torch.Tensor, int, shape (m, 3)
-        Triangles of a connected mesh (one zero eigenvalue).
+        Triangles of a connected mesh (one zero Neumann eigenvalue).
     k : int
-        Number of eigenvalues, ``k + 1 ≤`` number of FEM degrees of freedom.
+        Number of eigenvalues, ``k + 1 ≤`` number of FEM degrees of freedom (Dirichlet:
+        ``k ≤`` number of interior degrees of freedom).
     order : {1, 2, 3}
         Lagrange element degree.
     mass : {"consistent", "lumped"}
@@ -199,9 +230,13 @@ def fem_eigenvalues(
     tol : float
         Residual tolerance of the eigensolver (see :func:`smallest_eigenpairs`; 0: machine
         precision). Eigenvalue errors are of the order of ``tol²`` relative, so 1e-6 loses
-        nothing visible in an optimisation and saves ARPACK iterations (P1 meshes). Keep 0
-        for pencils of ≥ ``BLOCK_MIN_DOFS`` (e.g. P3 faces): the block method's final check
-        then rejects its result and falls back to ARPACK (measured: 12 s instead of ~3 s).
+        nothing visible in an optimisation and saves ARPACK iterations (P1 meshes). On
+        pencils of ≥ ``BLOCK_MIN_DOFS`` it is capped at the block method's 1e-8 (see
+        :func:`solver_tol`), so the fast block path is kept.
+    boundary : {"neumann", "dirichlet"}
+        Boundary condition on the mesh's boundary edges (:mod:`spec2shape.spectral.
+        boundary`): Neumann λ1..λk are the smallest non-zero eigenvalues, Dirichlet the
+        smallest; ``"dirichlet"`` on a closed mesh is an error.
 
     Returns
     -------
@@ -218,7 +253,8 @@ def fem_eigenvalues(
         )
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
         raise ValueError(f"fem_eigenvalues: k must be a positive integer, got {k!r}.")
+    check_boundary(boundary, "fem_eigenvalues")
     f = faces.detach().cpu().numpy() if isinstance(faces, torch.Tensor) else np.asarray(faces)
     return FEMEigenvalues.apply(
-        vertices, f.astype(np.int64), int(k), order, mass, cluster_rtol, float(tol)
+        vertices, f.astype(np.int64), int(k), order, mass, cluster_rtol, float(tol), boundary
     )

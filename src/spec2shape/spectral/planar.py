@@ -1,7 +1,7 @@
 """Spectra of 2D shapes given by a closed boundary polygon.
 
-- :func:`planar_spectrum`: Neumann Laplacian eigenvalues of the planar *domain* bounded by a
-  simple polygon — constrained quality Delaunay triangulation of the interior (Shewchuk's
+- :func:`planar_spectrum`: Neumann or Dirichlet Laplacian eigenvalues of the planar *domain*
+  bounded by a simple polygon — constrained quality Delaunay triangulation of the interior (Shewchuk's
   Triangle, via the ``triangle`` package), then Lagrange P1/P2/P3 FEM
   (:func:`spec2shape.spectral.fem.fem_matrices`).
 - :func:`contour_spectrum`: Laplacian eigenvalues of the closed *curve* itself, a 1D
@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.polynomial import Polynomial
 
+from spec2shape.spectral.boundary import check_boundary, pencil_eigenpairs
 from spec2shape.spectral.eigs import smallest_eigenpairs
 from spec2shape.spectral.fem import fem_matrices
 
@@ -275,15 +276,22 @@ def planar_spectrum(
     min_angle: float = 30.0,
     boundary_steiner: bool = True,
     return_mesh: bool = False,
+    boundary: str = "neumann",
 ):
-    """Neumann Laplacian eigenvalues of the planar domain bounded by a simple polygon.
+    """Laplacian eigenvalues of the planar domain bounded by a simple polygon.
+
+    ``boundary="neumann"`` (``∂u/∂n = 0``, the "free membrane") excludes the constant mode
+    ``λ0 = 0``; ``"dirichlet"`` (``u = 0``, the clamped drum of "can one hear the shape of a
+    drum") has ``λ1 > 0`` first (:mod:`spec2shape.spectral.boundary`). The polygon's
+    straight sides bound the accuracy on curved domains: a disk as an N-gon is off by about
+    the polygon's relative area deficit, ``1 - (N/2π) sin(2π/N) ≈ (2π²/3) / N²``.
 
     Parameters
     ----------
     boundary_xy : array_like, float, shape (n, 2)
         Simple closed polygon (either orientation, the first vertex not repeated).
     k : int
-        Number of eigenvalues; the constant mode λ0 = 0 is dropped.
+        Number of eigenvalues (Neumann: the constant mode λ0 = 0 is dropped).
     order : {1, 2, 3}
         Lagrange element degree.
     max_area : float, optional
@@ -294,6 +302,8 @@ def planar_spectrum(
         Passed to :func:`triangulate_polygon`.
     return_mesh : bool
         Also return the triangulation.
+    boundary : {"neumann", "dirichlet"}
+        Boundary condition on the polygon.
 
     Returns
     -------
@@ -307,23 +317,19 @@ def planar_spectrum(
     Raises
     ------
     ValueError
-        On a malformed or self-intersecting polygon, or bad ``k`` / ``normalize``.
+        On a malformed or self-intersecting polygon, bad ``k`` / ``normalize`` /
+        ``boundary``, or a mesh too coarse for ``k`` (pass a smaller ``max_area``).
     """
     where = "planar_spectrum"
     _check_k(k, where)
+    check_boundary(boundary, where)
     if normalize not in ("none", "area"):
         raise ValueError(f"{where}: normalize must be 'none' or 'area', got {normalize!r}")
     vertices, faces = triangulate_polygon(
         boundary_xy, max_area, min_angle=min_angle, boundary_steiner=boundary_steiner
     )
     K, M = fem_matrices(vertices, faces, order=order)
-    if K.shape[0] < k + 2:
-        raise ValueError(
-            f"{where}: the mesh has {K.shape[0]} unknowns, too few for k={k}; pass a "
-            f"smaller max_area"
-        )
-    # Natural boundary conditions / a closed curve: K's null space is the constants.
-    evals, _ = smallest_eigenpairs(K, M, k, nullspace=np.ones(K.shape[0]))
+    evals, _ = pencil_eigenpairs(K, M, k, faces, vertices.shape[0], order, boundary, where=where)
     if normalize == "area":
         evals = evals * abs(polygon_area(np.asarray(boundary_xy, dtype=np.float64)))
     if return_mesh:
