@@ -61,6 +61,13 @@ def main(argv: list[str] | None = None) -> int:
         help="'area' multiplies eigenvalues by the surface area (ShapeDNA)",
     )
     parser.add_argument(
+        "--boundary",
+        choices=("neumann", "dirichlet"),
+        default="neumann",
+        help="boundary condition on open boundaries (stored in the file; 'dirichlet' needs "
+        "every shape to have a boundary)",
+    )
+    parser.add_argument(
         "--allow-failures",
         action="store_true",
         help="exit 0 even if some shapes failed (their rows stay NaN)",
@@ -68,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--overwrite-evals",
         action="store_true",
-        help="discard stored spectra (needed to change k/order/normalize)",
+        help="discard stored spectra (needed to change k/order/normalize/boundary)",
     )
     parser.add_argument(
         "--recompute-invalid",
@@ -89,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
             allow_failures=args.allow_failures,
             progress=not args.no_progress,
             normalize=args.normalize,
+            boundary=args.boundary,
             overwrite_evals=args.overwrite_evals,
             recompute_invalid=args.recompute_invalid,
             engine=args.engine,

@@ -25,7 +25,7 @@ def sphere_spectrum(k, r):
     return l * (l + 1) / r**2
 
 
-def analytic(vertices, faces, k, order, normalize):
+def analytic(vertices, faces, k, order, normalize, boundary):
     return sphere_spectrum(k, float(np.linalg.norm(vertices, axis=1).mean()))
 
 
@@ -81,11 +81,11 @@ def test_resume_after_interruption_matches_clean_run(tmp_path, fake, monkeypatch
     path = _make(tmp_path / "killed.h5")
     calls = []
 
-    def dies_in_second_chunk(vertices, faces, k, order, normalize):
+    def dies_in_second_chunk(vertices, faces, k, order, normalize, boundary):
         calls.append(1)
         if len(calls) == 5:
             raise Killed
-        return analytic(vertices, faces, k, order, normalize)
+        return analytic(vertices, faces, k, order, normalize, boundary)
 
     monkeypatch.setattr(spectra, "_spectrum", dies_in_second_chunk)
     with pytest.raises(Killed):
@@ -103,10 +103,10 @@ def test_resume_after_interruption_matches_clean_run(tmp_path, fake, monkeypatch
 def test_failures_recorded_and_raised(tmp_path, fake, monkeypatch):
     path = _make(tmp_path / "d.h5")
 
-    def fails_on_radius_2(vertices, faces, k, order, normalize):
+    def fails_on_radius_2(vertices, faces, k, order, normalize, boundary):
         if abs(np.linalg.norm(vertices, axis=1).mean() - 2.0) < 1e-3:
             raise ValueError("mesh has 2 connected components")
-        return analytic(vertices, faces, k, order, normalize)
+        return analytic(vertices, faces, k, order, normalize, boundary)
 
     monkeypatch.setattr(spectra, "_spectrum", fails_on_radius_2)
     with pytest.raises(SpectraFailedError, match=r"2 spectra failed.*--allow-failures") as info:
@@ -165,7 +165,7 @@ def test_cli_exit_codes(tmp_path, fake, monkeypatch):
     main = _cli()
     path = _make(tmp_path / "d.h5", variants=False)
 
-    def always_fails(vertices, faces, k, order, normalize):
+    def always_fails(vertices, faces, k, order, normalize, boundary):
         raise RuntimeError("ARPACK did not converge")
 
     monkeypatch.setattr(spectra, "_spectrum", always_fails)

@@ -11,5 +11,6 @@ num_workers: 0
 n_points: null
 resample_points: false
 seed: 0
+boundary: neumann    # spectra of the file must match (evals attribute "boundary")
 prepare: null
 prepare_hint: "prepare it with `python data_prep/coma.py raw <COMA>/ --out ${paths.data_dir}/coma.h5 --workers 2` (raw layout <COMA>/<subject>/<expression>/<expression>.<frame>.ply) or `python data_prep/coma.py mat <data_dir_with_coma_FEM.mat> --faces-from <any COMA .ply> --out ${paths.data_dir}/coma.h5`"

@@ -10,5 +10,6 @@ num_workers: 0
 n_points: null
 resample_points: false
 seed: 0
+boundary: neumann    # spectra of the file must match (evals attribute "boundary")
 prepare: null
 prepare_hint: "prepare it with `python data_prep/ict_facekit.py --raw-dir <ICT-FaceKit>/FaceXModel --out ${paths.data_dir}/ict_face.h5 --workers 2` (git clone https://github.com/USC-ICT/ICT-FaceKit first)"

@@ -10,5 +10,6 @@ num_workers: 0
 n_points: null
 resample_points: false
 seed: 0
+boundary: neumann    # spectra of the file must match (evals attribute "boundary")
 prepare: null
 prepare_hint: "prepare it with `python data_prep/mesh_folder.py <folder> --pattern '*.ply' --out ${paths.data_dir}/mesh_folder.h5 [--label subject='REGEX'] --workers 2`"

@@ -12,5 +12,6 @@ num_workers: 0
 n_points: null        # all 500 stored surface points
 resample_points: false
 seed: 0
+boundary: neumann    # spectra of the file must match (evals attribute "boundary")
 prepare: null
 prepare_hint: "prepare it with `python data_prep/shapenet_wt.py <ShapeNet-watertight root> --out ${paths.data_dir}/shapenet_wt.h5 --workers 2` (layout <root>/<synset>/<model>.obj)"

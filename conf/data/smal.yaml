@@ -11,5 +11,6 @@ num_workers: 0
 n_points: null
 resample_points: false
 seed: 0
+boundary: neumann    # spectra of the file must match (evals attribute "boundary")
 prepare: null
 prepare_hint: "prepare it with `python data_prep/smal.py --model <SMAL>/smal_CVPR2017.pkl --data <SMAL>/smal_CVPR2017_data.pkl --out ${paths.data_dir}/smal.h5 --workers 2`"

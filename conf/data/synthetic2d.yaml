@@ -10,6 +10,7 @@ num_workers: 0
 n_points: null
 resample_points: false
 seed: 0
+boundary: neumann    # spectra of the file must match (evals attribute "boundary")
 prepare:
   _target_: spec2shape.sources.synthetic.prepare_synthetic2d
   _partial_: true

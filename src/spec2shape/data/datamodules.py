@@ -14,6 +14,7 @@ from torch.utils.data import DataLoader
 
 from spec2shape.data.datasets import EpochSampler, MeshSpectrumDataset, PointSpectrumDataset
 from spec2shape.data.store import default_prepare_hint, open_dataset
+from spec2shape.spectral.boundary import check_boundary
 
 log = logging.getLogger(__name__)
 
@@ -66,6 +67,10 @@ class SpectralDataModule(pl.LightningDataModule):
         raises with ``prepare_hint``.
     prepare_hint : str, optional
         The command that creates the file, quoted in the error.
+    boundary : {"neumann", "dirichlet"}
+        Boundary condition the training expects of the stored spectra; :meth:`setup` refuses
+        a file whose ``evals`` attribute ``boundary`` differs (files without the attribute
+        hold Neumann spectra).
     """
 
     def __init__(
@@ -82,8 +87,10 @@ class SpectralDataModule(pl.LightningDataModule):
         pin_memory: bool = False,
         prepare_hint: str | None = None,
         points_from: str = "stored",
+        boundary: str = "neumann",
     ):
         super().__init__()
+        self.boundary = check_boundary(boundary, "SpectralDataModule")
         if points_from not in ("stored", "vertices"):
             raise ValueError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
         if mode not in MODES:
@@ -146,6 +153,15 @@ class SpectralDataModule(pl.LightningDataModule):
                 raise ValueError(
                     f"{self.path}: shapes do not share connectivity (ragged "
                     "storage); mesh mode needs one faces array, use mode='points'"
+                )
+            stored = str(ds.evals_attrs.get("boundary", "neumann"))
+            if stored != self.boundary:
+                raise ValueError(
+                    f"{self.path}: field 'evals' holds {stored} spectra (attribute "
+                    f"'boundary'), but the config asks for data.boundary={self.boundary!r}; set "
+                    f"data.boundary={stored} or recompute them with `python data_prep/"
+                    f"compute_spectra.py {self.path} --boundary {self.boundary} "
+                    "--overwrite-evals`."
                 )
             self._evals64 = ds.evals_for(self._k)
             self._dim = ds.dim

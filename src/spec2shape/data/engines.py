@@ -2,8 +2,8 @@
 
 ``compute_spectra`` reads a chunk of shapes, hands the chunk to an engine, writes the
 chunk's rows and flags, and only then moves on (see its module docstring). The engine only
-maps ``_one(vertices, faces, k, order, normalize) -> (evals | None, reason)`` over the
-chunk, in order; everything that touches the file stays in the driver. So a killed driver
+maps ``_one(vertices, faces, k, order, normalize, boundary) -> (evals | None, reason)`` over
+the chunk, in order; everything that touches the file stays in the driver. So a killed driver
 resumes exactly as with the local process pool, whatever ran the shapes.
 
 Engines:

@@ -92,21 +92,30 @@ class SpectraReport:
 
 
 def _spectrum(
-    vertices: np.ndarray, faces: np.ndarray, k: int, order: int, normalize: str
+    vertices: np.ndarray, faces: np.ndarray, k: int, order: int, normalize: str, boundary: str
 ) -> np.ndarray:
     """λ1..λk of one mesh (module-level so tests can substitute it)."""
     from spec2shape.spectral import mesh_spectrum
 
-    return mesh_spectrum(vertices.astype(np.float64), faces, k=k, order=order, normalize=normalize)
+    return mesh_spectrum(
+        vertices.astype(np.float64), faces, k=k, order=order, normalize=normalize, boundary=boundary
+    )
 
 
 def _one(
-    vertices: np.ndarray, faces: np.ndarray | None, k: int, order: int, normalize: str
+    vertices: np.ndarray,
+    faces: np.ndarray | None,
+    k: int,
+    order: int,
+    normalize: str,
+    boundary: str = "neumann",
 ) -> tuple[np.ndarray | None, str]:
     """Spectrum of one shape, or (None, reason) when it cannot be computed."""
     try:
         evals = np.asarray(
-            _spectrum(vertices, _WORKER_FACES if faces is None else faces, k, order, normalize),
+            _spectrum(
+                vertices, _WORKER_FACES if faces is None else faces, k, order, normalize, boundary
+            ),
             dtype=np.float64,
         )
         if evals.shape != (k,):
@@ -130,9 +139,15 @@ def _init_worker(shared_faces: np.ndarray | None) -> None:
 
 
 def _prepare_evals(
-    path: Path, groups: list[ShapeGroup], k: int, order: int, normalize: str, overwrite: bool
+    path: Path,
+    groups: list[ShapeGroup],
+    k: int,
+    order: int,
+    normalize: str,
+    boundary: str,
+    overwrite: bool,
 ) -> None:
-    """Make every group's ``evals`` hold K=k columns of (order, normalize) spectra.
+    """Make every group's ``evals`` hold K=k columns of (order, normalize, boundary) spectra.
 
     Mixing settings is refused when some rows are already computed, unless ``overwrite``
     discards them.
@@ -145,14 +160,16 @@ def _prepare_evals(
                 int(ds.shape[1]),
                 int(ds.attrs.get("order", 0)),
                 str(ds.attrs.get("normalize", "none")),
+                str(ds.attrs.get("boundary", "neumann")),
             )
-            wanted = (k, order, normalize)
+            wanted = (k, order, normalize, boundary)
             where = "" if group.name == "/" else f" ({group.name})"
             if stored != wanted and done.any() and not overwrite:
                 raise ValueError(
                     f"{path}{where}: field 'evals' holds {int(done.sum())} spectra computed with "
-                    f"K={stored[0]}, order={stored[1]}, normalize={stored[2]!r}; requested "
-                    f"K={k}, order={order}, normalize={normalize!r}. Refusing to mix them: pass "
+                    f"K={stored[0]}, order={stored[1]}, normalize={stored[2]!r}, "
+                    f"boundary={stored[3]!r}; requested K={k}, order={order}, "
+                    f"normalize={normalize!r}, boundary={boundary!r}. Refusing to mix them: pass "
                     f"--overwrite-evals (overwrite_evals=True) to recompute every shape"
                 )
             if overwrite or stored[0] != k:
@@ -167,7 +184,7 @@ def _prepare_evals(
                 {
                     "discretisation": "fem",
                     "order": order,
-                    "boundary": "neumann",
+                    "boundary": boundary,
                     "normalize": normalize,
                     "K": k,
                     "spec2shape_version": spec2shape_version(),
@@ -240,6 +257,7 @@ def compute_spectra(
     allow_failures: bool = False,
     progress: bool = True,
     normalize: str = "none",
+    boundary: str = "neumann",
     overwrite_evals: bool = False,
     recompute_invalid: bool = False,
     engine: str = "process",
@@ -267,9 +285,13 @@ def compute_spectra(
         Show a tqdm progress bar.
     normalize : {"none", "area"}
         Passed to ``mesh_spectrum`` (``"area"``: λ·area, ShapeDNA).
+    boundary : {"neumann", "dirichlet"}
+        Boundary condition on open boundaries, passed to ``mesh_spectrum`` and stored in the
+        ``boundary`` attribute of ``evals`` (Dirichlet needs every shape to have a boundary;
+        a closed shape then fails with that reason).
     overwrite_evals : bool
-        Discard stored spectra and recompute all; required when ``k``/``order``/``normalize``
-        differ from what the file already holds.
+        Discard stored spectra and recompute all; required when ``k``/``order``/``normalize``/
+        ``boundary`` differ from what the file already holds.
     recompute_invalid : bool
         Also recompute rows flagged done whose values are NaN/inf, negative or unsorted (what
         the dataset reader refuses), e.g. written by an older version or an import.
@@ -299,6 +321,9 @@ def compute_spectra(
         raise ValueError(f"order must be 1, 2 or 3, got {order}")
     if normalize not in _NORMALIZE:
         raise ValueError(f"normalize must be one of {_NORMALIZE}, got {normalize!r}")
+    from spec2shape.spectral.boundary import check_boundary
+
+    check_boundary(boundary, "compute_spectra")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     if engine not in ENGINES:
@@ -314,7 +339,7 @@ def compute_spectra(
     if shared_faces is not None:
         # One check for all shapes (mesh_spectrum checks ragged shapes one by one).
         check_manifold(shared_faces, source=f"{path}: field 'faces' (shared by every shape)")
-    _prepare_evals(path, groups, k, order, normalize, overwrite_evals)
+    _prepare_evals(path, groups, k, order, normalize, boundary, overwrite_evals)
     if recompute_invalid:
         _reset_invalid(path, groups)
 
@@ -356,7 +381,7 @@ def compute_spectra(
                 rows = rows_all[start : start + chunk_size]
                 verts, faces = _read_chunk(path, group, rows)
                 n = len(rows)
-                args = (verts, faces, [k] * n, [order] * n, [normalize] * n)
+                args = (verts, faces, [k] * n, [order] * n, [normalize] * n, [boundary] * n)
                 results = pool.map(_one, *args) if pool else map(_one, *args)
                 values = np.full((n, k), np.nan)
                 reasons = []
