@@ -5,5 +5,12 @@ from .isospectralization import (
     IsospectralizationResult,
     isospectralize,
 )
+from .planar_isospectralization import PlanarIsospectralizationConfig, isospectralize_planar
 
-__all__ = ["IsospectralizationConfig", "IsospectralizationResult", "isospectralize"]
+__all__ = [
+    "IsospectralizationConfig",
+    "IsospectralizationResult",
+    "PlanarIsospectralizationConfig",
+    "isospectralize",
+    "isospectralize_planar",
+]

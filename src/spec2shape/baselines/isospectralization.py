@@ -7,7 +7,8 @@ Deform a mesh ``X = X₀ + dX`` until its Laplace–Beltrami eigenvalues match t
           + w_c d(t) · ½ ‖B dX‖²          B = D⁻¹A − I, the uniform ("barycentric") graph
                                            Laplacian: dX minus the mean of its neighbours
           + w_s d(t) · ½ ‖L(X) dX‖²       L(X): the cotangent stiffness of the current X
-          − w_v d(t) · V(X)               V: signed enclosed volume Σ_T c_T · n_T A_T / 3
+          − w_v d(t) · V(X)               V: enclosed volume Σ_T c_T · n_T A_T / 3, signed
+                                           so that V(X₀) > 0 (closed meshes only)
           + w_2 · ½ ‖a(X) ⊙ dX‖²          a(X): barycentric vertex areas (no decay)
 
 with the cosine decay ``d(t) = (1 − d_min) · ½ (1 + cos(π min(t, S/2) / (S/2))) + d_min``
@@ -34,6 +35,19 @@ Choices where that code leaves room (documented, tested):
 * **Units.** The weights are tuned to shapes of unit size in metres (COMA, as run by Marin
   et al. 2020); the loss terms scale differently with length, so the optimisation runs in
   metres: ``length_unit_m`` converts the input coordinates (ICT-FaceKit: 0.01, cm).
+* **Volume term.** ``−w_v V`` *rewards* volume (their ``cost = … − Volume``): it inflates,
+  pushing the shape towards the outward branch where a spectrum leaves the choice open
+  (a bump or a dent, see ``docs/baselines/isospectralization.md``). Their ``V`` is the signed
+  volume of outward-oriented faces; on inward-oriented faces it would flip sign and deflate
+  instead, so here ``V`` is oriented by the start shape (``V(X₀) > 0`` whatever the face
+  order). On an open mesh the enclosed volume is undefined (``Σ c_T · n_T A_T / 3`` then
+  depends on the origin), so the term is off there (``volume`` is 0 in the history, with
+  a log warning if ``volume_reg > 0``).
+* **Failures.** Only eigensolver failures of the current shape (a collapsed triangle, no
+  convergence: :data:`EIGENSOLVE_ERRORS`, raised by the eigenvalue call alone) trigger the
+  jittered restart; any other exception is a bug and propagates.
+* **Planar input.** ``(n, 2)`` vertices are handed to :func:`spec2shape.baselines.
+  planar_isospectralization.isospectralize_planar` (in-plane, flip and edge penalties).
 * **B** uses the symmetric vertex adjacency (their matrix is built from directed face
   edges, so boundary edges count for one endpoint only); ``L(X)`` is differentiated through
   (it is recomputed from the current shape, as in their graph).
@@ -49,22 +63,44 @@ import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+import scipy.sparse.linalg as sla
 import torch
 
 from spec2shape.geometry.checks import validate_mesh
 from spec2shape.spectral.autograd import MASS_TYPES, fem_eigenvalues
+from spec2shape.spectral.boundary import boundary_dofs
 
 __all__ = [
+    "EIGENSOLVE_ERRORS",
     "IsospectralizationConfig",
     "IsospectralizationResult",
     "cosine_decay",
     "isospectral_terms",
     "isospectralize",
+    "mean_relative_error",
 ]
 
 log = logging.getLogger(__name__)
 
 TERMS = ("spectral", "curvature", "smoothness", "volume", "l2")
+
+# What the eigenvalue computation of an optimised shape raises when that shape is invalid for
+# it (validate_mesh: a degenerate triangle; shift-invert: no convergence, a failed
+# factorisation); the optimisers restart from the last valid shape on these only.
+EIGENSOLVE_ERRORS = (ValueError, np.linalg.LinAlgError, sla.ArpackNoConvergence)
+
+
+def mean_relative_error(evals, target) -> float:
+    """Mean of ``|λ_i / μ_i − 1|`` over the common length of ``evals`` and ``target``.
+
+    Parameters
+    ----------
+    evals, target : array_like, float, shape (k,) and (K,), K ≥ k
+        Target values must be non-zero (Neumann spectra exclude the constant mode).
+    """
+    lam = np.asarray(evals, dtype=np.float64).ravel()
+    mu = np.asarray(target, dtype=np.float64).ravel()[: lam.size]
+    return float(np.mean(np.abs(lam / mu - 1.0)))
 
 
 @dataclass(frozen=True)
@@ -133,7 +169,7 @@ class IsospectralizationResult:
 
     Attributes
     ----------
-    vertices : ndarray, float64, shape (n, 3)
+    vertices : ndarray, float64, shape (n, 3) or (n, 2)
         Optimised shape, in the input's length unit.
     history : list of dict
         One entry per step: ``stage`` (matched eigenvalues), ``step``, ``total`` and the
@@ -143,6 +179,12 @@ class IsospectralizationResult:
     restarts : int
         Jittered restarts after failed eigensolves or non-finite losses.
     config : dict
+    evals : ndarray, float64, shape (k,), or None
+        The result's eigenvalues as optimised (input units), when the method returns them.
+    rel_error : float or None
+        Mean relative error of ``evals`` to the target (:func:`mean_relative_error`).
+    flipped : int or None
+        Planar method: triangles whose orientation differs from the start's.
     """
 
     vertices: np.ndarray
@@ -150,6 +192,9 @@ class IsospectralizationResult:
     seconds: float = 0.0
     restarts: int = 0
     config: dict = field(default_factory=dict)
+    evals: np.ndarray | None = None
+    rel_error: float | None = None
+    flipped: int | None = None
 
 
 def cosine_decay(step: int, steps: int, target: float) -> float:
@@ -163,7 +208,10 @@ class _MeshOperators:
     """Fixed connectivity data and the shape-dependent operators of the regularisers."""
 
     def __init__(self, faces: np.ndarray, n: int):
-        self.faces = torch.as_tensor(faces, dtype=torch.long)
+        faces = np.ascontiguousarray(faces, dtype=np.int64)
+        self.faces = torch.as_tensor(faces)
+        self.closed = boundary_dofs(faces, n, 1).size == 0
+        self.volume_sign = 1.0
         e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
         e = np.unique(np.sort(e, axis=1), axis=0)
         self.edges = torch.as_tensor(e, dtype=torch.long)
@@ -199,17 +247,37 @@ class _MeshOperators:
         )
         return a[:, None]
 
-    def volume(self, x: torch.Tensor) -> torch.Tensor:
-        """Signed enclosed volume ``Σ_T c_T · (e_1 × e_2) / 6`` (for a closed mesh)."""
+    def signed_volume(self, x: torch.Tensor) -> torch.Tensor:
+        """Signed enclosed volume ``Σ_T c_T · (e_1 × e_2) / 6`` of the faces as ordered.
+
+        Positive for outward-oriented faces of a closed mesh; on an open mesh it depends on
+        the origin (no enclosed volume), so :meth:`volume` is 0 there.
+        """
         t1, t2, t3 = (x[self.faces[:, i]] for i in range(3))
         xp = torch.linalg.cross(t2 - t1, t3 - t2)
         return (xp * (t1 + t2 + t3) / 3).sum() / 6
+
+    def orient_volume(self, x0: torch.Tensor) -> None:
+        """Fix the sign of :meth:`volume` so that the start shape ``x0`` has ``V > 0``."""
+        if self.closed:
+            self.volume_sign = 1.0 if float(self.signed_volume(x0)) >= 0 else -1.0
+
+    def volume(self, x: torch.Tensor) -> torch.Tensor:
+        """Enclosed volume, oriented by :meth:`orient_volume`; 0 for an open mesh."""
+        if not self.closed:
+            return x.sum() * 0.0
+        return self.volume_sign * self.signed_volume(x)
 
 
 def isospectral_terms(x0, dx, target, n, decay, cfg, ops, faces):
     """The weighted loss terms of the module docstring (metre units), as a dict of tensors."""
     x = x0 + dx
     lam = fem_eigenvalues(x, faces, n, order=cfg.order, mass=cfg.mass, tol=cfg.eig_tol)
+    return _weighted_terms(x, dx, lam, target, n, decay, cfg, ops)
+
+
+def _weighted_terms(x, dx, lam, target, n, decay, cfg, ops):
+    """The loss terms given the eigenvalues ``lam`` of ``x = x0 + dx``."""
     i = torch.arange(1, n + 1, dtype=x.dtype)
     terms = {
         "spectral": 1e2 * 0.5 * (((lam - target[:n]) / i) ** 2).sum() / n,
@@ -228,9 +296,12 @@ def isospectralize(
 
     Parameters
     ----------
-    vertices : array_like, float, shape (n, 3)
+    vertices : array_like, float, shape (n, 3) or (n, 2)
         Initial shape ``X₀`` (e.g. the training mean shape or a network's prediction), in
-        the length unit of ``config.length_unit_m``.
+        the length unit of ``config.length_unit_m``. Planar ``(n, 2)`` input is optimised in
+        the plane by :func:`~spec2shape.baselines.planar_isospectralization.
+        isospectralize_planar` (``config`` must then be a ``PlanarIsospectralizationConfig``
+        or None).
     faces : array_like, int, shape (m, 3)
         Triangles of a connected mesh.
     target_evals : array_like, float, shape (K,)
@@ -241,9 +312,31 @@ def isospectralize(
     Returns
     -------
     IsospectralizationResult
+
+    Raises
+    ------
+    ValueError
+        Invalid mesh, too few target values, or a config of the other dimension.
     """
-    cfg = config or IsospectralizationConfig()
     v, f = validate_mesh(vertices, faces, source="isospectralize")
+    if v.shape[1] == 2:
+        from .planar_isospectralization import (
+            PlanarIsospectralizationConfig,
+            isospectralize_planar,
+        )
+
+        if config is not None and not isinstance(config, PlanarIsospectralizationConfig):
+            raise ValueError(
+                "isospectralize: planar (n, 2) vertices are optimised in the plane and need a "
+                f"PlanarIsospectralizationConfig (or None), got {type(config).__name__}."
+            )
+        return isospectralize_planar(v, f, target_evals, config)
+    cfg = config or IsospectralizationConfig()
+    if not isinstance(cfg, IsospectralizationConfig):
+        raise ValueError(
+            "isospectralize: surfaces in R³ need an IsospectralizationConfig, got "
+            f"{type(cfg).__name__} (the planar settings apply to (n, 2) vertices only)."
+        )
     mu = np.asarray(target_evals, dtype=np.float64).ravel()
     if mu.size < max(cfg.evals) or not np.all(np.isfinite(mu)):
         raise ValueError(
@@ -253,8 +346,15 @@ def isospectralize(
     scale = cfg.length_unit_m
     target = torch.as_tensor(mu / scale**2)
     ops = _MeshOperators(f, v.shape[0])
-    rng = np.random.default_rng(cfg.seed)
     x_cur = torch.as_tensor(v * scale)
+    ops.orient_volume(x_cur)
+    if not ops.closed and cfg.volume_reg > 0:
+        log.warning(
+            "isospectralize: the mesh is open, so it encloses no volume; the volume term "
+            "(volume_reg=%g) is off.",
+            cfg.volume_reg,
+        )
+    rng = np.random.default_rng(cfg.seed)
     history: list[dict] = []
     restarts = 0
     start = time.perf_counter()
@@ -264,13 +364,18 @@ def isospectralize(
         opt = torch.optim.Adam([dx], lr=cfg.lr)
         for step in range(cfg.steps):
             decay = cosine_decay(step + 1, cfg.steps, cfg.decay_target)
+            x = x0 + dx
             try:
-                terms = isospectral_terms(x0, dx, target, n, decay, cfg, ops, f)
+                lam = fem_eigenvalues(x, f, n, order=cfg.order, mass=cfg.mass, tol=cfg.eig_tol)
+            except EIGENSOLVE_ERRORS as err:
+                log.warning(
+                    "isospectralize: step %d of stage %d: eigensolve failed (%s)", step, n, err
+                )
+                ok = False
+            else:
+                terms = _weighted_terms(x, dx, lam, target, n, decay, cfg, ops)
                 total = sum(terms.values())
                 ok = bool(torch.isfinite(total))
-            except (ValueError, RuntimeError, np.linalg.LinAlgError) as err:
-                log.warning("isospectralize: step %d of stage %d failed (%s)", step, n, err)
-                ok = False
             if not ok:
                 restarts += 1
                 x0 = (x0 + dx.detach()) + torch.as_tensor(rng.random(x0.shape) - 0.5) * 1e-3
@@ -295,6 +400,12 @@ def isospectralize(
             opt.step()
         else:
             x_cur = (x0 + dx).detach()
+        if not history or history[-1]["stage"] != n:
+            raise RuntimeError(
+                f"isospectralize: every one of the {cfg.steps} steps of stage {n} failed "
+                f"({restarts} restarts so far; the warnings above give the eigensolver's "
+                "reasons); check the start mesh (spectral.mesh_spectrum on it) or lower lr."
+            )
         log.info("isospectralize: stage %d done, spectral term %.4g", n, history[-1]["spectral"])
     return IsospectralizationResult(
         vertices=x_cur.numpy() / scale,
