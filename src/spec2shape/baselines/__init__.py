@@ -1,10 +1,15 @@
-"""Optimisation baselines that recover a shape from its spectrum without a learned model."""
+"""Optimisation baselines that recover a shape from its spectrum by gradient descent through
+the differentiable spectrum layer (:mod:`spec2shape.spectral.autograd`): isospectralization
+of a surface or of a planar domain (Cosmo et al. 2019) and test-time refinement of a trained
+decoder's latent code.
+"""
 
 from .isospectralization import (
     IsospectralizationConfig,
     IsospectralizationResult,
     isospectralize,
 )
+from .latent_refinement import refine_latent
 from .planar_isospectralization import PlanarIsospectralizationConfig, isospectralize_planar
 
 __all__ = [
@@ -13,4 +18,5 @@ __all__ = [
     "PlanarIsospectralizationConfig",
     "isospectralize",
     "isospectralize_planar",
+    "refine_latent",
 ]

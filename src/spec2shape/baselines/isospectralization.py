@@ -58,17 +58,22 @@ Choices where that code leaves room (documented, tested):
 from __future__ import annotations
 
 import logging
-import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
-import scipy.sparse.linalg as sla
 import torch
 
 from spec2shape.geometry.checks import validate_mesh
 from spec2shape.spectral.autograd import MASS_TYPES, fem_eigenvalues
 from spec2shape.spectral.boundary import boundary_dofs
+
+from .isospectral_common import (
+    EIGENSOLVE_ERRORS,
+    IsospectralizationResult,
+    cosine_decay,
+    mean_relative_error,
+)
 
 __all__ = [
     "EIGENSOLVE_ERRORS",
@@ -84,23 +89,6 @@ log = logging.getLogger(__name__)
 
 TERMS = ("spectral", "curvature", "smoothness", "volume", "l2")
 
-# What the eigenvalue computation of an optimised shape raises when that shape is invalid for
-# it (validate_mesh: a degenerate triangle; shift-invert: no convergence, a failed
-# factorisation); the optimisers restart from the last valid shape on these only.
-EIGENSOLVE_ERRORS = (ValueError, np.linalg.LinAlgError, sla.ArpackNoConvergence)
-
-
-def mean_relative_error(evals, target) -> float:
-    """Mean of ``|λ_i / μ_i − 1|`` over the common length of ``evals`` and ``target``.
-
-    Parameters
-    ----------
-    evals, target : array_like, float, shape (k,) and (K,), K ≥ k
-        Target values must be non-zero (Neumann spectra exclude the constant mode).
-    """
-    lam = np.asarray(evals, dtype=np.float64).ravel()
-    mu = np.asarray(target, dtype=np.float64).ravel()[: lam.size]
-    return float(np.mean(np.abs(lam / mu - 1.0)))
 
 
 @dataclass(frozen=True)
@@ -161,47 +149,6 @@ class IsospectralizationConfig:
             raise ValueError("lr, clip and length_unit_m must be positive.")
         if self.mass not in MASS_TYPES:
             raise ValueError(f"mass must be one of {MASS_TYPES}, got {self.mass!r}.")
-
-
-@dataclass
-class IsospectralizationResult:
-    """Output of :func:`isospectralize`.
-
-    Attributes
-    ----------
-    vertices : ndarray, float64, shape (n, 3) or (n, 2)
-        Optimised shape, in the input's length unit.
-    history : list of dict
-        One entry per step: ``stage`` (matched eigenvalues), ``step``, ``total`` and the
-        terms of :data:`TERMS` (the signed ``−w_v d V`` as ``volume``), in metre units.
-    seconds : float
-        Wall time of the optimisation.
-    restarts : int
-        Jittered restarts after failed eigensolves or non-finite losses.
-    config : dict
-    evals : ndarray, float64, shape (k,), or None
-        The result's eigenvalues as optimised (input units), when the method returns them.
-    rel_error : float or None
-        Mean relative error of ``evals`` to the target (:func:`mean_relative_error`).
-    flipped : int or None
-        Planar method: triangles whose orientation differs from the start's.
-    """
-
-    vertices: np.ndarray
-    history: list[dict] = field(default_factory=list)
-    seconds: float = 0.0
-    restarts: int = 0
-    config: dict = field(default_factory=dict)
-    evals: np.ndarray | None = None
-    rel_error: float | None = None
-    flipped: int | None = None
-
-
-def cosine_decay(step: int, steps: int, target: float) -> float:
-    """Weight factor ``d(t)`` at (1-based) ``step`` of a ``steps``-step stage."""
-    half = steps / 2.0
-    c = 0.5 * (1.0 + math.cos(math.pi * min(step, half) / half))
-    return (1.0 - target) * c + target
 
 
 class _MeshOperators:

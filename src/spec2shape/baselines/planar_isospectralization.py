@@ -14,7 +14,7 @@ discretisation:
     E_flip = w_flip · ½ Σ_T min(s 2A_T / (2Ā₀) − ε, 0)²   flip barrier
 
 with ``A_T`` the signed triangle areas, ``s`` the sign of the start mesh's orientation,
-``d(t)`` the cosine decay of :func:`~spec2shape.baselines.isospectralization.cosine_decay`,
+``d(t)`` the cosine decay of :func:`~spec2shape.baselines.isospectral_common.cosine_decay`,
 and ``P₀, ē₀, Ā₀`` the start's perimeter, mean edge length and mean triangle area (so every
 weight is dimensionless). Each vertex follows the gradient of its own energy (boundary: E_B,
 interior: E_I) every step — the published code alternates the two every 10 steps; a
@@ -41,7 +41,7 @@ Choices, where the published recipe differs or is silent:
   and the optimisation is local: it lands on the branch reachable from the start.
 
 :func:`isospectralize_planar` returns the same :class:`~spec2shape.baselines.
-isospectralization.IsospectralizationResult` as the 3D method.
+isospectral_common.IsospectralizationResult` as the 3D method.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ from spec2shape.geometry.checks import check_manifold, connected_components, val
 from spec2shape.spectral.autograd import fem_eigenvalues
 from spec2shape.spectral.boundary import boundary_dofs, check_boundary
 
-from .isospectralization import (
+from .isospectral_common import (
     EIGENSOLVE_ERRORS,
     IsospectralizationResult,
     cosine_decay,

@@ -22,7 +22,7 @@ import hydra.utils
 import pytorch_lightning as pl
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from spec2shape.checkpoints import find_run_config, load_trained
+from spec2shape.runs.checkpoints import find_run_config, load_trained
 
 log = logging.getLogger(__name__)
 
@@ -97,7 +97,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     ValueError
         Unreadable checkpoint, or data whose k differs from the model's.
     """
-    from spec2shape.training import instantiate_collection, test_summary
+    from spec2shape.config import instantiate_collection
+    from spec2shape.evaluation.summary import test_summary
 
     if not str(cfg.get("ckpt_path") or ""):
         raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
