@@ -130,3 +130,46 @@ def test_volume_term_is_oriented_and_off_on_open_meshes():
         x = torch.tensor(v[used] + shift)
         ops.orient_volume(x)
         assert float(ops.volume(x)) == 0.0
+
+
+@pytest.mark.slow
+def test_apply_isospectralize_app_with_mesh_and_eigenvalue_targets(drum, tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    from spec2shape.apps.run import apply
+    from spec2shape.geometry.io import save_mesh
+
+    v, f, start, mu = drum
+    z = np.zeros((len(v), 1))
+    save_mesh(tmp_path / "start.obj", np.c_[start, z], f)
+    save_mesh(tmp_path / "drum.obj", np.c_[v, z], f)
+    np.savetxt(tmp_path / "drum.txt", mu)
+    app = {"name": "isospectralize", "source": str(tmp_path / "start.obj"), "k": 10,
+           "boundary": "dirichlet", "config": {"steps": 40}}  # fmt: skip
+    cfg = OmegaConf.create({"app": {**app, "target": str(tmp_path / "drum.obj")}})
+    paths = apply(cfg, tmp_path / "mesh_target")
+    numbers = json.loads(paths[-1].read_text())
+    assert {p.suffix for p in paths} == {".ply", ".png", ".json"}
+    assert numbers["method"] == "planar" and numbers["flipped"] == 0
+    assert numbers["rel_error"] < 0.5 * numbers["start_rel_error"]
+    np.testing.assert_allclose(numbers["target_evals"], mu, rtol=1e-10)
+    assert numbers["seconds_optimisation"] > 0
+    # The entry script, with an eigenvalue file as target and a bad override refused.
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root / "src")}
+    cmd = [sys.executable, str(root / "src" / "apply.py"), "app=isospectralize",
+           f"app.source={tmp_path / 'start.obj'}", f"app.target={tmp_path / 'drum.txt'}",
+           "app.k=10", "+app.config.steps=5", f"hydra.run.dir={tmp_path / 'cli'}"]  # fmt: skip
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "isospectralize: wrote 3 files" in done.stdout
+    assert "isospectralize" in done.stderr  # the tqdm bar
+    bad = subprocess.run(cmd[:-2] + ["+app.config.stepz=5", cmd[-1]], env=env,
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert bad.returncode != 0 and "stepz" in bad.stderr

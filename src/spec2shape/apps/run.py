@@ -7,7 +7,9 @@ function and writes, into the Hydra run directory: PLY meshes / point clouds, a 
 (inputs, result and, where known, ground truth and the NN baseline, coloured by per-vertex
 distance to the ground truth), the eigenvalue plot (input spectrum, ρ of the result, the
 cubic-FEM spectrum recomputed on the decoded mesh) and a JSON of the numbers. It returns the
-written paths.
+written paths. Applications that need no trained model (:data:`MODEL_FREE_APPS`:
+``isospectralize``) run without ``ckpt_path``; their driver gets the app config and the
+output writer only.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from ..runs.inputs import RunData
 from .drivers.common import Context
 from .drivers.editing import run_editing
 from .drivers.exploration import run_exploration
+from .drivers.isospectralize import run_isospectralize
 from .drivers.matching import run_matching
 from .drivers.point_spectrum import run_point_spectrum
 from .drivers.shape_from_spectrum import run_shape_from_spectrum
@@ -31,7 +34,7 @@ from .outputs import Outputs
 
 log = logging.getLogger(__name__)
 
-__all__ = ["APPS", "apply"]
+__all__ = ["APPS", "MODEL_FREE_APPS", "apply"]
 
 
 APPS = {
@@ -43,14 +46,28 @@ APPS = {
     "matching": run_matching,
 }
 
+# Applications over input files only: driver(app_cfg, outputs) -> numbers.
+MODEL_FREE_APPS = {
+    "isospectralize": run_isospectralize,
+}
+
 
 def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
     """Run ``cfg.app.name`` over ``cfg.ckpt_path``; returns the written files (JSON last)."""
+    name = cfg.app.name
+    if name in MODEL_FREE_APPS:
+        out = Outputs(output_dir)
+        numbers = MODEL_FREE_APPS[name](cfg.app, out)
+        config = OmegaConf.to_container(cfg.app, resolve=True)
+        out.json("numbers", {"app": name, "config": config, **numbers})
+        return out.paths
     if not str(cfg.get("ckpt_path") or ""):
         raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
-    name = cfg.app.name
     if name not in APPS:
-        raise ValueError(f"unknown app {name!r}; choose one of {sorted(APPS)}.")
+        raise ValueError(
+            f"unknown app {name!r}; choose one of {sorted(APPS)} or, without a checkpoint, "
+            f"{sorted(MODEL_FREE_APPS)}."
+        )
     run = load_trained(cfg.ckpt_path)
     data = RunData.open(cfg.data_path, run.k) if cfg.get("data_path") else RunData.of_run(run)
     ctx = Context(run, data, Outputs(output_dir))

@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -237,7 +238,11 @@ def _weighted_terms(x, dx, lam, target, n, decay, cfg, ops):
 
 
 def isospectralize(
-    vertices, faces, target_evals, config: IsospectralizationConfig | None = None
+    vertices,
+    faces,
+    target_evals,
+    config: IsospectralizationConfig | None = None,
+    callback: Callable[[int, dict], None] | None = None,
 ) -> IsospectralizationResult:
     """Deform ``vertices`` until the mesh's first eigenvalues match ``target_evals``.
 
@@ -255,6 +260,9 @@ def isospectralize(
         Target ``μ_1..μ_K`` (constant mode excluded), in 1/unit²; ``K ≥ max(config.evals)``.
     config : IsospectralizationConfig, optional
         Defaults: the authors' settings (module docstring).
+    callback : callable, optional
+        ``callback(index, row)`` after every valid step with its history row (index counts
+        the rows over all stages), e.g. to drive a progress bar.
 
     Returns
     -------
@@ -277,7 +285,7 @@ def isospectralize(
                 "isospectralize: planar (n, 2) vertices are optimised in the plane and need a "
                 f"PlanarIsospectralizationConfig (or None), got {type(config).__name__}."
             )
-        return isospectralize_planar(v, f, target_evals, config)
+        return isospectralize_planar(v, f, target_evals, config, callback)
     cfg = config or IsospectralizationConfig()
     if not isinstance(cfg, IsospectralizationConfig):
         raise ValueError(
@@ -333,6 +341,8 @@ def isospectralize(
             row = {"stage": n, "step": step, "total": total.item()}
             row.update({k: t.item() for k, t in terms.items()})
             history.append(row)
+            if callback is not None:
+                callback(len(history) - 1, row)
             spectral = row["spectral"]
             due = step % cfg.checkpoint == 0 or step == cfg.steps - 1
             if due and cfg.min_eval_loss is not None and spectral < cfg.min_eval_loss:
@@ -354,10 +364,17 @@ def isospectralize(
                 "reasons); check the start mesh (spectral.mesh_spectrum on it) or lower lr."
             )
         log.info("isospectralize: stage %d done, spectral term %.4g", n, history[-1]["spectral"])
+    seconds = time.perf_counter() - start
+    n = cfg.evals[-1]
+    with torch.no_grad():
+        lam = fem_eigenvalues(x_cur, f, n, order=cfg.order, mass=cfg.mass, tol=cfg.eig_tol)
+    evals = lam.numpy() * scale**2  # back to 1/unit²
     return IsospectralizationResult(
         vertices=x_cur.numpy() / scale,
         history=history,
-        seconds=time.perf_counter() - start,
+        seconds=seconds,
         restarts=restarts,
         config=asdict(cfg),
+        evals=evals,
+        rel_error=mean_relative_error(evals, mu),
     )
