@@ -7,8 +7,7 @@ Deform a mesh ``X = X₀ + dX`` until its Laplace–Beltrami eigenvalues match t
           + w_c d(t) · ½ ‖B dX‖²          B = D⁻¹A − I, the uniform ("barycentric") graph
                                            Laplacian: dX minus the mean of its neighbours
           + w_s d(t) · ½ ‖L(X) dX‖²       L(X): the cotangent stiffness of the current X
-          − w_v d(t) · V(X)               V: enclosed volume Σ_T c_T · n_T A_T / 3, signed
-                                           so that V(X₀) > 0 (closed meshes only)
+          − w_v d(t) · V(X)               V: enclosed volume Σ_T c_T · n_T A_T / 3
           + w_2 · ½ ‖a(X) ⊙ dX‖²          a(X): barycentric vertex areas (no decay)
 
 with the cosine decay ``d(t) = (1 − d_min) · ½ (1 + cos(π min(t, S/2) / (S/2))) + d_min``
@@ -35,24 +34,15 @@ Choices where that code leaves room (documented, tested):
 * **Units.** The weights are tuned to shapes of unit size in metres (COMA, as run by Marin
   et al. 2020); the loss terms scale differently with length, so the optimisation runs in
   metres: ``length_unit_m`` converts the input coordinates (ICT-FaceKit: 0.01, cm).
-* **Volume term.** ``−w_v V`` *rewards* volume (their ``cost = … − Volume``): it inflates,
-  pushing the shape towards the outward branch where a spectrum leaves the choice open
-  (a bump or a dent, see ``docs/baselines/isospectralization.md``). Their ``V`` is the signed
-  volume of outward-oriented faces; on inward-oriented faces it would flip sign and deflate
-  instead, so here ``V`` is oriented by the start shape (``V(X₀) > 0`` whatever the face
-  order). On an open mesh the enclosed volume is undefined (``Σ c_T · n_T A_T / 3`` then
-  depends on the origin), so the term is off there (``volume`` is 0 in the history, with
-  a log warning if ``volume_reg > 0``).
-* **Failures.** Only eigensolver failures of the current shape (a collapsed triangle, no
-  convergence: :data:`EIGENSOLVE_ERRORS`, raised by the eigenvalue call alone) trigger the
-  jittered restart; any other exception is a bug and propagates.
-* **Planar input.** ``(n, 2)`` vertices are handed to :func:`spec2shape.baselines.
-  planar_isospectralization.isospectralize_planar` (in-plane, flip and edge penalties).
+* **Volume term.** ``−w_v V`` rewards volume (inflates: the outward branch, see
+  ``docs/baselines/isospectralization.md``); ``V`` is oriented so that ``V(X₀) > 0`` (their
+  signed ``V`` deflates on inward-oriented faces) and is off on open meshes, where it
+  depends on the origin. Only eigensolver failures (:data:`EIGENSOLVE_ERRORS`, raised by
+  the eigenvalue call alone) restart; ``(n, 2)`` input goes to the planar method.
 * **B** uses the symmetric vertex adjacency (their matrix is built from directed face
   edges, so boundary edges count for one endpoint only); ``L(X)`` is differentiated through
   (it is recomputed from the current shape, as in their graph).
 
-:func:`isospectralize` returns the optimised vertices and the per-step loss history.
 """
 
 from __future__ import annotations
