@@ -40,6 +40,7 @@ def boundary_distance(a, b):
     return float(np.abs(a @ r - b).max())
 
 
+@pytest.mark.slow  # ~10 s idle, ~18 s under load
 def test_recovers_a_perturbed_drum_from_its_dirichlet_spectrum(drum):
     v, f, start, mu = drum
     cfg = PlanarIsospectralizationConfig(k=10, steps=300)
