@@ -13,16 +13,17 @@ every shape is
     x = x̄ + s_id Σ_k α_k I_k + Σ_j β_j E_j,     α_k ~ N(0, 1),  β_j ∈ [0, 1] sparse,
 
 restricted to a face region (README "Face Area Details": narrow face vertices [0:6705] /
-polygons [0:6559], or full face [0:9408] / [0:9229]). The region's polygons are exactly the
-triangulated polygons whose vertices all lie in the region's vertex range (checked on the
-upstream files: no region polygon uses an outside vertex and no outside polygon uses only
-region vertices), so the region is cut by vertex range.
+polygons [0:6559], or full face [0:9408] / [0:9229]). The region is the leading run of
+triangles inside the vertex range (the region's polygons come first; a plain vertex-range cut
+would keep one outside triangle of the full region, 21,063).
 
 COMA-like protocol. ``n_identities`` random identities; a fixed set of ``n_expression_types``
 expression prototypes (type 0 is neutral; the others activate 1..``max_active`` random
 blendshapes with weights in [0.5, 1]); each identity shows ``expressions_per_identity``
 distinct prototypes at a random intensity in [0.3, 1]. Identities are split 80/10/10, so
 test identities are never seen in training ("unseen subject").
+
+``protocol="sequences"``: COMA's own protocol (:func:`sample_sequence_factors`, ``ict_coma``).
 
 Resolution. ``template_vertices`` decimates the neutral region once (quadric decimation);
 every mode is carried over by the fixed barycentric coordinates of the decimated vertices
@@ -44,10 +45,18 @@ coefficients are ``factors/identity_weights`` and ``factors/expression_weights``
 model's coefficient space can serve as a latent space (``model=ict_basis``).
 """
 
-from .dataset import ICTFaceConfig, prepare_ict_face, sample_face_factors, sample_ood_factors
+from .dataset import (
+    PROTOCOLS,
+    ICTFaceConfig,
+    prepare_ict_face,
+    sample_face_factors,
+    sample_ood_factors,
+    sample_sequence_factors,
+)
 from .model import REGIONS, FaceModel, find_obj, load_face_model
 
 __all__ = [
+    "PROTOCOLS",
     "REGIONS",
     "FaceModel",
     "ICTFaceConfig",
@@ -55,5 +64,6 @@ __all__ = [
     "load_face_model",
     "sample_face_factors",
     "sample_ood_factors",
+    "sample_sequence_factors",
     "prepare_ict_face",
 ]
