@@ -10,12 +10,12 @@ Targets: the unit icosphere (subdivision 3, 642 vertices) displaced radially by
 size the published weights are tuned for). Start: the plain sphere, or with
 ``--start-amplitude a > 0`` the *opposite* feature at amplitude a (a small dent for the bump
 target, a small bump for the dent) — does the result cross to the target's branch? Each
-target is matched by
-:func:`spec2shape.baselines.isospectralize` (P1 lumped, the published settings, ``--evals``
-stages of ``--steps`` steps) for each ``--volume-regs`` weight (10: the default). Reported per run: the result's radial height above
-its median radius where it deviates most (the branch: > 0 outward, < 0 inward; the
-spectrum does not fix *where*), the target's, the enclosed volume
-relative to the target's, the mean relative eigenvalue error and the wall time; a PNG of the
+target is matched by :func:`spec2shape.baselines.isospectralize` (P1 lumped, the published
+settings, ``--evals`` stages of ``--steps`` steps) for each ``--volume-regs`` weight (10: the
+default). Reported per run: the result's radial height above its median radius where it
+deviates most (the branch: > 0 outward, < 0 inward; the spectrum does not fix *where*), the
+target's, the enclosed volume relative to the target's, the mean relative eigenvalue error
+and the wall time; a PNG of the
 radial profiles r(θ) and ``bump_benchmark[_start<a>].json`` under ``--out``.
 """
 

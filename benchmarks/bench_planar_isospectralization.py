@@ -107,7 +107,8 @@ def run_case(case: str, args, target_xy: np.ndarray, mu: np.ndarray) -> dict:
         f"{row['start_rel_error_p3']:.1e} → {row['rel_error_p3']:.1e} (P3), "
         f"{out.flipped} flips, {seconds:.0f} s"
     )
-    plot_case(args.out / f"planar_{case}_{args.steps}.png", v, out.vertices, target_xy, f, lam_p3, mu, title)
+    png = args.out / f"planar_{case}_{args.steps}.png"
+    plot_case(png, v, out.vertices, target_xy, f, lam_p3, mu, title)
     return row
 
 
@@ -138,8 +139,9 @@ def main(argv=None) -> int:
         "target_evals": mu.tolist(),
         "rows": rows,
     }
-    (args.out / f"planar_benchmark_{args.steps}_p{args.order}.json").write_text(json.dumps(report, indent=1))
-    print("| case | vertices | steps | start error | error (P2, optimised) | error (P3) | flips | s |")
+    name = f"planar_benchmark_{args.steps}_p{args.order}.json"
+    (args.out / name).write_text(json.dumps(report, indent=1))
+    print("| case | vertices | steps | start error | error (optimised) | error (P3) | flips | s |")
     for r in rows:
         print(
             f"| {r['case']} | {r['vertices']} | {r['steps_run']} | {r['start_rel_error_p3']:.2e} "

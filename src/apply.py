@@ -3,8 +3,8 @@
 ``python src/apply.py app=<name> ckpt_path=<run>/checkpoints/<x>.ckpt app.<option>=…`` with
 ``<name>`` one of shape_from_spectrum, style_transfer, exploration, editing, point_spectrum,
 matching (conf/app/); ``python src/apply.py app=isospectralize app.source=<mesh>
-app.target=<mesh or eigenvalue file>`` needs no checkpoint. Writes PLY / PNG / JSON files to ``outputs/apply/runs/<time>/`` and
-prints their paths. See docs/applications.md.
+app.target=<mesh or eigenvalue file>`` needs no checkpoint. Writes PLY / PNG / JSON files
+to ``outputs/apply/runs/<time>/`` and prints their paths. See docs/applications.md.
 """
 
 import os

@@ -6,8 +6,8 @@ Measured (this file's meshes; relative errors, max over the compared eigenvalues
   Dirichlet 2.7e-4, 4.4e-6, 6.9e-8 (order 5.93, 5.99), Neumann 1.2e-5, 1.9e-7, 3.0e-9 (5.96,
   5.99): the textbook O(h^{2p}).
 - unit disk as a regular N-gon, P3 Dirichlet λ1..λ10 vs j_{m,n}²: 6.4e-3, 1.6e-3, 4.0e-4,
-  1.0e-4 for N = 32, 64, 128, 256, i.e. the polygon's area deficit (2π²/3)/N², always above the disk's
-  values (domain monotonicity) and below 1/cos²(π/N) (the inscribed disk's).
+  1.0e-4 for N = 32, 64, 128, 256, i.e. the polygon's area deficit (2π²/3)/N², always above
+  the disk's values (domain monotonicity) and below 1/cos²(π/N) (the inscribed disk's).
 - unit hemisphere (a triangulated disk mapped onto it), P3, λ1..λ9: Dirichlet 5.9e-2, 1.4e-2,
   3.5e-3 for 44, 151, 581 vertices, Neumann 6.0e-2, 1.4e-2, 3.3e-3: O(h²), the flat
   triangles' geometric error, whatever the element degree.
@@ -20,14 +20,14 @@ import pytest
 import torch
 import trimesh
 from scipy.special import jn_zeros
-from test_mesh_spectrum import grid
-from test_spectral_autograd import bumpy_patch
 
 from spec2shape.spectral.api import mesh_spectrum
 from spec2shape.spectral.autograd import fem_eigenvalues
 from spec2shape.spectral.boundary import boundary_dofs, pencil_eigenpairs
 from spec2shape.spectral.fem import fem_matrices, lagrange_nodes
 from spec2shape.spectral.planar import planar_spectrum, triangulate_polygon
+from test_mesh_spectrum import grid
+from test_spectral_autograd import bumpy_patch
 
 WIDTH, HEIGHT = 1.0, 0.75
 
@@ -58,9 +58,7 @@ def hemisphere(n_boundary: int):
 
     The boundary polygon lands on the equator, so it is the hemisphere's boundary exactly.
     """
-    v, f = triangulate_polygon(
-        regular_polygon(n_boundary), max_area=6 * np.pi / n_boundary**2
-    )
+    v, f = triangulate_polygon(regular_polygon(n_boundary), max_area=6 * np.pi / n_boundary**2)
     r, phi = np.linalg.norm(v, axis=1), np.arctan2(v[:, 1], v[:, 0])
     theta = r * np.pi / 2
     return np.c_[np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], f

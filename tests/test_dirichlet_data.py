@@ -3,12 +3,12 @@
 import h5py
 import numpy as np
 import pytest
-from test_mesh_spectrum import grid
 
 from spec2shape.data import write_dataset
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.spectra import compute_spectra
 from spec2shape.data.store import open_dataset
+from test_mesh_spectrum import grid
 
 SCALES = np.array([1.0, 2.0, 1.0, 1.5])
 

@@ -81,7 +81,6 @@ log = logging.getLogger(__name__)
 TERMS = ("spectral", "curvature", "smoothness", "volume", "l2")
 
 
-
 @dataclass(frozen=True)
 class IsospectralizationConfig:
     """Settings of :func:`isospectralize` (defaults: the authors' public code).

@@ -214,7 +214,9 @@ class _PlanarEnergies:
                 0.5 * (self._lengths(x_i, self.edges) / self.mean_edge).pow(2).sum()
                 + 0.5 * area_i.var(unbiased=False)
             ),
-            "flip": cfg.flip_reg * 0.5 * torch.clamp(rel_area - cfg.flip_margin, max=0).pow(2).sum(),
+            "flip": cfg.flip_reg
+            * 0.5
+            * torch.clamp(rel_area - cfg.flip_margin, max=0).pow(2).sum(),
         }
         return terms, lam.detach()
 
@@ -359,4 +361,3 @@ def _optimise(x0, target, energies, cfg, rng, best, callback):
         total.backward()
         opt.step()
     return x0, dx, history, restarts, best
-

@@ -13,9 +13,9 @@ differentiating ``K φ = λ M φ`` and multiplying by ``φᵀ`` gives
 
 so no derivative of ``φ`` is needed. With Dirichlet conditions ``φ`` is zero on the
 removed boundary nodes and the formula holds with the full matrices: the restricted pencil
-is a submatrix of the full one, and the constraint does not move with ``X``. Both matrices are sums of element matrices that depend
-only on each triangle's first fundamental form ``g = Jᵀ J`` (``J = [x1 − x0, x2 − x0]``,
-see :mod:`spec2shape.spectral.fem`):
+is a submatrix of the full one, and the constraint does not move with ``X``. Both matrices
+are sums of element matrices that depend only on each triangle's first fundamental form
+``g = Jᵀ J`` (``J = [x1 − x0, x2 − x0]``, see :mod:`spec2shape.spectral.fem`):
 
     K_T = w11 Ŝ_ξξ + w12 (Ŝ_ξη + Ŝ_ξηᵀ) + w22 Ŝ_ηη,   M_T = s M̂,
     s = √det g,   (w11, w12, w22) = (g22, −g12, g11) / s,

@@ -1,8 +1,8 @@
 """Spectra of 2D shapes given by a closed boundary polygon.
 
 - :func:`planar_spectrum`: Neumann or Dirichlet Laplacian eigenvalues of the planar *domain*
-  bounded by a simple polygon — constrained quality Delaunay triangulation of the interior (Shewchuk's
-  Triangle, via the ``triangle`` package), then Lagrange P1/P2/P3 FEM
+  bounded by a simple polygon — constrained quality Delaunay triangulation of the interior
+  (Shewchuk's Triangle, via the ``triangle`` package), then Lagrange P1/P2/P3 FEM
   (:func:`spec2shape.spectral.fem.fem_matrices`).
 - :func:`contour_spectrum`: Laplacian eigenvalues of the closed *curve* itself, a 1D
   Riemannian manifold: 1D Lagrange FEM on the arc-length parametrised polyline.
