@@ -56,6 +56,7 @@ import numpy as np
 import threadpoolctl
 import torch
 
+from spec2shape.errors import ConfigError, InputError
 from spec2shape.geometry.checks import check_manifold, connected_components, validate_mesh
 from spec2shape.spectral.autograd import fem_eigenvalues
 from spec2shape.spectral.boundary import boundary_dofs, check_boundary
@@ -130,13 +131,13 @@ class PlanarIsospectralizationConfig:
     def __post_init__(self):
         check_boundary(self.boundary, "PlanarIsospectralizationConfig")
         if self.k < 1 or self.steps < 1:
-            raise ValueError(f"k and steps must be >= 1, got k={self.k}, steps={self.steps}.")
+            raise ConfigError(f"k and steps must be >= 1, got k={self.k}, steps={self.steps}.")
         if not (self.lr > 0 and 0 < self.lr_final <= self.lr):
-            raise ValueError(
+            raise ConfigError(
                 f"need lr > 0 and 0 < lr_final <= lr, got lr={self.lr}, lr_final={self.lr_final}."
             )
         if self.order not in (1, 2, 3):
-            raise ValueError(f"order must be 1, 2 or 3, got {self.order!r}.")
+            raise ConfigError(f"order must be 1, 2 or 3, got {self.order!r}.")
 
 
 def signed_areas(x, faces) -> torch.Tensor | np.ndarray:
@@ -224,24 +225,24 @@ class _PlanarEnergies:
 def _check_planar_mesh(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     v, f = validate_mesh(vertices, faces, source="isospectralize_planar")
     if v.shape[1] != 2:
-        raise ValueError(
+        raise InputError(
             f"isospectralize_planar: vertices must be (n, 2) planar coordinates, got shape "
             f"{v.shape}; surfaces in R³ are optimised by isospectralize."
         )
     check_manifold(f, source="isospectralize_planar")
     n_comp, _ = connected_components(f, v.shape[0])
     if n_comp != 1:
-        raise ValueError(
+        raise InputError(
             f"isospectralize_planar: the mesh has {n_comp} connected components; pass one "
             "connected planar domain."
         )
     if boundary_dofs(f, v.shape[0], 1).size == 0:
-        raise ValueError(
+        raise InputError(
             "isospectralize_planar: the mesh has no boundary edges; it is not a planar domain."
         )
     area = signed_areas(v, f)
     if not (np.all(area > 0) or np.all(area < 0)):
-        raise ValueError(
+        raise InputError(
             f"isospectralize_planar: the start mesh folds over itself: {int((area > 0).sum())} "
             f"faces are counter-clockwise and {int((area < 0).sum())} clockwise; pass a valid "
             "(non-overlapping, consistently oriented) triangulation, e.g. from "
@@ -292,7 +293,7 @@ def isospectralize_planar(
     v, f = _check_planar_mesh(vertices, faces)
     mu = np.asarray(target_evals, dtype=np.float64).ravel()
     if mu.size < cfg.k or not np.all(np.isfinite(mu[: cfg.k])) or np.any(mu[: cfg.k] <= 0):
-        raise ValueError(
+        raise InputError(
             f"isospectralize_planar: target_evals needs {cfg.k} finite positive values "
             f"(config.k), got {mu.size} values (min {mu.min() if mu.size else None}); pass "
             f"more eigenvalues or lower k (a Neumann target excludes the constant mode 0)."

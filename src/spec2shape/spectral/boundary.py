@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from spec2shape.errors import ConfigError, InputError
+
 from .eigs import smallest_eigenpairs
 from .fem import _check_order, mesh_edges
 
@@ -49,7 +51,7 @@ def check_boundary(boundary, where: str) -> str:
         Name of the calling function, used in the error message.
     """
     if boundary not in BOUNDARY_CONDITIONS:
-        raise ValueError(
+        raise ConfigError(
             f"{where}: boundary must be one of {BOUNDARY_CONDITIONS}, got {boundary!r}."
         )
     return boundary
@@ -125,14 +127,15 @@ def pencil_eigenpairs(
     Raises
     ------
     ValueError
-        Unknown ``boundary``, ``"dirichlet"`` on a mesh without boundary edges, or ``k``
-        too large for the (remaining) degrees of freedom.
+        (:class:`~spec2shape.errors.ConfigError`) unknown ``boundary``;
+        (:class:`~spec2shape.errors.InputError`) ``"dirichlet"`` on a mesh without boundary
+        edges, or ``k`` too large for the (remaining) degrees of freedom.
     """
     check_boundary(boundary, where)
     N = K.shape[0]
     if boundary == "neumann":
         if k + 1 > N:
-            raise ValueError(
+            raise InputError(
                 f"{where}: k={k} is too large: the P{order} discretisation has {N} degrees of "
                 f"freedom, so at most k={N - 1} non-zero Neumann eigenvalues; lower k, raise "
                 "order or refine the mesh."
@@ -140,14 +143,14 @@ def pencil_eigenpairs(
         return smallest_eigenpairs(K, M, k, tol=tol, nullspace=np.ones(N))
     fixed = boundary_dofs(faces, n_vertices, order)
     if fixed.size == 0:
-        raise ValueError(
+        raise InputError(
             f"{where}: boundary='dirichlet' needs a mesh with a boundary, but every edge of "
             "this mesh has two faces (a closed surface); use boundary='neumann' (the closed "
             "surface's spectrum) or cut the mesh open."
         )
     free = np.setdiff1d(np.arange(N), fixed)
     if k > free.size:
-        raise ValueError(
+        raise InputError(
             f"{where}: k={k} is too large: with boundary='dirichlet' the P{order} "
             f"discretisation keeps {free.size} interior degrees of freedom ({fixed.size} "
             f"boundary nodes removed); lower k, raise order or refine the mesh."
