@@ -20,15 +20,18 @@ import numpy as np
 import pytest
 import torch
 
+from helpers.datasets import ROOT, read_csv_metrics, tiny_cfg, write_tiny_dataset
 from spec2shape.evaluation.metrics import per_shape_squared_error
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.training import train
-from test_training import ROOT, read_csv_metrics, tiny_cfg, write_tiny_dataset
 
-pytestmark = pytest.mark.skipif(
-    not torch.distributed.is_available() or not torch.distributed.is_gloo_available(),
-    reason="torch.distributed with gloo is needed",
-)
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not torch.distributed.is_available() or not torch.distributed.is_gloo_available(),
+        reason="torch.distributed with gloo is needed",
+    ),
+]
 
 
 def test_ddp_two_cpu_processes_sync_metrics_and_resume(tmp_path):

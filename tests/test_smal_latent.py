@@ -10,6 +10,8 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
+from helpers.datasets import train_cfg
+from helpers.smal import toy_model_arrays, write_families, write_model
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.smal_model import GROUP, has_smal_model, read_smal_model
 from spec2shape.geometry import smal as body
@@ -18,8 +20,6 @@ from spec2shape.models.components import SMALDecoder, SMALEncoder
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.sources import smal
 from spec2shape.training import train
-from test_linear_latent import train_cfg
-from test_smal import toy_model_arrays, write_families, write_model
 
 N_SHAPES = 20
 
@@ -205,6 +205,7 @@ def test_size_and_attachment_errors(prepared):
         SMALEncoder(42, 3, 13)(torch.zeros(1, 42, 3))
 
 
+@pytest.mark.slow
 def test_pi_trains_on_the_smal_latent_and_the_checkpoint_is_self_contained(prepared, tmp_path):
     path, x, codes = prepared
     cfg = train_cfg(tmp_path / "run", "experiment=smal_mesh", "model=smal_params",

@@ -51,7 +51,8 @@ import scipy.sparse as sp
 import torch
 
 from .boundary import check_boundary, pencil_eigenpairs
-from .eigs import BLOCK_MIN_DOFS, BLOCK_RTOL
+from .block_krylov import BLOCK_RTOL
+from .eigs import BLOCK_MIN_DOFS
 from .fem import _local_to_global, fem_matrices, reference_matrices
 
 __all__ = ["FEMEigenvalues", "MASS_TYPES", "fem_eigenvalues", "fem_pencil", "solver_tol"]
