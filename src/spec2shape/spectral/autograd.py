@@ -50,8 +50,8 @@ import numpy as np
 import scipy.sparse as sp
 import torch
 
-from .boundary import check_boundary, pencil_eigenpairs
 from .block_krylov import BLOCK_RTOL
+from .boundary import check_boundary, pencil_eigenpairs
 from .eigs import BLOCK_MIN_DOFS
 from .fem import _local_to_global, fem_matrices, reference_matrices
 
