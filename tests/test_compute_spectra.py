@@ -69,7 +69,7 @@ def test_resume_after_interruption_matches_clean_run(tmp_path, fake, monkeypatch
     path = _make(tmp_path / "killed.h5")
     calls = []
 
-    def dies_in_second_chunk(vertices, faces, k, order, normalize):
+    def dies_in_second_chunk(vertices, faces, k, order, normalize, boundary="neumann"):
         calls.append(1)
         if len(calls) == 5:
             raise Killed
@@ -91,7 +91,7 @@ def test_resume_after_interruption_matches_clean_run(tmp_path, fake, monkeypatch
 def test_failures_recorded_and_raised(tmp_path, fake, monkeypatch):
     path = _make(tmp_path / "d.h5")
 
-    def fails_on_radius_2(vertices, faces, k, order, normalize):
+    def fails_on_radius_2(vertices, faces, k, order, normalize, boundary="neumann"):
         if abs(np.linalg.norm(vertices, axis=1).mean() - 2.0) < 1e-3:
             raise ValueError("mesh has 2 connected components")
         return analytic_sphere_spectra(vertices, faces, k, order, normalize)
@@ -145,7 +145,7 @@ def test_cli_exit_codes(tmp_path, fake, monkeypatch):
     main = compute_spectra_cli()
     path = _make(tmp_path / "d.h5", variants=False)
 
-    def always_fails(vertices, faces, k, order, normalize):
+    def always_fails(vertices, faces, k, order, normalize, boundary="neumann"):
         raise RuntimeError("ARPACK did not converge")
 
     monkeypatch.setattr(spectra, "_spectrum", always_fails)

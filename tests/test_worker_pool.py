@@ -27,7 +27,7 @@ RUN = textwrap.dedent(
     import spec2shape.data.spectra as spectra
     from spec2shape.data import compute_spectra, write_dataset
 
-    def slow(vertices, faces, k, order, normalize):
+    def slow(vertices, faces, k, order, normalize, boundary="neumann"):
         time.sleep(60)
         return np.arange(1.0, k + 1)
 

@@ -12,6 +12,7 @@ batch_size: 16
 num_workers: 0
 n_points: null
 resample_points: false
+boundary: neumann    # spectra of the file must match (evals attribute "boundary")
 prepare:
   _target_: spec2shape.sources.synthetic.prepare_synthetic
   _partial_: true

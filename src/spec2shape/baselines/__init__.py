@@ -1,6 +1,7 @@
 """Optimisation baselines that recover a shape from its spectrum by gradient descent through
 the differentiable spectrum layer (:mod:`spec2shape.spectral.autograd`): isospectralization
-of a mesh (Cosmo et al. 2019) and test-time refinement of a trained decoder's latent code.
+of a surface or of a planar domain (Cosmo et al. 2019) and test-time refinement of a trained
+decoder's latent code.
 """
 
 from .isospectralization import (
@@ -9,6 +10,13 @@ from .isospectralization import (
     isospectralize,
 )
 from .latent_refinement import refine_latent
+from .planar_isospectralization import PlanarIsospectralizationConfig, isospectralize_planar
 
-__all__ = ["IsospectralizationConfig", "IsospectralizationResult", "isospectralize"]
-__all__ += ["refine_latent"]
+__all__ = [
+    "IsospectralizationConfig",
+    "IsospectralizationResult",
+    "PlanarIsospectralizationConfig",
+    "isospectralize",
+    "isospectralize_planar",
+    "refine_latent",
+]
