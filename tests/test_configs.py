@@ -8,11 +8,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from omegaconf import OmegaConf, open_dict
 
-from helpers.datasets import CONF, ROOT, tiny_cfg
+from helpers.datasets import CONF, ROOT, compose_train, tiny_cfg
 from spec2shape.models.components import MeshEncoder, PointNetEncoder
 from spec2shape.training import train
 
@@ -21,11 +20,6 @@ MODELS = ["mesh_mlp", "pointnet"]
 EXPERIMENTS = sorted(p.stem for p in (Path(CONF) / "experiment").glob("*.yaml"))
 PAPER_EXPERIMENTS = ["coma_mesh", "coma_pointnet", "smal_mesh", "smal_pointnet",
                      "shapenet_pointnet"]  # fmt: skip
-
-
-def compose_train(*overrides: str, hydra_cfg: bool = False):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("train", overrides=list(overrides), return_hydra_config=hydra_cfg)
 
 
 def test_config_inventory():

@@ -14,10 +14,9 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf, open_dict
 from torch import nn
 
+from helpers.datasets import CONF, compose_train
 from spec2shape.models import SpectralAutoencoder
 from spec2shape.models.components import MeshDecoder, MeshEncoder, PointNetEncoder, SpectralMLP
-from test_configs import compose_train
-from test_training import CONF
 
 
 def _built(preset: str, n: int = 12):
