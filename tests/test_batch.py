@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from helpers.models import scaled_family, tiny_model
 from spec2shape.data.batch import batch_shapes
 from spec2shape.errors import InputError
 
@@ -24,14 +25,15 @@ def test_batch_shapes_refuses_neither_or_both(keys):
     assert isinstance(err.value, ValueError)  # callers that caught ValueError still do
 
 
-def test_model_losses_use_the_contract():
-    """The model's training step refuses a batch without shapes with the contract's error."""
-    from spec2shape.models.spectral_ae import SpectralAutoencoder
+def test_consumers_refuse_a_batch_without_shapes_with_the_contracts_error():
+    """The model's training and validation steps read batches through batch_shapes."""
 
-    assert "_shapes" not in vars(SpectralAutoencoder)  # no second copy of the rule
-    import inspect
-
-    from spec2shape.evaluation.callbacks import common
-
-    assert not hasattr(common, "shape_key")
-    assert "batch_shapes" in inspect.getsource(SpectralAutoencoder)
+    model = tiny_model()
+    good = scaled_family(n_shapes=4)
+    assert torch.isfinite(model.training_step(good, 0))  # the contract's "vertices" batch
+    bad = {"evals": good["evals"], "index": good["index"]}
+    with pytest.raises(InputError, match="exactly one of 'vertices'"):
+        model.training_step(bad, 0)
+    both = {**good, "points": good["vertices"]}
+    with pytest.raises(InputError, match="got keys \\['evals', 'index', 'points', 'vertices'\\]"):
+        model.validation_step(both, 0)
