@@ -82,9 +82,3 @@ def train_cfg(out: Path, *overrides: str):
                 "logger=csv", *overrides,
             ],
         )  # fmt: skip
-
-
-def compose_train(*overrides: str, hydra_cfg: bool = False):
-    """conf/train.yaml composed with ``overrides`` (and the ``hydra`` section if asked)."""
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("train", overrides=list(overrides), return_hydra_config=hydra_cfg)
