@@ -163,3 +163,27 @@ def test_multirun_over_k_one_run_per_value(tiny, tmp_path):
         assert f"model.k={k}" in (run / ".hydra" / "overrides.yaml").read_text()
         rows = list(csv.DictReader(open(run / "csv" / "metrics.csv")))
         assert any(r.get("val/sfs_error") for r in rows)
+
+
+def test_file_log_has_one_line_per_epoch_whatever_the_progress_bar(tiny, tmp_path):
+    """src/train.py with the default callbacks and the progress bar on (rich is installed with
+    the test extras, so Lightning shows its RichProgressBar): the Hydra file log still has one
+    line per epoch, with the epoch's logged metrics."""
+    pytest.importorskip("rich")
+    run = tmp_path / "run"
+    cmd = [
+        sys.executable, str(ROOT / "src" / "train.py"), f"data.path={tiny}",
+        "data.batch_size=8", "model.k=4", "trainer.max_epochs=2",
+        "trainer.enable_progress_bar=true", "logger=csv", "test=false",
+        f"hydra.run.dir={run}",
+    ]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr[-3000:]
+    lines = [line for line in (run / "train.log").read_text().splitlines() if "epoch_log" in line]
+    assert [line.split("] - ")[-1].split(":")[0] for line in lines] == ["epoch 1/2", "epoch 2/2"]
+    csv_rows = read_csv_metrics(run)
+    for name, column in [("val/sfs_error", "val/sfs_error"), ("train/loss", "train/loss_epoch")]:
+        rows = [float(r[column]) for r in csv_rows if r.get(column)]
+        logged = [float(line.split(f"{name} ")[1].split(",")[0].split(" ")[0]) for line in lines]
+        np.testing.assert_allclose(logged, rows, rtol=1e-3)

@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 
 from spec2shape.data.engines import ENGINES, open_engine
 from spec2shape.data.pool import WorkerPool
+from spec2shape.data.progress import RemainingTime
 from spec2shape.data.reader import describe_rows, invalid_evals
 from spec2shape.data.store import ShapeGroup, open_dataset, read_failures, spec2shape_version
 from spec2shape.geometry.checks import check_manifold
@@ -348,11 +349,23 @@ def compute_spectra(
     previous_faces, _WORKER_FACES = _WORKER_FACES, shared_faces
     blas_limit = threadpoolctl.threadpool_limits(limits=1)
     chunk_size = int(chunk_size or 8 * getattr(pool, "n_workers", workers))
-    bar = tqdm(total=total, disable=not progress, desc=f"spectra {path.name}", unit="mesh")
+    # The remaining time is a moving average over items (spec2shape.data.progress), not
+    # tqdm's per-update rate, which swings with the pool's bursts of results.
+    eta = RemainingTime(total)
+    bar = tqdm(
+        total=total,
+        disable=not progress,
+        desc=f"spectra {path.name}",
+        unit="mesh",
+        bar_format="{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}, {postfix}]",
+        postfix="? left",
+    )
+    next_log = max(total // 10, 1)
     try:
         for group in groups:
             rows_all = todo[group.name]
             for start in range(0, len(rows_all), chunk_size):
+                t_chunk = time.perf_counter()
                 rows = rows_all[start : start + chunk_size]
                 verts, faces = _read_chunk(path, group, rows)
                 n = len(rows)
@@ -372,6 +385,11 @@ def compute_spectra(
                     bar.update()
                 _write_chunk(path, group, rows, values, reasons)
                 report.computed += sum(1 for r in reasons if not r)
+                eta.update(n, time.perf_counter() - t_chunk)
+                bar.set_postfix_str(str(eta))
+                if eta.done >= next_log and eta.done < total:
+                    log.info("%s: %d/%d spectra, %s", path.name, eta.done, total, eta)
+                    next_log += max(total // 10, 1)
     except BaseException:
         if pool is not None:
             pool.terminate()  # do not wait for the tasks in flight

@@ -9,15 +9,18 @@
   axiomatic point-cloud Laplacians (Belkin et al. 2009; local triangulation).
 * :class:`ReconstructionMetrics` — both errors accumulated with torchmetrics during
   validation and logged once per epoch.
+* :class:`EpochLog` — one ``logging`` line per training epoch with its metrics (file logs
+  keep the epochs whichever progress bar is installed).
 
-All three run in ``trainer.test`` / ``trainer.validate`` with a
+The first three run in ``trainer.test`` / ``trainer.validate`` with a
 :class:`~spec2shape.data.datamodules.SpectralDataModule` attached to the trainer
 (``trainer.test(model, datamodule=dm)``), and are what ``src/eval.py`` uses.
 """
 
+from .epoch_log import EpochLog
 from .reconstruction import ReconstructionMetrics
 from .shape_from_spectrum import ShapeFromSpectrumTable
 from .spectrum_curves import SpectrumEstimationCurves, plot_cumulative_curves
 
-__all__ = ["ShapeFromSpectrumTable", "SpectrumEstimationCurves", "ReconstructionMetrics"]
+__all__ = ["EpochLog", "ShapeFromSpectrumTable", "SpectrumEstimationCurves", "ReconstructionMetrics"]
 __all__ += ["plot_cumulative_curves"]
