@@ -29,7 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TrainedRun", "find_run_config", "load_trained", "read_checkpoint"]
+__all__ = ["TrainedRun", "build_model", "find_run_config", "load_trained", "read_checkpoint"]
 
 DEFAULT_MODEL = "spec2shape.models.spectral_ae.SpectralAutoencoder"
 _FIX = "pass ckpt_path=<run dir>/checkpoints/<name>.ckpt written by src/train.py"
@@ -164,15 +164,23 @@ def load_trained(ckpt_path: str | os.PathLike, model_class: str | None = None) -
     cfg_path = find_run_config(path)
     run_cfg = OmegaConf.load(cfg_path) if cfg_path else None
     target = model_class or (run_cfg.get("model", {}).get("_target_") if run_cfg else None)
+    model = build_model(ckpt["hyper_parameters"], ckpt["state_dict"], target, path)
+    return TrainedRun(model=model, ckpt_path=path, run_config=run_cfg)
+
+
+def build_model(hparams, state_dict, target: str | None, source: str | os.PathLike):
+    """The model class ``target`` (default :data:`DEFAULT_MODEL`) built from its saved
+    hyper-parameters with ``state_dict`` loaded, in eval mode; ``source`` names the file in
+    errors (a checkpoint, a shipped pretrained model)."""
     cls = hydra.utils.get_class(target or DEFAULT_MODEL)
     try:
-        model = cls(**ckpt["hyper_parameters"])
-        model.load_state_dict(ckpt["state_dict"])
+        model = cls(**hparams)
+        model.load_state_dict(state_dict)
     except (TypeError, RuntimeError, ValueError) as err:
         raise ValueError(
-            f"{path}: its hyper-parameters / weights do not build {cls.__name__} ({err}); "
+            f"{source}: its hyper-parameters / weights do not build {cls.__name__} ({err}); "
             f"was it written by another version or model? {_FIX}."
         ) from err
     model.eval()
-    log.info("loaded %s (k=%d) from %s", cls.__name__, int(model.hparams.k), path)
-    return TrainedRun(model=model, ckpt_path=path, run_config=run_cfg)
+    log.info("loaded %s (k=%d) from %s", cls.__name__, int(model.hparams.k), source)
+    return model

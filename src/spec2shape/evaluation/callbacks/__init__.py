@@ -22,5 +22,6 @@ from .reconstruction import ReconstructionMetrics
 from .shape_from_spectrum import ShapeFromSpectrumTable
 from .spectrum_curves import SpectrumEstimationCurves, plot_cumulative_curves
 
-__all__ = ["EpochLog", "ShapeFromSpectrumTable", "SpectrumEstimationCurves", "ReconstructionMetrics"]
+__all__ = ["EpochLog", "ShapeFromSpectrumTable", "SpectrumEstimationCurves"]
+__all__ += ["ReconstructionMetrics"]
 __all__ += ["plot_cumulative_curves"]
