@@ -10,7 +10,9 @@ defaults:
   - _self_
 
 task_name: apply
-ckpt_path: ???
+ckpt_path: null  # <run>/checkpoints/<name>.ckpt
+# Or a shipped model instead of a checkpoint (spec2shape.runs.pretrained): ict_face | synthetic
+pretrained: null
 # The run's dataset is read from its .hydra/config.yaml; data_path=<file>.h5 overrides it.
 data_path: null
 num_threads: 1

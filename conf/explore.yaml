@@ -1,13 +1,16 @@
-# Explorer: python src/explore.py ckpt_path=<run>/checkpoints/<name>.ckpt [explore.port=8080]
+# Explorer: python src/explore.py [ckpt_path=<run>/checkpoints/<name>.ckpt] [explore.port=8080]
 # The model comes from the checkpoint, the dataset from the training run's .hydra/config.yaml;
 # data.<key>=... overrides it (e.g. data.path=<file>.h5). Saved shapes go to the run directory.
+# Without ckpt_path: the shipped model `pretrained` (spec2shape.runs.pretrained: ict_face |
+# synthetic), with its example shapes; no dataset or training needed.
 defaults:
   - paths: default
   - hydra: default
   - _self_
 
 task_name: explore
-ckpt_path: ???
+ckpt_path: null
+pretrained: ict_face
 data: {}
 
 explore:
@@ -17,7 +20,8 @@ explore:
   max_shapes: 100
   order: sort              # edits that break λ's ordering: sort | keep | error
   gain_range: [0.5, 1.5]   # every gain slider
-  color_scale: 0.05        # displacement at the top of the colour map / input bbox diagonal
+  color_scale: null        # top of the colour map / input bbox diagonal; null: fitted to the
+                           # first decoded shape of each input (its largest displacement)
   up: "+y"                 # the shapes' up axis: +y | +z
   environment_map: true    # image-based lighting; false is lighter for software WebGL
   save_dir: ${paths.output_dir}/saved

@@ -18,6 +18,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs.pretrained import PRETRAINED, load_pretrained
 
 from ..runs.inputs import RunData
 from .drivers.common import Context
@@ -45,13 +46,18 @@ APPS = {
 
 
 def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
-    """Run ``cfg.app.name`` over ``cfg.ckpt_path``; returns the written files (JSON last)."""
-    if not str(cfg.get("ckpt_path") or ""):
-        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+    """Run ``cfg.app.name`` over ``cfg.ckpt_path`` (or the shipped ``cfg.pretrained``);
+    returns the written files (JSON last)."""
+    ckpt = str(cfg.get("ckpt_path") or "")
+    if not ckpt and not cfg.get("pretrained"):
+        raise ValueError(
+            "ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt, or "
+            f"pretrained=<name> for a shipped model ({', '.join(sorted(PRETRAINED))})"
+        )
     name = cfg.app.name
     if name not in APPS:
         raise ValueError(f"unknown app {name!r}; choose one of {sorted(APPS)}.")
-    run = load_trained(cfg.ckpt_path)
+    run = load_trained(ckpt) if ckpt else load_pretrained(cfg.pretrained)
     data = RunData.open(cfg.data_path, run.k) if cfg.get("data_path") else RunData.of_run(run)
     ctx = Context(run, data, Outputs(output_dir))
     numbers = APPS[name](ctx, cfg.app)

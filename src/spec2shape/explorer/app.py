@@ -12,9 +12,13 @@ uploaded file. *Bands*: the paper's low-pass (λ1..λ12) and band-pass (λ(k−1
 *Interpolation*: towards a second shape, in latent or eigenvalue space. *Actions*: reset,
 save (PLY + μ as ``.npy`` into ``save_dir``) and any extra actions passed in ``actions``
 (name → ``fn(session)``; e.g. the applications' style transfer), each a button. The scene
-shows the input (grey, left) and D(π(μ)) (right) coloured by displacement from the input,
-0 → ``color_scale`` × the input's bounding-box diagonal (viridis); the plot shows λ, μ and
-ρ(E(D(π(μ)))).
+shows the input (grey, left) and D(π(μ)) (right) coloured by displacement from the input
+(viridis). The top of the colour map is fitted to the first decoded shape of each input (its
+largest displacement, so the first view is neither saturated nor flat), unless
+``color_scale`` fixes it as a fraction of the input's bounding-box diagonal; the "colour
+max" slider moves it afterwards. The plot, at the top of the panel so it is visible at
+1400×900, shows λ, μ and ρ(E(D(π(μ)))) against the eigenvalue index. On the synthetic tubes
+a note says what the spectrum cannot tell (:data:`SYNTHETIC_NOTE`).
 
 Errors in a callback (a missing file, a mesh of the wrong kind) are logged and shown on the
 page as a notification; the server keeps running.
@@ -40,11 +44,19 @@ from spec2shape.explorer.session import SPACES, Decoded, ExplorerSession, as_3d
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ExplorerApp", "displacement_colors"]
+__all__ = ["ExplorerApp", "SYNTHETIC_NOTE", "displacement_colors"]
 
 NONE = "(none)"
 # Camera direction per up axis, in units of the input's largest extent.
 _CAMERA = {"+y": (0.0, 0.3, 1.6), "+z": (0.0, -1.6, 0.3)}
+# Shown when the run's dataset is the synthetic tubes (``spec2shape.sources.synthetic``).
+SYNTHETIC_NOTE = (
+    "**What the spectrum cannot tell.** Bending a tube at its joints is (nearly) isometric, "
+    "and isometries keep the Laplace–Beltrami spectrum: λ fixes a tube's *style* (length, "
+    "radius, cross-section, profile) but hardly its *pose*, so a bent test tube may decode "
+    "straight. Judge the decoded shape by its style."
+)
+_SYNTHETIC_GENERATORS = ("spec2shape.sources.synthetic.prepare_synthetic",)
 
 
 def displacement_colors(displacement: np.ndarray, vmax: float) -> np.ndarray:
@@ -66,9 +78,10 @@ class ExplorerApp:
         Where "save" writes ``<shape>_<n>.ply`` and ``<shape>_<n>_mu.npy``.
     gain_range : (float, float)
         Range of every gain slider.
-    color_scale : float
+    color_scale : float, optional
         Displacement shown at the top of the colour map, as a fraction of the input's
-        bounding-box diagonal.
+        bounding-box diagonal; None (default): the first decoded shape's largest
+        displacement, refitted whenever another input is selected.
     up : {"+y", "+z"}
         The shapes' up axis (camera placement).
     environment_map : bool
@@ -87,7 +100,7 @@ class ExplorerApp:
         port: int = 8080,
         save_dir: str | Path = ".",
         gain_range: tuple[float, float] = (0.5, 1.5),
-        color_scale: float = 0.05,
+        color_scale: float | None = None,
         up: str = "+y",
         environment_map: bool = True,
         actions: Mapping[str, Callable[[ExplorerSession], None]] | None = None,
@@ -97,7 +110,10 @@ class ExplorerApp:
         self.session = session
         self.save_dir = Path(save_dir)
         self.gain_range = tuple(float(g) for g in gain_range)
-        self.color_scale = float(color_scale)
+        self.fit_colors = color_scale is None
+        self.color_scale = 0.05 if color_scale is None else float(color_scale)
+        self._fit_pending = self.fit_colors
+        self.note = SYNTHETIC_NOTE if session.source in _SYNTHETIC_GENERATORS else ""
         self.up = up
         self.actions = dict(actions or {})
         self.updates = 0  # decodes pushed to the page
@@ -136,6 +152,24 @@ class ExplorerApp:
         def gain(label: str, hint: str | None = None):
             return gui.add_slider(label, lo, hi, step=0.01, initial_value=1.0, hint=hint)
 
+        self.status = gui.add_markdown("")
+        x = np.arange(1, k + 1, dtype=np.float64)
+        self.plot = gui.add_uplot(
+            (x, s.current.evals, s.current.evals, s.current.evals),
+            (
+                viser.uplot.Series(label="i"),
+                viser.uplot.Series(label="λ input", stroke="gray", width=2),
+                viser.uplot.Series(label="μ edited", stroke="#1f77b4", width=2),
+                viser.uplot.Series(label="ρ(decoded)", stroke="#d62728", width=1, dash=[4, 4]),
+            ),
+            title="eigenvalues λi",
+            # x is the eigenvalue index: not uPlot's default time axis, integer ticks only.
+            scales={"x": {"time": False}},
+            axes=({"label": "index i", "incrs": (1, 2, 5, 10, 20, 50, 100)}, {}),
+            aspect=1.6,
+        )
+        if self.note:
+            gui.add_markdown(self.note)
         with gui.add_folder("Input"):
             self.shape = gui.add_dropdown("shape", names, initial_value=s.current.name)
             self.file = gui.add_text("file", "", hint="path of a mesh / point cloud on the server")
@@ -165,22 +199,9 @@ class ExplorerApp:
                 0.005,
                 0.5,
                 step=0.005,
-                initial_value=self.color_scale,
+                initial_value=min(self.color_scale, 0.5),
                 hint="displacement at the top of the colour map / input bbox diagonal",
             )
-        self.status = gui.add_markdown("")
-        x = np.arange(1, k + 1, dtype=np.float64)
-        self.plot = gui.add_uplot(
-            (x, s.current.evals, s.current.evals, s.current.evals),
-            (
-                viser.uplot.Series(label="index"),
-                viser.uplot.Series(label="λ input", stroke="gray", width=2),
-                viser.uplot.Series(label="μ edited", stroke="#1f77b4", width=2),
-                viser.uplot.Series(label="ρ(decoded)", stroke="#d62728", width=1, dash=[4, 4]),
-            ),
-            title="eigenvalues",
-            aspect=1.4,
-        )
 
         edits = [self.low, self.high, self.start, self.stop_, self.band_gain, *self.gains]
         for control in [*edits, self.space, self.t, self.other]:
@@ -312,6 +333,7 @@ class ExplorerApp:
             )
         if self._mesh is not None:
             self._mesh.position = self._offset
+        self._fit_pending = self.fit_colors
         camera = self.server.initial_camera
         # Aim right of the pair so that both shapes sit left of the control panel.
         target = np.array([0.45 * extent, 0.0, 0.0])
@@ -326,6 +348,8 @@ class ExplorerApp:
         with self._lock:
             start = time.perf_counter()
             decoded = self.session.decode()
+            if self._fit_pending:
+                self._fit_colour_scale(decoded.displacement)
             self._push(decoded)
             self.last_ms = 1e3 * (time.perf_counter() - start)
             self.last_decoded = decoded
@@ -334,14 +358,30 @@ class ExplorerApp:
             self.status.content = (
                 f"**update {self.updates}** · {self.last_ms:.1f} ms · input "
                 f"`{self.session.current.name}` · displacement max {d.max():.3g}, mean "
-                f"{d.mean():.3g} (colour 0 → {self.color_scale * self._diagonal:.3g})"
+                f"{d.mean():.3g} (colour 0 → {self.color_max:.3g})"
             )
             log.debug("update %d decoded in %.1f ms", self.updates, self.last_ms)
             return decoded
 
+    def _fit_colour_scale(self, displacement: np.ndarray) -> None:
+        """Top of the colour map := the largest displacement (as a fraction of the diagonal)."""
+        self._fit_pending = False
+        top = float(np.max(displacement)) / max(self._diagonal, 1e-30)
+        if top <= 0:
+            return  # D(π(λ)) == the input: keep the scale
+        self.color_scale = top
+        with self._controls_quiet():
+            self.color.max = max(float(self.color.max), top)
+            self.color.value = top
+
+    @property
+    def color_max(self) -> float:
+        """The displacement at the top of the colour map, in the shapes' length units."""
+        return self.color_scale * self._diagonal
+
     def _push(self, decoded: Decoded) -> None:
         v = as_3d(decoded.vertices) - self._centre
-        colors = displacement_colors(decoded.displacement, self.color_scale * self._diagonal)
+        colors = displacement_colors(decoded.displacement, self.color_max)
         scene = self.server.scene
         if decoded.faces is not None:
             mesh = trimesh.Trimesh(v, decoded.faces, vertex_colors=colors, process=False)

@@ -1,7 +1,9 @@
-"""``python src/explore.py ckpt_path=…``: load a trained run and serve its explorer page.
+"""``python src/explore.py [ckpt_path=…]``: load a trained run and serve its explorer page.
 
 The run comes from :func:`spec2shape.runs.checkpoints.load_trained` (errors name a missing or
-foreign checkpoint), its dataset from the run's saved config (``data.<key>=…`` overrides,
+foreign checkpoint); without ``ckpt_path`` it is the shipped model ``pretrained=<name>``
+(:mod:`spec2shape.runs.pretrained`, the ICT-FaceKit face model by default), whose shapes come
+with it. The dataset comes from the run's saved config (``data.<key>=…`` overrides,
 e.g. ``data.path=<file>.h5`` when the file moved; a missing file fails with the command
 that creates it). Extra page actions are Hydra objects under ``explore.actions``
 (name → ``_target_`` of a callable ``fn(session)``, ``_partial_: true`` for functions with
@@ -21,6 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
 from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs.pretrained import DEFAULT, load_pretrained
 
 log = logging.getLogger(__name__)
 
@@ -29,10 +32,9 @@ __all__ = ["build_app", "serve"]
 
 def build_app(cfg: DictConfig) -> ExplorerApp:
     """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking."""
-    if not str(cfg.get("ckpt_path") or ""):
-        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     ex = cfg.explore
-    run = load_trained(cfg.ckpt_path)
+    ckpt = str(cfg.get("ckpt_path") or "")
+    run = load_trained(ckpt) if ckpt else load_pretrained(cfg.get("pretrained") or DEFAULT)
     data = cfg.get("data")
     overrides = OmegaConf.to_container(data, resolve=True) if data else {}
     session = ExplorerSession.from_run(
@@ -47,7 +49,7 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
         port=int(ex.port),
         save_dir=Path(ex.save_dir),
         gain_range=tuple(ex.gain_range),
-        color_scale=float(ex.color_scale),
+        color_scale=None if ex.get("color_scale") is None else float(ex.color_scale),
         up=ex.up,
         environment_map=bool(ex.environment_map),
         actions=actions,
@@ -61,7 +63,7 @@ def serve(cfg: DictConfig) -> None:
     signal.signal(signal.SIGTERM, lambda *_: done.set())
     log.info(
         "explorer of %s (%d %s shapes) at %s — Ctrl-C to stop",
-        cfg.ckpt_path,
+        cfg.get("ckpt_path") or f"the shipped model {cfg.get('pretrained') or DEFAULT!r}",
         len(app.session.shapes),
         cfg.explore.split,
         app.url,

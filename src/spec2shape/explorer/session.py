@@ -216,6 +216,8 @@ class ExplorerSession:
         How the dataset's spectra were computed (used for loaded meshes).
     train_range : (2,) float, optional
         (min, max) of the training λ1, for the out-of-range warning of loaded files.
+    source : str
+        The dataset's ``generator`` attribute (the page adds notes for some datasets).
     """
 
     def __init__(
@@ -228,6 +230,7 @@ class ExplorerSession:
         fem_order: int = 3,
         normalize: str = "none",
         train_range: tuple[float, float] | None = None,
+        source: str = "",
     ):
         self.model = model
         self.k = int(model.hparams.k)
@@ -241,6 +244,7 @@ class ExplorerSession:
         self.fem_order = fem_order
         self.normalize = normalize
         self.train_range = train_range
+        self.source = source
         self.current = next(iter(self.shapes.values()))
         self.edit = Edit(self.k)
 
@@ -279,7 +283,7 @@ class ExplorerSession:
                 )
             )
         with open_dataset(dm.path) as ds:
-            attrs = ds.evals_attrs
+            attrs, generator = ds.evals_attrs, str(ds.attrs.get("generator", ""))
         first = dm.train_evals()[:, 0]
         return cls(
             run.model,
@@ -288,6 +292,7 @@ class ExplorerSession:
             fem_order=int(attrs.get("order", 3)),
             normalize=str(attrs.get("normalize", "none")),
             train_range=(float(first.min()), float(first.max())),
+            source=generator,
             **kwargs,
         )
 
