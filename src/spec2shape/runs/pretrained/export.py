@@ -31,13 +31,15 @@ from omegaconf import OmegaConf
 
 from spec2shape.data.store import open_dataset, write_dataset
 from spec2shape.evaluation.summary import nn_spectrum_test_error
+from spec2shape.geometry.io import save_mesh
 from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs.inputs import write_eigenvalues
 
 from . import CONFIG, EXAMPLES, FORMAT, METRICS, REFERENCE, WEIGHTS
 
 log = logging.getLogger(__name__)
 
-__all__ = ["export_pretrained", "shipped_state_dict"]
+__all__ = ["export_pretrained", "shipped_state_dict", "write_example_inputs"]
 
 
 def shipped_state_dict(model, dtype: torch.dtype = torch.float16) -> dict[str, torch.Tensor]:
@@ -181,6 +183,33 @@ def export_pretrained(
     return metrics
 
 
+def write_example_inputs(ckpt_path: str | Path, name: str, out_dir: str | Path) -> list[Path]:
+    """User-facing example inputs of the README (``examples/``) from a run's first test shape:
+    ``<name>_test0.obj`` (the shape in the training connectivity), ``<name>_test0.evals.txt``
+    (its stored λ1..λk) and, when the dataset has re-meshed variants, ``<name>_test0_<n>v.obj``
+    (the coarsest variant of that shape: another connectivity, for super-resolution)."""
+    run = load_trained(ckpt_path)
+    dm = run.datamodule(None)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    row = int(dm.split_indices("test")[0])
+    with open_dataset(dm.path) as ds:
+        vertices = np.asarray(ds.load_vertices(), dtype=np.float64)[row]
+        faces = np.asarray(ds.load_faces(), dtype=np.int64)
+        evals = np.asarray(ds.evals_for(run.k), dtype=np.float64)[row]
+    save_mesh(out_dir / f"{name}_test0.obj", vertices, faces)
+    paths = [out_dir / f"{name}_test0.obj"]
+    paths.append(write_eigenvalues(out_dir / f"{name}_test0.evals.txt", evals))
+    variants = [(len(v.vertices[0]), v) for v in dm.variants.values() if len(v.source_index)]
+    for _, variant in sorted(variants, key=lambda item: item[0])[:1]:
+        hit = np.flatnonzero(variant.source_index == row)
+        if hit.size:
+            v, f = variant.vertices[hit[0]], variant.faces[hit[0]]
+            save_mesh(out_dir / f"{name}_test0_{len(v)}v.obj", v, f)
+            paths.append(out_dir / f"{name}_test0_{len(v)}v.obj")
+    return paths
+
+
 def find_run_dir(ckpt_path: Path) -> Path:
     """``<run>`` of ``<run>/checkpoints/<name>.ckpt``."""
     return ckpt_path.resolve().parent.parent
@@ -196,6 +225,7 @@ def main(argv=None) -> None:
     parser.add_argument("--machine", required=True, help="where it trained, for the record")
     parser.add_argument("--n-test", type=int, default=8)
     parser.add_argument("--n-train", type=int, default=24)
+    parser.add_argument("--examples-dir", help="also write the README's example inputs here")
     args = parser.parse_args(argv)
     os.environ.setdefault("PROJECT_ROOT", os.getcwd())  # ${paths.root_dir} of the run config
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -209,6 +239,9 @@ def main(argv=None) -> None:
         n_train=args.n_train,
     )
     print(json.dumps(metrics, indent=2))
+    if args.examples_dir:
+        for path in write_example_inputs(args.ckpt_path, args.name, args.examples_dir):
+            print(f"wrote {path}")
 
 
 if __name__ == "__main__":
