@@ -356,3 +356,116 @@ def test_style_transfer_action_adds_the_eq8_result(session):
         rtol=1e-8,
     )
     assert session.decode().vertices.shape == pose.vertices.shape
+
+
+def test_colour_scale_is_fitted_to_the_first_decoded_shape_of_each_input(session, tmp_path):
+    app = ExplorerApp(session, port=_free_port(), save_dir=tmp_path)
+    try:
+        first = app.last_decoded.displacement.max()
+        assert app.color_max == pytest.approx(first, rel=1e-12)
+        app.low.value = 0.6  # an edit keeps the scale
+        assert app.color_max == pytest.approx(first, rel=1e-12)
+        app.shape.value = list(session.shapes)[1]  # another input: refitted to its decode
+        assert app.color_max == pytest.approx(app.last_decoded.displacement.max(), rel=1e-12)
+    finally:
+        app.stop()
+    fixed = ExplorerApp(session, port=_free_port(), save_dir=tmp_path, color_scale=0.05)
+    try:
+        assert fixed.color_max == pytest.approx(0.05 * fixed._diagonal)
+    finally:
+        fixed.stop()
+
+
+def test_synthetic_tubes_get_the_note_on_what_the_spectrum_cannot_tell(tmp_path):
+    from spec2shape.explorer.app import SYNTHETIC_NOTE
+    from spec2shape.runs.pretrained import load_pretrained
+
+    tubes = ExplorerSession.from_run(load_pretrained("synthetic"))
+    assert tubes.source == "spec2shape.sources.synthetic.prepare_synthetic"
+    app = ExplorerApp(tubes, port=_free_port(), save_dir=tmp_path)
+    try:
+        assert app.note == SYNTHETIC_NOTE and "isometr" in SYNTHETIC_NOTE
+    finally:
+        app.stop()
+    faces = ExplorerSession.from_run(load_pretrained("ict_face"))
+    app = ExplorerApp(faces, port=_free_port(), save_dir=tmp_path)
+    try:
+        assert app.note == ""
+    finally:
+        app.stop()
+
+
+# The x readout of the plot's legend (the "i" series) with the cursor over the plot.
+_LEGEND_X = """() => {
+  const cell = document.querySelector('.uplot .u-legend .u-series:first-child .u-value');
+  return cell ? cell.textContent : null;
+}"""
+# uPlot draws its axes on a canvas: record every text drawn with its alignment (the x axis
+# centres its tick labels, the y axis right-aligns them).
+_RECORD_CANVAS_TEXT = """
+window.__canvasText = [];
+const fillText = CanvasRenderingContext2D.prototype.fillText;
+CanvasRenderingContext2D.prototype.fillText = function (text, x, y, ...rest) {
+  if (this.canvas.closest && this.canvas.closest('.uplot'))
+    window.__canvasText.push([String(text), this.textAlign]);
+  return fillText.call(this, text, x, y, ...rest);
+};
+"""
+_PLOT_BOX = """() => {
+  const r = document.querySelector('.uplot').getBoundingClientRect();
+  return [r.left, r.top, r.right, r.bottom];
+}"""
+
+
+def test_shipped_face_model_page_without_a_checkpoint(tmp_path):
+    """``python src/explore.py`` alone: the shipped ICT face model, at 1400×900 with the plot
+    in view, an eigenvalue-index x axis and the colour scale fitted to the first decode."""
+    if find_chromium() is None:
+        pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)")
+    port, log_path = _free_port(), tmp_path / "explore.log"
+    command = [
+        sys.executable, "src/explore.py", f"explore.port={port}",
+        f"hydra.run.dir={tmp_path / 'hydra'}", "explore.environment_map=false",
+    ]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    with open(log_path, "w") as log_file:
+        server = subprocess.Popen(
+            command, cwd=ROOT, stdout=log_file, stderr=subprocess.STDOUT, env=env
+        )
+    try:
+        url, deadline = None, time.monotonic() + 300
+        while url is None and time.monotonic() < deadline and server.poll() is None:
+            time.sleep(0.5)
+            url = re.search(r" at (http://127\.0\.0\.1:\d+)", log_path.read_text())
+        assert url, f"the explorer did not start (exit {server.poll()}):\n{log_path.read_text()}"
+        assert "the shipped model 'ict_face'" in log_path.read_text()
+        with headless_page(url.group(1), 1400, 900, init_script=_RECORD_CANVAS_TEXT) as page:
+            page.wait_for_selector(".uplot canvas")
+            page.wait_for_function("() => window.__canvasText.length > 0")
+            drawn = page.evaluate("() => window.__canvasText")
+            x_ticks = {t for t, align in drawn if align == "center" and t != "index i"}
+            assert x_ticks and all(re.fullmatch(r"\d+", t) for t in x_ticks), drawn
+            left, top, right, bottom = page.evaluate(_PLOT_BOX)
+            assert 0 <= left < right <= 1400 and 0 <= top < bottom <= 900, (
+                left,
+                top,
+                right,
+                bottom,
+            )
+            page.mouse.move((left + right) / 2, (top + bottom) / 2)
+            page.wait_for_function(f"() => ({_LEGEND_X})() && ({_LEGEND_X})() !== '--'")
+            readout = page.evaluate(_LEGEND_X)
+            assert re.fullmatch(r"\d+", readout), f"x readout {readout!r} is not an index"
+            assert 1 <= int(readout) <= 30
+            status = re.search(
+                r"displacement max ([\d.e+-]+), mean [\d.e+-]+ \(colour 0 → ([\d.e+-]+)\)",
+                page.inner_text("body"),
+            )
+            assert status and status.group(1) == status.group(2), status
+    finally:
+        server.send_signal(signal.SIGTERM)
+        try:
+            server.wait(timeout=180)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            raise

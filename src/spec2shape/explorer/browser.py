@@ -47,12 +47,17 @@ def find_chromium() -> str | None:
 
 @contextlib.contextmanager
 def headless_page(
-    url: str, width: int = 1400, height: int = 900, timeout_s: float = 300.0
+    url: str,
+    width: int = 1400,
+    height: int = 900,
+    timeout_s: float = 300.0,
+    init_script: str | None = None,
 ) -> Iterator:
     """A Playwright page of the system Chromium showing ``url`` once its status is up.
 
     ``timeout_s`` bounds every page operation (software WebGL on a loaded 2-core machine
-    takes tens of seconds for the first frame).
+    takes tens of seconds for the first frame); ``init_script`` is JavaScript run before the
+    page's own (e.g. to record what is drawn on canvases).
 
     Raises
     ------
@@ -78,6 +83,8 @@ def headless_page(
             try:
                 page = context.pages[0] if context.pages else context.new_page()
                 page.set_default_timeout(1e3 * timeout_s)
+                if init_script:
+                    page.add_init_script(init_script)
                 page.goto(url)
                 page.get_by_text(re.compile(r"update \d+")).first.wait_for()
                 yield page
