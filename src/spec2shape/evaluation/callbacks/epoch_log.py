@@ -9,8 +9,8 @@ epochs. :class:`EpochLog` logs through :mod:`logging` instead, so the Hydra run'
     epoch 12/100: train/loss 0.0132, val/sfs_error 0.0458, val/rho 0.0121 (2.1 s)
 
 The metrics are the trainer's ``callback_metrics`` (epoch-level values; ``*_step`` entries
-are skipped, ``*_epoch`` ones shown under their plain name), sorted by name; only the
-rank-0 process logs.
+and the ``hp/`` copies for TensorBoard's hparams tab are skipped, ``*_epoch`` ones shown
+under their plain name), sorted by name; only the rank-0 process logs.
 """
 
 from __future__ import annotations
@@ -57,7 +57,11 @@ class EpochLog(pl.Callback):
         metrics, values = trainer.callback_metrics, []
         for name in sorted(metrics):
             base = name.removesuffix("_epoch")  # on_step + on_epoch: name, name_step, name_epoch
-            if name.endswith("_step") or (base != name and base in metrics):
+            if (
+                name.endswith("_step")
+                or name.startswith("hp/")
+                or (base != name and base in metrics)
+            ):
                 continue
             if getattr(metrics[name], "numel", lambda: 1)() == 1:
                 values.append(f"{base} {float(metrics[name]):.4g}")
