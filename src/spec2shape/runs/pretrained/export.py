@@ -141,7 +141,11 @@ def export_pretrained(
         {"format": FORMAT, "dtype": "float16", "hyper_parameters": hparams, "state_dict": state16},
         out_dir / WEIGHTS,
     )
-    config = OmegaConf.to_container(run.run_config, resolve=True)
+    config = run.run_config.copy()
+    for key in ("n_vertices", "dim"):  # ??? in the saved config: training fills them in
+        config.model[key] = model.hparams[key]
+    config.paths.output_dir = str(find_run_dir(ckpt_path))  # was ${hydra:runtime.output_dir}
+    config = OmegaConf.to_container(config, resolve=True)
     (out_dir / CONFIG).write_text(OmegaConf.to_yaml(config))
 
     unit = dm.length_unit
