@@ -55,7 +55,7 @@ __all__ = ["DEFAULT", "PRETRAINED", "PretrainedRun", "load_pretrained", "pretrai
 
 #: name -> what it is (the folder ``<name>/`` beside this module)
 PRETRAINED = {
-    "ict_face": "ICT-FaceKit faces (1,000-vertex narrow-face template), mesh MLP, k = 30",
+    "ict_face": "ICT-FaceKit faces (1,022-vertex narrow-face template), mesh MLP, k = 30",
     "synthetic": "the procedural synthetic tubes (src/train.py's default), mesh MLP, k = 30",
 }
 #: what ``src/explore.py`` opens without a checkpoint
