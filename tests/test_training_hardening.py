@@ -7,8 +7,8 @@ import logging
 
 import pytest
 
+from helpers.datasets import tiny_cfg
 from spec2shape.training import train
-from test_training import tiny, tiny_cfg  # noqa: F401  (fixture re-export)
 
 
 @pytest.mark.parametrize(
@@ -22,7 +22,7 @@ from test_training import tiny, tiny_cfg  # noqa: F401  (fixture re-export)
         ),
     ],
 )
-def test_resume_from_a_bad_checkpoint_names_the_file(tiny, tmp_path, content, error, match):  # noqa: F811
+def test_resume_from_a_bad_checkpoint_names_the_file(tiny, tmp_path, content, error, match):
     ckpt = tmp_path / ("missing.ckpt" if content is None else "bad.ckpt")
     if content is not None:
         ckpt.write_bytes(content)
@@ -32,7 +32,7 @@ def test_resume_from_a_bad_checkpoint_names_the_file(tiny, tmp_path, content, er
     assert not (tmp_path / "run" / "checkpoints").exists()  # failed before training started
 
 
-def test_no_cloud_logging_tip(tiny, tmp_path, caplog):  # noqa: F811
+def test_no_cloud_logging_tip(tiny, tmp_path, caplog):
     caplog.set_level(logging.INFO)
     train(tiny_cfg(tiny, tmp_path, "trainer.max_epochs=1", "test=false", "callbacks=none"))
     assert "GPU available" in caplog.text  # Lightning's other rank-zero messages still show
@@ -65,3 +65,29 @@ def test_summary_prints_the_nn_baseline_hand_computed():
     text = test_summary({"test/sfs_error": 0.1}, dm, model)
     assert "D(π(λ)): 0.1 cm²" in text
     assert "NN baseline (training shape of the nearest spectrum), same metric: 0.75 cm²" in text
+
+
+def test_summary_prints_the_table1_baselines_and_the_ridge_verdict():
+    from types import SimpleNamespace
+
+    from pytorch_lightning.utilities.parsing import AttributeDict
+
+    from spec2shape.evaluation.summary import test_summary
+
+    model = SimpleNamespace(hparams=AttributeDict(recon="mse"))
+    dm = SimpleNamespace(length_unit="cm")
+    metrics = {
+        "test/sfs_error": 0.1,
+        "test/sfs_table/full/model": 0.1,
+        "test/sfs_table/full/nn_spectrum": 0.3,
+        "test/sfs_table/full/ridge": 0.08,
+        "test/sfs_table/full/mean_shape": 0.5,
+    }
+    text = test_summary(metrics, dm, model)
+    assert (
+        "Table 1, full resolution: ours 0.1 cm², NN (spectrum) 0.3 cm², ridge λ → X 0.08 cm², "
+        "mean shape 0.5 cm²" in text
+    )
+    assert "ours does NOT beat the linear map" in text
+    metrics["test/sfs_table/full/ridge"] = 0.2
+    assert "ours beats the linear map" in test_summary(metrics, dm, model)

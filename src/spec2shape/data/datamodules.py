@@ -58,8 +58,9 @@ class SpectralDataModule(pl.LightningDataModule):
         (default) or always from the mesh vertices (with ``n_points`` and
         ``resample_points``: a fresh ≈20 % vertex subset per shape and epoch, the paper's
         PointNet training).
-    seed : int
-        Seed of shuffling and point subsets.
+    seed : int or None
+        Seed of shuffling and point subsets (the configs pass the run's ``seed``); None (an
+        unseeded run) uses 0, so the data order stays reproducible and equal on every rank.
     prepare : callable, optional
         ``prepare(path)`` creates the file when it is missing, or resumes it when its spectra
         are incomplete (e.g. a partial of the synthetic generator); without it a missing file
@@ -77,7 +78,7 @@ class SpectralDataModule(pl.LightningDataModule):
         num_workers: int = 0,
         n_points: int | None = None,
         resample_points: bool = False,
-        seed: int = 0,
+        seed: int | None = 0,
         prepare: Callable[[Path], object] | None = None,
         pin_memory: bool = False,
         prepare_hint: str | None = None,
@@ -97,7 +98,7 @@ class SpectralDataModule(pl.LightningDataModule):
         self.num_workers = int(num_workers)
         self._n_points_arg = n_points
         self.resample_points = bool(resample_points)
-        self.seed = int(seed)
+        self.seed = 0 if seed is None else int(seed)
         self.prepare = prepare
         self.points_from = points_from
         self.pin_memory = bool(pin_memory)
@@ -252,15 +253,31 @@ class SpectralDataModule(pl.LightningDataModule):
 
     def train_evals(self) -> np.ndarray:
         """(N_train, k) float64 λ1..λk of the training shapes (for baselines)."""
-        return self._evals64[self.split_indices("train")]
+        return self.split_evals("train")
 
     def train_shapes(self) -> np.ndarray:
         """Training shapes as the model sees them: (N_train, n, d) float32 vertices (mesh mode)
         or (N_train, p, d) float32 fixed point subsets (points mode)."""
-        rows = self.split_indices("train")
+        return self.split_shapes("train")
+
+    def split_evals(self, name: str) -> np.ndarray:
+        """(N_split, k) float64 λ1..λk of split ``name``'s shapes."""
+        return self._evals64[self.split_indices(name)]
+
+    def file_vertices(self, rows) -> np.ndarray | None:
+        """(len(rows), n, d) float32 mesh vertices of file ``rows`` (any mode), or None when
+        the shapes do not share one connectivity."""
+        self._require_setup()
+        if not isinstance(self._vertices, np.ndarray):
+            return None
+        return self._vertices[np.asarray(rows, dtype=np.int64)]
+
+    def split_shapes(self, name: str) -> np.ndarray:
+        """Split ``name``'s shapes as the model sees them (see :meth:`train_shapes`)."""
+        rows = self.split_indices(name)
         if self.mode == "mesh":
             return self._vertices[rows]
-        ds = self._datasets["train"]
+        ds = self._datasets[name]
         return np.stack([ds.points(int(r)) for r in rows]).astype(np.float32)
 
     @property

@@ -20,6 +20,7 @@ from pathlib import Path
 import hydra.utils
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.errors import ConfigError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
 from spec2shape.runs.checkpoints import load_trained
@@ -33,6 +34,10 @@ __all__ = ["build_app", "serve"]
 def build_app(cfg: DictConfig) -> ExplorerApp:
     """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking."""
     ex = cfg.explore
+    if ex.get("save_dir"):
+        raise ConfigError(
+            f"explore.save_dir is spelled explore.out now: pass explore.out={ex.save_dir}"
+        )
     ckpt = str(cfg.get("ckpt_path") or "")
     run = load_trained(ckpt) if ckpt else load_pretrained(cfg.get("pretrained") or DEFAULT)
     data = cfg.get("data")
@@ -47,7 +52,7 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
         session,
         host=ex.host,
         port=int(ex.port),
-        save_dir=Path(ex.save_dir),
+        save_dir=Path(ex.out),
         gain_range=tuple(ex.gain_range),
         color_scale=None if ex.get("color_scale") is None else float(ex.color_scale),
         up=ex.up,

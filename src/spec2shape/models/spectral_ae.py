@@ -41,7 +41,8 @@ Spectrum and shape standardisation (reparametrisations; the loss stays the one a
 ``standardize_spectrum=False`` is the authors' raw output). ``E`` encodes
 ``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)`` (``offset``: training
 mean shape, ``"vertex"``, or mean point, ``"global"``; ``scale``: RMS deviation from it), so
-the first tanh layer does not saturate for data in centimetres.
+the first tanh layer does not saturate for data in centimetres. ``"unit"`` (the authors'):
+E sees raw coordinates in ``objective_unit`` (metres), D outputs them; ``"none"``: data units.
 """
 
 from __future__ import annotations
@@ -58,8 +59,10 @@ from omegaconf import DictConfig, OmegaConf
 from pytorch_lightning.utilities import rank_zero_warn
 from torch import nn
 
+from spec2shape.data.batch import batch_shapes
 from spec2shape.data.schema import length_unit_metres
 from spec2shape.geometry.chamfer import chamfer_distance
+from spec2shape.models.hooks import DecoderAttached, FittedToData
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +70,7 @@ __all__ = ["SpectralAutoencoder"]
 
 _DEFAULT_OPTIMIZER = {"_target_": "torch.optim.Adam", "lr": 1e-4}
 _RECON = ("mse", "chamfer")
-_SHAPE_NORMALIZATION = ("vertex", "global", "none")
+_SHAPE_NORMALIZATION = ("vertex", "global", "unit", "none")
 _REDUCTIONS = ("authors", "mean")
 
 
@@ -136,9 +139,10 @@ class SpectralAutoencoder(pl.LightningModule):
         Log the per-term encoder gradient norms every this many training steps (0: never).
     detach_latent : bool
         Stop the gradient of ℓ_λ into the encoder (ablation; default ``False`` = paper).
-    shape_normalization : {"vertex", "global", "none"}
-        Coordinate normalisation of E's input and D's output (module docstring); "vertex"
-        needs ``n_vertices``.
+    shape_normalization : {"vertex", "global", "unit", "none"}
+        Coordinate normalisation of E's input and D's output (module docstring; default
+        "vertex", as ``conf/model/mesh_mlp.yaml``; "unit": raw coordinates in
+        ``objective_unit``, the authors'); "vertex" needs ``n_vertices``.
 
     Notes
     -----
@@ -164,7 +168,7 @@ class SpectralAutoencoder(pl.LightningModule):
         weight_l2: float = 0.0,
         recon: str = "mse",
         detach_latent: bool = False,
-        shape_normalization: str = "global",
+        shape_normalization: str = "vertex",
         loss_reduction: str = "authors",
         chamfer_squared: bool = False,
         objective_unit: str | None = "m",
@@ -203,7 +207,7 @@ class SpectralAutoencoder(pl.LightningModule):
         # No ρ parameters at all in the ablation (not merely an unused module).
         self.rho = hydra.utils.instantiate(rho) if use_rho else None
         # A fitting encoder (models.components.smal) decodes with the model's decoder.
-        if hasattr(self.encoder, "attach_decoder"):
+        if isinstance(self.encoder, DecoderAttached):
             self.encoder.attach_decoder(self.decoder)
         self._check_interfaces()
 
@@ -276,7 +280,7 @@ class SpectralAutoencoder(pl.LightningModule):
             Training vertices (or points) in the data's length units.
         """
         mode = self.hparams.shape_normalization
-        if mode == "none":
+        if mode in ("none", "unit"):  # no statistics ("unit": set_length_unit sets the scale)
             return
         x = torch.as_tensor(np.asarray(shapes), dtype=torch.float64)
         if x.ndim != 3 or x.shape[0] < 2 or x.shape[2] != self.hparams.dim:
@@ -300,6 +304,9 @@ class SpectralAutoencoder(pl.LightningModule):
         target = self.hparams.objective_unit
         scale = 1.0 if target is None else metres / length_unit_metres(target)
         self.length_scale.fill_(scale)
+        if self.hparams.shape_normalization == "unit":
+            # E sees x · c (objective units), D's output is divided by c.
+            self.shape_scale.fill_(1.0 / scale)
 
     def setup(self, stage: str) -> None:
         if stage != "fit":
@@ -308,9 +315,10 @@ class SpectralAutoencoder(pl.LightningModule):
         if dm is not None and hasattr(dm, "train_evals") and hasattr(dm, "train_shapes"):
             self.set_shape_stats(dm.train_shapes())
             # A fixed (parametric) decoder, e.g. models.components.linear, is fitted here.
-            fit = getattr(self.decoder, "fit_to_data", None)
-            if fit is not None:
-                fit(dm, self.shape_offset, self.shape_scale, encoder=self.encoder)
+            if isinstance(self.decoder, FittedToData):
+                self.decoder.fit_to_data(
+                    dm, self.shape_offset, self.shape_scale, encoder=self.encoder
+                )
             if self.rho is not None and self.hparams.standardize_spectrum:
                 self.set_spectrum_stats(dm.train_evals())
             if hasattr(dm, "length_unit"):
@@ -384,16 +392,6 @@ class SpectralAutoencoder(pl.LightningModule):
         return self.decode(self.encode(shapes))
 
     # ------------------------------------------------------------------ losses
-    @staticmethod
-    def _shapes(batch: Mapping[str, torch.Tensor]) -> torch.Tensor:
-        keys = [key for key in ("vertices", "points") if key in batch]
-        if len(keys) != 1:
-            raise ValueError(
-                "a batch must hold exactly one of 'vertices' (mesh mode) or 'points' "
-                f"(point-cloud mode), got keys {sorted(batch)}."
-            )
-        return batch[keys[0]]
-
     def reconstruction_error(self, pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
         """Per-shape reconstruction error in the data's units, shape (B,).
 
@@ -437,7 +435,7 @@ class SpectralAutoencoder(pl.LightningModule):
 
     def _losses(self, batch: Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         hp = self.hparams
-        x, lam = self._shapes(batch), batch["evals"]
+        x, lam = batch_shapes(batch)[0], batch["evals"]
         if lam.ndim != 2 or lam.shape[1] != hp.k:
             raise ValueError(
                 f"batch 'evals' has shape {tuple(lam.shape)} but the model uses k={hp.k} "
@@ -542,7 +540,7 @@ class SpectralAutoencoder(pl.LightningModule):
         return terms["loss"]
 
     def _eval_step(self, batch, batch_idx: int, stage: str) -> dict[str, torch.Tensor]:
-        x, lam = self._shapes(batch), batch["evals"]
+        x, lam = batch_shapes(batch)[0], batch["evals"]
         terms = self._losses(batch)
         self._check_finite(terms, batch, batch_idx, stage)
         terms["sfs_error"] = self.reconstruction_error(self.shape_from_spectrum(lam), x).mean()

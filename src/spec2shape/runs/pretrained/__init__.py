@@ -103,10 +103,10 @@ class PretrainedRun(TrainedRun):
     def directory(self) -> Path:
         return self.ckpt_path.parent
 
-    def data_config(self, **overrides: Any):
-        """The training data config on the shipped ``examples.h5`` (``path=`` overrides)."""
-        overrides.setdefault("path", str(self.directory / EXAMPLES))
-        return super().data_config(**overrides)
+    def data_config(self, **kwargs: Any):
+        """:meth:`TrainedRun.data_config` on the shipped ``examples.h5`` (``path=`` overrides)."""
+        kwargs.setdefault("path", str(self.directory / EXAMPLES))
+        return super().data_config(**kwargs)
 
 
 def load_pretrained(name: str = DEFAULT) -> PretrainedRun:
