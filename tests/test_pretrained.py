@@ -88,7 +88,7 @@ def test_unknown_name_and_size_budget():
 
 def test_readme_spectrum_command_reproduces_the_datasets_spectrum(tmp_path):
     mesh = EXAMPLES / "ict_face_test0.obj"
-    cmd = [sys.executable, "src/spectrum.py", str(mesh), "--k", "30", "--out-dir", str(tmp_path)]
+    cmd = [sys.executable, "src/spectrum.py", str(mesh), "--k", "30", "--out", str(tmp_path)]
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=ENV, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     (out,) = tmp_path.glob("*.npy")
