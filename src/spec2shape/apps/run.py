@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from spec2shape.errors import ConfigError
 from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs.pretrained import PRETRAINED, load_pretrained
 
 from ..runs.inputs import RunData
 from .drivers.common import Context
@@ -54,7 +55,8 @@ MODEL_FREE_APPS = {
 
 
 def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
-    """Run ``cfg.app.name`` over ``cfg.ckpt_path``; returns the written files (JSON last)."""
+    """Run ``cfg.app.name`` over ``cfg.ckpt_path`` (or the shipped ``cfg.pretrained``; an app
+    of ``MODEL_FREE_APPS`` needs neither); returns the written files (JSON last)."""
     name = cfg.app.name
     if name in MODEL_FREE_APPS:
         out = Outputs(output_dir)
@@ -62,8 +64,12 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
         config = OmegaConf.to_container(cfg.app, resolve=True)
         out.json("numbers", {"app": name, "config": config, **numbers})
         return out.paths
-    if not str(cfg.get("ckpt_path") or ""):
-        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+    ckpt = str(cfg.get("ckpt_path") or "")
+    if not ckpt and not cfg.get("pretrained"):
+        raise ValueError(
+            "ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt, or "
+            f"pretrained=<name> for a shipped model ({', '.join(sorted(PRETRAINED))})"
+        )
     if name not in APPS:
         raise ValueError(
             f"unknown app {name!r}; choose one of {sorted(APPS)} or, without a checkpoint, "
@@ -74,7 +80,7 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
             f"data_path={cfg.data_path} is spelled data.path= now (as in train.py and eval.py): "
             f"pass data.path={cfg.data_path}"
         )
-    run = load_trained(cfg.ckpt_path)
+    run = load_trained(ckpt) if ckpt else load_pretrained(cfg.pretrained)
     path = OmegaConf.select(cfg, "data.path")
     data = RunData.of_run(run, **({"path": str(path)} if path else {}))
     ctx = Context(run, data, Outputs(output_dir))
