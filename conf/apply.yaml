@@ -10,7 +10,9 @@ defaults:
   - _self_
 
 task_name: apply
-ckpt_path: ???
+ckpt_path: null  # <run>/checkpoints/<name>.ckpt
+# Or a shipped model instead of a checkpoint (spec2shape.runs.pretrained): ict_face | synthetic
+pretrained: null
 # The run's dataset is read from its .hydra/config.yaml; data.path=<file>.h5 overrides it
 # (a moved dataset). The old spelling data_path= is refused with the new one in the message.
 data:

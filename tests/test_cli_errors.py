@@ -229,7 +229,8 @@ CASES = [
     ("explore-port-range", EXPLORE, "ckpt_path={ckpt} explore.port=99999", 2, "explore.port=99999 is out of range"),
     ("explore-port-0", EXPLORE, "ckpt_path={ckpt} explore.port=0", 2, "explore.port=0 is out of range"),
     ("explore-missing-ckpt", EXPLORE, "ckpt_path={d}/nope.ckpt", 2, "nope.ckpt' does not exist"),
-    ("explore-no-ckpt", EXPLORE, "", 2, "ckpt_path is required"),
+    ("explore-unknown-pretrained", EXPLORE, "pretrained=nope", 2, "pretrained='nope' is not a shipped model"),
+    ("apply-unknown-pretrained", APPLY, "pretrained=nope", 2, "pretrained='nope' is not a shipped model"),
     ("explore-missing-data", EXPLORE, "ckpt_path={ckpt} data.path={d}/moved.h5", 2, "moved.h5 does not exist"),
     ("explore-other-dataset", EXPLORE, "ckpt_path={ckpt} data.path={d}/big.h5", 2, "big.h5: shapes with n_vertices=162"),
     # report.py, shift_report.py

@@ -72,7 +72,7 @@ def test_recompute_invalid_touches_only_invalid_rows(tmp_path, fake, monkeypatch
     _spoil(path, {5: [np.nan] * 6})
     seen = []
 
-    def recording(vertices, faces, k, order, normalize):
+    def recording(vertices, faces, k, order, normalize, boundary="neumann"):
         seen.append(float(np.linalg.norm(vertices, axis=1).mean()))
         return analytic_sphere_spectra(vertices, faces, k, order, normalize)
 

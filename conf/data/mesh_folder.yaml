@@ -8,5 +8,6 @@ batch_size: 16
 num_workers: 0
 n_points: null
 resample_points: false
+boundary: neumann    # spectra of the file must match (evals attribute "boundary")
 prepare: null
 prepare_hint: "prepare it with `python data_prep/mesh_folder.py <folder> --pattern '*.ply' --out ${.path} [--label subject='REGEX'] --workers 2`"

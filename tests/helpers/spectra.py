@@ -27,7 +27,7 @@ def sphere_eigenvalues(k: int, radius: float | np.ndarray = 1.0) -> np.ndarray:
     return unit / r**2 if r.ndim == 0 else unit[None, :] / r[:, None] ** 2
 
 
-def analytic_sphere_spectra(vertices, faces, k, order, normalize):
+def analytic_sphere_spectra(vertices, faces, k, order, normalize, boundary="neumann"):
     """A stand-in for the FEM spectrum of a sphere mesh (``compute_spectra``'s ``spectrum_fn``):
     the analytic λ1..λk of the round sphere whose radius is the mesh's mean vertex norm."""
     return sphere_eigenvalues(k, float(np.linalg.norm(vertices, axis=1).mean()))

@@ -16,6 +16,7 @@ from spec2shape.config import check_int
 from spec2shape.data.datasets import EpochSampler, MeshSpectrumDataset, PointSpectrumDataset
 from spec2shape.data.store import default_prepare_hint, open_dataset
 from spec2shape.errors import InputError, MissingFileError
+from spec2shape.spectral.boundary import check_boundary
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +79,10 @@ class SpectralDataModule(pl.LightningDataModule):
         ``${paths.data_dir}/synthetic.h5``): a missing file at any other ``path`` — a
         mistyped ``data.path`` — is an error with ``prepare_hint`` instead of thousands of
         freshly generated shapes there. None: any missing ``path``.
+    boundary : {"neumann", "dirichlet"}
+        Boundary condition the training expects of the stored spectra; :meth:`setup` refuses
+        a file whose ``evals`` attribute ``boundary`` differs (files without the attribute
+        hold Neumann spectra).
     """
 
     def __init__(
@@ -94,9 +99,11 @@ class SpectralDataModule(pl.LightningDataModule):
         pin_memory: bool = False,
         prepare_hint: str | None = None,
         points_from: str = "stored",
+        boundary: str = "neumann",
         prepare_path: str | os.PathLike | None = None,
     ):
         super().__init__()
+        self.boundary = check_boundary(boundary, "SpectralDataModule")
         k = check_int(k, "data.k", fix="set model.k (data.k follows it), e.g. model.k=30.")
         batch_size = check_int(batch_size, "data.batch_size", fix="e.g. data.batch_size=16.")
         num_workers = check_int(num_workers, "data.num_workers", minimum=0)
@@ -171,6 +178,15 @@ class SpectralDataModule(pl.LightningDataModule):
                 raise InputError(
                     f"{self.path}: shapes do not share connectivity (ragged "
                     "storage); mesh mode needs one faces array, use mode='points'"
+                )
+            stored = str(ds.evals_attrs.get("boundary", "neumann"))
+            if stored != self.boundary:
+                raise InputError(
+                    f"{self.path}: field 'evals' holds {stored} spectra (attribute "
+                    f"'boundary'), but the config asks for data.boundary={self.boundary!r}; set "
+                    f"data.boundary={stored} or recompute them with `python data_prep/"
+                    f"compute_spectra.py {self.path} --boundary {self.boundary} "
+                    "--overwrite-evals`."
                 )
             self._evals64 = ds.evals_for(self._k)
             self._dim = ds.dim

@@ -1,7 +1,9 @@
-"""``python src/explore.py ckpt_path=…``: load a trained run and serve its explorer page.
+"""``python src/explore.py [ckpt_path=…]``: load a trained run and serve its explorer page.
 
 The run comes from :func:`spec2shape.runs.checkpoints.load_trained` (errors name a missing or
-foreign checkpoint), its dataset from the run's saved config (``data.<key>=…`` overrides,
+foreign checkpoint); without ``ckpt_path`` it is the shipped model ``pretrained=<name>``
+(:mod:`spec2shape.runs.pretrained`, the ICT-FaceKit face model by default), whose shapes come
+with it. The dataset comes from the run's saved config (``data.<key>=…`` overrides,
 e.g. ``data.path=<file>.h5`` when the file moved; a missing file fails with the command
 that creates it). Extra page actions are Hydra objects under ``explore.actions``
 (name → ``_target_`` of a callable ``fn(session)``, ``_partial_: true`` for functions with
@@ -23,6 +25,7 @@ from spec2shape.errors import ConfigError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
 from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs.pretrained import DEFAULT, load_pretrained
 
 log = logging.getLogger(__name__)
 
@@ -31,8 +34,6 @@ __all__ = ["build_app", "serve"]
 
 def build_app(cfg: DictConfig) -> ExplorerApp:
     """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking."""
-    if not str(cfg.get("ckpt_path") or ""):
-        raise ConfigError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     ex = cfg.explore
     # Checked before the (slow) checkpoint load and before any server starts.
     check_int(ex.port, "explore.port", minimum=1, maximum=65535, fix="e.g. explore.port=8080.")
@@ -41,7 +42,8 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
         raise ConfigError(
             f"explore.save_dir is spelled explore.out now: pass explore.out={ex.save_dir}"
         )
-    run = load_trained(cfg.ckpt_path)
+    ckpt = str(cfg.get("ckpt_path") or "")
+    run = load_trained(ckpt) if ckpt else load_pretrained(cfg.get("pretrained") or DEFAULT)
     data = cfg.get("data")
     # data.<key>: null (conf/explore.yaml lists data.path) means "the training run's value".
     overrides = OmegaConf.to_container(data, resolve=True) if data else {}
@@ -58,7 +60,7 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
         port=int(ex.port),
         save_dir=Path(ex.out),
         gain_range=tuple(ex.gain_range),
-        color_scale=float(ex.color_scale),
+        color_scale=None if ex.get("color_scale") is None else float(ex.color_scale),
         up=ex.up,
         environment_map=bool(ex.environment_map),
         actions=actions,
@@ -72,7 +74,7 @@ def serve(cfg: DictConfig) -> None:
     signal.signal(signal.SIGTERM, lambda *_: done.set())
     log.info(
         "explorer of %s (%d %s shapes) at %s — Ctrl-C to stop",
-        cfg.ckpt_path,
+        cfg.get("ckpt_path") or f"the shipped model {cfg.get('pretrained') or DEFAULT!r}",
         len(app.session.shapes),
         cfg.explore.split,
         app.url,

@@ -153,6 +153,8 @@ class ExplorerSession:
         How the dataset's spectra were computed (used for loaded meshes).
     train_evals : (N, k) float, optional
         The training spectra, for the out-of-range warning of loaded files.
+    source : str
+        The dataset's ``generator`` attribute (the page adds notes for some datasets).
     """
 
     def __init__(
@@ -165,6 +167,7 @@ class ExplorerSession:
         fem_order: int = 3,
         normalize: str = "none",
         train_evals: np.ndarray | None = None,
+        source: str = "",
     ):
         self.model = model
         self.k = int(model.hparams.k)
@@ -178,6 +181,7 @@ class ExplorerSession:
         self.fem_order = fem_order
         self.normalize = normalize
         self.train_evals = train_evals
+        self.source = source
         self.current = next(iter(self.shapes.values()))
         self.edit = Edit(self.k)
 
@@ -217,6 +221,7 @@ class ExplorerSession:
             )
         with open_dataset(dm.path) as ds:
             fem_order, normalize = fem_settings(ds.evals_attrs)
+            generator = str(ds.attrs.get("generator", ""))
         return cls(
             run.model,
             shapes,
@@ -224,6 +229,7 @@ class ExplorerSession:
             fem_order=fem_order,
             normalize=normalize,
             train_evals=dm.train_evals(),
+            source=generator,
             **kwargs,
         )
 
