@@ -32,6 +32,13 @@ num_threads: 1
 # hparams_search=optuna: the metric train.py returns to the sweeper (null: none).
 optimized_metric: null
 
+# A resumed run (ckpt_path=<run>/checkpoints/last.ckpt) continues in its own directory: the
+# same checkpoints/, train.log and TensorBoard run (spec2shape.config.resume_dir). Otherwise
+# the default of conf/hydra/default.yaml.
+hydra:
+  run:
+    dir: ${resume_dir:${ckpt_path},${paths.log_dir}/${task_name}/runs/${now:%Y-%m-%d}_${now:%H-%M-%S-%f}}
+
 # One source of truth per key (docs/architecture.md, "Configs"): the number of eigenvalues is
 # model.k (the model's latent_dim follows it unless set), the data module reads the same k;
 # the data's seed (point subsets, epoch sampling) is the run's seed unless data.seed is set.

@@ -17,11 +17,13 @@ every CLI's output location, docs/architecture.md).
 """
 
 import logging
-import sys
 import time
 
 from omegaconf import OmegaConf
 
+from spec2shape.cli import DEBUG_FLAG, run_main
+from spec2shape.config import check_int
+from spec2shape.errors import ConfigError
 from spec2shape.evaluation.report import write_report
 
 DEFAULTS = {"runs": None, "out": None, "table1_k": 30, "length_unit_m": None}
@@ -30,33 +32,24 @@ RENAMED = {"out_dir": "out"}
 
 
 def main(argv: list[str]) -> int:
+    argv = [a for a in argv if a != DEBUG_FLAG]
     cfg = OmegaConf.merge(OmegaConf.create(DEFAULTS), OmegaConf.from_cli(argv))
     renamed = [key for key in RENAMED if key in cfg]
     if renamed:
         key = renamed[0]
-        print(f"report: {key}= is spelled {RENAMED[key]}= now: pass {RENAMED[key]}={cfg[key]}",
-              file=sys.stderr)  # fmt: skip
-        return 2
+        raise ConfigError(f"{key}= is spelled {RENAMED[key]}= now: pass {RENAMED[key]}={cfg[key]}")
     unknown = sorted(set(cfg) - set(DEFAULTS))
-    if unknown or cfg.runs is None:
-        print(
-            "report: expected runs=[dir_or_glob,...] and optionally out=..., table1_k=..., "
-            f"length_unit_m=...; "
-            f"got unknown keys {unknown}"
-            if unknown
-            else "report: runs=[...] is required",
-            file=sys.stderr,
+    if unknown:
+        raise ConfigError(
+            f"unknown keys {unknown}; expected runs=[dir_or_glob,...] and optionally "
+            "out=..., table1_k=..., length_unit_m=..."
         )
-        return 2
+    if cfg.runs is None:
+        raise ConfigError("runs=[dir_or_glob,...] is required (the run directories to merge).")
     runs = [cfg.runs] if isinstance(cfg.runs, str) else list(cfg.runs)
     out_dir = cfg.out or time.strftime("outputs/report/%Y-%m-%d_%H-%M-%S")
-    try:
-        written = write_report(
-            runs, out_dir, table1_k=int(cfg.table1_k), length_unit_m=cfg.length_unit_m
-        )
-    except ValueError as err:
-        print(f"report: {err}", file=sys.stderr)
-        return 2
+    table1_k = check_int(cfg.table1_k, "table1_k")
+    written = write_report(runs, out_dir, table1_k=table1_k, length_unit_m=cfg.length_unit_m)
     print(written["report_md"].read_text())
     print(f"written: {', '.join(str(p) for p in written.values())}")
     return 0
@@ -64,4 +57,4 @@ def main(argv: list[str]) -> int:
 
 if __name__ == "__main__":
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    sys.exit(main(sys.argv[1:]))
+    run_main("report", main)

@@ -28,7 +28,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.override_parser.types import Override
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from spec2shape.errors import ConfigError
+from spec2shape.errors import ConfigError, InputError
 from spec2shape.runs.checkpoints import TrainedRun, find_run_config, load_trained
 
 log = logging.getLogger(__name__)
@@ -140,7 +140,7 @@ def evaluate(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, f
     from spec2shape.evaluation.summary import test_summary
 
     if not str(cfg.get("ckpt_path") or ""):
-        raise ValueError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
+        raise ConfigError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
     parsed = _command_line_overrides() if overrides is None else parse_overrides(overrides)
     _refuse_model_overrides(parsed)
     if cfg.get("seed") is not None:
@@ -161,11 +161,13 @@ def evaluate(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, f
         cfg.model = OmegaConf.merge(cfg.model, {"k": k, "_target_": target})
     datamodule = hydra.utils.instantiate(cfg.data)
     if int(datamodule.k) != k:
-        raise ValueError(
+        raise InputError(
             f"data.k={datamodule.k} but the checkpoint {ckpt} was trained with k={k}; drop the "
             "data.k override (it follows model.k)."
         )
     datamodule.prepare_data()
+    datamodule.setup("test")
+    trained.check_data(datamodule)  # another dataset's vertex count: refused, not a size error
 
     callbacks = instantiate_collection(cfg.get("callbacks"), "callbacks")
     loggers = instantiate_collection(cfg.get("logger"), "logger")

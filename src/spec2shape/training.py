@@ -8,11 +8,31 @@ other way: it is a model option and ``conf/train.yaml`` sets ``data.k: ${model.k
 mismatch (e.g. a command-line ``data.k=…``) is an error. A ``latent_dim`` of ``null``
 (``model=ict_basis``, ``model=smal_params``) is the latent size of the model stored in the
 file, as the decoder class reads it (``latent_dim_from_data``).
+
+Checks before work. ``model.k``, ``data.batch_size`` and the epoch budget are checked
+before any data is read or generated (:func:`spec2shape.config.check_int`):
+``trainer.max_epochs`` must be an integer >= 1 — Lightning's ``-1`` ("train forever") is
+refused, since a run that never ends is only ever a typo here; ``max_epochs: null`` is
+accepted only with a ``trainer.max_steps`` >= 1.
+
+Interruption. SIGTERM (a scheduler's kill, ``kill <pid>``) and SIGINT (Ctrl-C) during
+fitting save the current step to ``<run>/checkpoints/last.ckpt``
+(:class:`InterruptCheckpoint`) and exit with status 128 + the signal number (143, 130);
+the log names the checkpoint and the command that resumes it. Resuming
+(``ckpt_path=<run>/checkpoints/last.ckpt``) continues the same run directory
+(``conf/train.yaml``: ``hydra.run.dir`` from :func:`spec2shape.config.resume_dir`), so
+checkpoints, ``train.log`` and the TensorBoard run stay in one place, and ``global_step``
+continues from the saved one. A normal end logs the same two lines.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import shlex
+import signal
+import sys
+from pathlib import Path
 
 import hydra.utils
 import pytorch_lightning as pl
@@ -20,15 +40,109 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 from pytorch_lightning.loggers import TensorBoardLogger
 
-from spec2shape.config import instantiate_collection
-from spec2shape.errors import ConfigError
+from spec2shape.config import check_int, instantiate_collection
+from spec2shape.errors import ConfigError, InputError
 from spec2shape.evaluation.summary import test_summary
 from spec2shape.models.hooks import LatentSizedByData
 from spec2shape.runs.checkpoints import read_checkpoint
 
 log = logging.getLogger(__name__)
 
-__all__ = ["optimized_metric", "train"]
+__all__ = ["InterruptCheckpoint", "check_train_config", "optimized_metric", "train"]
+
+
+class InterruptCheckpoint(pl.Callback):
+    """Save the current step to ``<dirpath>/last.ckpt`` when SIGTERM or SIGINT stop fitting.
+
+    Lightning turns SIGTERM into a ``SIGTERMException`` after the running batch and Ctrl-C
+    into a ``KeyboardInterrupt``; both reach ``on_exception``. Other exceptions (a diverged
+    loss, a bug) save nothing, so ``last.ckpt`` never holds a broken state; neither does an
+    interrupted test (the weights under test may be the best, not the last, checkpoint's).
+
+    Attributes
+    ----------
+    signal : signal.Signals or None
+        The signal that stopped the run.
+    path : Path or None
+        The checkpoint written.
+    """
+
+    def __init__(self, dirpath: str | Path):
+        self.dirpath = Path(dirpath)
+        self.signal: signal.Signals | None = None
+        self.path: Path | None = None
+
+    def on_exception(self, trainer, pl_module, exception: BaseException) -> None:
+        from pytorch_lightning.utilities.exceptions import SIGTERMException
+
+        if isinstance(exception, SIGTERMException):
+            self.signal = signal.SIGTERM
+        elif isinstance(exception, KeyboardInterrupt):
+            self.signal = signal.SIGINT
+        else:
+            return
+        if trainer.state.fn != "fit":  # testing: last.ckpt already holds the final weights
+            self.path = self.dirpath / "last.ckpt"
+            return
+        self.path = self.dirpath / "last.ckpt"
+        trainer.save_checkpoint(self.path)
+
+
+def check_train_config(cfg: DictConfig) -> None:
+    """Refuse config values that cannot train, before any work (module docstring)."""
+    check_int(cfg.model.get("k"), "model.k", fix="the number of eigenvalues, e.g. model.k=30.")
+    if "batch_size" in cfg.data:
+        check_int(cfg.data.batch_size, "data.batch_size", fix="e.g. data.batch_size=16.")
+    if cfg.get("test_ckpt", "last") not in ("last", "best"):
+        raise ConfigError(f"test_ckpt must be 'last' or 'best', got {cfg.test_ckpt!r}.")
+    trainer = cfg.trainer
+    max_steps = trainer.get("max_steps", -1)
+    if max_steps not in (None, -1):
+        check_int(max_steps, "trainer.max_steps", fix="or leave it at -1 (no step limit).")
+    if trainer.get("max_epochs", 1) is None:
+        if max_steps in (None, -1):
+            raise ConfigError(
+                "trainer.max_epochs=null with no trainer.max_steps would train forever; set "
+                "trainer.max_epochs=<n> (>= 1) or trainer.max_steps=<n>."
+            )
+    else:
+        check_int(
+            trainer.max_epochs,
+            "trainer.max_epochs",
+            fix="Lightning's -1 (train forever) is refused; give the number of epochs, e.g. "
+            "trainer.max_epochs=100.",
+        )
+
+
+@contextlib.contextmanager
+def _exit_on_interrupt(trainer: pl.Trainer, interrupt: InterruptCheckpoint):
+    """SIGTERM / SIGINT (saved by ``interrupt``): log the resume command, exit 128 + signal."""
+    try:
+        yield
+    except (SystemExit, KeyboardInterrupt):
+        if interrupt.signal is None:
+            raise
+        log.error(
+            "%s: stopped at epoch %d, global step %d; saved %s\nresume with: %s",
+            interrupt.signal.name,
+            trainer.current_epoch,
+            trainer.global_step,
+            interrupt.path,
+            _resume_command(interrupt.path),
+        )
+        raise SystemExit(128 + int(interrupt.signal)) from None
+
+
+def _resume_command(ckpt: Path) -> str:
+    """The command line that resumes this run from ``ckpt``."""
+    overrides = []
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        overrides = [o for o in HydraConfig.get().overrides.task if not o.startswith("ckpt_path=")]
+    except (ValueError, ImportError):  # not running under @hydra.main (tests, notebooks)
+        pass
+    return shlex.join([sys.executable, "src/train.py", *overrides, f"ckpt_path={ckpt}"])
 
 
 def _not_a_cloud_tip(record: logging.LogRecord) -> bool:
@@ -48,7 +162,7 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
         "dim": datamodule.dim,
     }
     if sizes["n_vertices"] is None:
-        raise ValueError(
+        raise InputError(
             f"data ({cfg.data.get('path')}): the datamodule has no fixed number of "
             f"{'points' if mode == 'points' else 'vertices'} per shape; set data.n_points "
             "(point-cloud mode) or use a dataset whose shapes share connectivity (mesh mode)."
@@ -58,7 +172,7 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
             if OmegaConf.is_missing(cfg.model, key):
                 cfg.model[key] = int(value)
             elif cfg.model[key] != value:
-                raise ValueError(
+                raise InputError(
                     f"model.{key}={cfg.model[key]} but the dataset has {key}={value}; leave "
                     f"model.{key} at ??? so that it is taken from the data."
                 )
@@ -69,14 +183,14 @@ def _set_model_sizes(cfg: DictConfig, datamodule) -> None:
         # SMAL parameters): the decoder class reads its size from the file.
         decoder = hydra.utils.get_class(cfg.model.decoder._target_)
         if not issubclass(decoder, LatentSizedByData):
-            raise ValueError(
+            raise ConfigError(
                 f"model.latent_dim=null needs a decoder whose latent is given by the data "
                 f"(model=ict_basis, model=smal_params); {cfg.model.decoder._target_} is not."
             )
         with open_dict(cfg):
             cfg.model.latent_dim = int(decoder.latent_dim_from_data(datamodule.path))
     if int(cfg.model.k) != int(datamodule.k):
-        raise ValueError(
+        raise InputError(
             f"model.k={cfg.model.k} but data.k={datamodule.k}; set model.k only (data.k "
             "follows it via ${model.k} in conf/train.yaml)."
         )
@@ -105,6 +219,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         ``ckpt_path`` (resume) missing, truncated or not a Lightning checkpoint
         (:func:`spec2shape.runs.checkpoints.read_checkpoint`), checked before anything else.
     """
+    check_train_config(cfg)
     ckpt_path = cfg.get("ckpt_path") if cfg.get("train", True) else None
     if ckpt_path:
         # Fail before any work, naming the file and the fix (missing, truncated, foreign).
@@ -124,6 +239,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
     log.info("Instantiating model <%s>", cfg.model._target_)
     model = hydra.utils.instantiate(cfg.model)
     callbacks = instantiate_collection(cfg.get("callbacks"), "callbacks")
+    ckpt_dir = Path(cfg.paths.output_dir) / "checkpoints"
+    interrupt = InterruptCheckpoint(ckpt_dir)
+    callbacks.append(interrupt)
     loggers = instantiate_collection(cfg.get("logger"), "logger")
     log.info("Instantiating trainer <%s>", cfg.trainer._target_)
     trainer: pl.Trainer = hydra.utils.instantiate(
@@ -137,7 +255,12 @@ def train(cfg: DictConfig) -> dict[str, float]:
     if cfg.get("train", True):
         if ckpt_path:
             log.info("Resuming from %s", ckpt_path)
-        trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
+        with _exit_on_interrupt(trainer, interrupt):
+            trainer.fit(model, datamodule=datamodule, ckpt_path=ckpt_path)
+        last = ckpt_dir / "last.ckpt"
+        if last.is_file():
+            log.info("last checkpoint: %s", last)
+            log.info("resume (e.g. with a larger trainer.max_epochs): %s", _resume_command(last))
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
     if cfg.get("test", False):
         # The monitored checkpoint callback holds the best model (the "last" one has none).
@@ -145,15 +268,14 @@ def train(cfg: DictConfig) -> dict[str, float]:
         if best:
             log.info("Best-validation checkpoint: %s", best)
         which = cfg.get("test_ckpt", "last")
-        if which not in ("last", "best"):
-            raise ValueError(f"test_ckpt must be 'last' or 'best', got {which!r}.")
         if which == "best" and not best:
             log.warning("no best checkpoint: testing the current weights")
         # "last": the weights after the final epoch (fixed-epoch evaluation, the protocol of
         # the paper's tables); "best": the best-validation checkpoint.
         ckpt = best if which == "best" and best else None
         log.info("Testing %s", ckpt or f"the weights after epoch {trainer.current_epoch}")
-        trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
+        with _exit_on_interrupt(trainer, interrupt):
+            trainer.test(model, datamodule=datamodule, ckpt_path=ckpt)
         metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
         log.info("%s", test_summary(metrics, datamodule, model))
     for tb_dir in tb_dirs:

@@ -55,6 +55,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 
+from spec2shape.errors import InputError
 from spec2shape.geometry.checks import validate_mesh
 from spec2shape.spectral.autograd import MASS_TYPES, fem_eigenvalues
 from spec2shape.spectral.boundary import boundary_dofs
@@ -130,15 +131,15 @@ class IsospectralizationConfig:
 
     def __post_init__(self):
         if not self.evals or any(int(n) < 1 for n in self.evals):
-            raise ValueError(f"evals must be positive eigenvalue counts, got {self.evals!r}.")
+            raise InputError(f"evals must be positive eigenvalue counts, got {self.evals!r}.")
         if self.steps < 1 or self.checkpoint < 1:
-            raise ValueError(
+            raise InputError(
                 f"steps and checkpoint must be >= 1, got {self.steps}, {self.checkpoint}."
             )
         if not (self.lr > 0 and self.clip > 0 and self.length_unit_m > 0):
-            raise ValueError("lr, clip and length_unit_m must be positive.")
+            raise InputError("lr, clip and length_unit_m must be positive.")
         if self.mass not in MASS_TYPES:
-            raise ValueError(f"mass must be one of {MASS_TYPES}, got {self.mass!r}.")
+            raise InputError(f"mass must be one of {MASS_TYPES}, got {self.mass!r}.")
 
 
 class _MeshOperators:
@@ -270,20 +271,20 @@ def isospectralize(
         )
 
         if config is not None and not isinstance(config, PlanarIsospectralizationConfig):
-            raise ValueError(
+            raise InputError(
                 "isospectralize: planar (n, 2) vertices are optimised in the plane and need a "
                 f"PlanarIsospectralizationConfig (or None), got {type(config).__name__}."
             )
         return isospectralize_planar(v, f, target_evals, config, callback)
     cfg = config or IsospectralizationConfig()
     if not isinstance(cfg, IsospectralizationConfig):
-        raise ValueError(
+        raise InputError(
             "isospectralize: surfaces in R³ need an IsospectralizationConfig, got "
             f"{type(cfg).__name__} (the planar settings apply to (n, 2) vertices only)."
         )
     mu = np.asarray(target_evals, dtype=np.float64).ravel()
     if mu.size < max(cfg.evals) or not np.all(np.isfinite(mu)):
-        raise ValueError(
+        raise InputError(
             f"isospectralize: target_evals needs {max(cfg.evals)} finite values (the largest "
             f"stage of config.evals), got {mu.size}; pass more eigenvalues or lower the stages."
         )

@@ -12,8 +12,10 @@ import numpy as np
 import pytorch_lightning as pl
 from torch.utils.data import DataLoader
 
+from spec2shape.config import check_int
 from spec2shape.data.datasets import EpochSampler, MeshSpectrumDataset, PointSpectrumDataset
 from spec2shape.data.store import default_prepare_hint, open_dataset
+from spec2shape.errors import InputError, MissingFileError
 from spec2shape.spectral.boundary import check_boundary
 
 log = logging.getLogger(__name__)
@@ -29,6 +31,10 @@ class VariantData(NamedTuple):
     faces: list[np.ndarray]
     evals: np.ndarray
     source_index: np.ndarray
+
+
+def _resolved(path: Path) -> Path:
+    return Path(os.path.abspath(os.path.expanduser(path)))
 
 
 class SpectralDataModule(pl.LightningDataModule):
@@ -68,6 +74,11 @@ class SpectralDataModule(pl.LightningDataModule):
         raises with ``prepare_hint``.
     prepare_hint : str, optional
         The command that creates the file, quoted in the error.
+    prepare_path : path-like, optional
+        The one file ``prepare`` may create (the config's own default, e.g.
+        ``${paths.data_dir}/synthetic.h5``): a missing file at any other ``path`` — a
+        mistyped ``data.path`` — is an error with ``prepare_hint`` instead of thousands of
+        freshly generated shapes there. None: any missing ``path``.
     boundary : {"neumann", "dirichlet"}
         Boundary condition the training expects of the stored spectra; :meth:`setup` refuses
         a file whose ``evals`` attribute ``boundary`` differs (files without the attribute
@@ -89,15 +100,19 @@ class SpectralDataModule(pl.LightningDataModule):
         prepare_hint: str | None = None,
         points_from: str = "stored",
         boundary: str = "neumann",
+        prepare_path: str | os.PathLike | None = None,
     ):
         super().__init__()
         self.boundary = check_boundary(boundary, "SpectralDataModule")
+        k = check_int(k, "data.k", fix="set model.k (data.k follows it), e.g. model.k=30.")
+        batch_size = check_int(batch_size, "data.batch_size", fix="e.g. data.batch_size=16.")
+        num_workers = check_int(num_workers, "data.num_workers", minimum=0)
         if points_from not in ("stored", "vertices"):
-            raise ValueError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
+            raise InputError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
         if mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+            raise InputError(f"mode must be one of {MODES}, got {mode!r}")
         if mode == "mesh" and (n_points is not None or resample_points):
-            raise ValueError("n_points / resample_points apply to mode='points' only")
+            raise InputError("n_points / resample_points apply to mode='points' only")
         self.path = Path(path)
         self._k = int(k)
         self.mode = mode
@@ -110,12 +125,13 @@ class SpectralDataModule(pl.LightningDataModule):
         self.points_from = points_from
         self.pin_memory = bool(pin_memory)
         self.prepare_hint = prepare_hint or default_prepare_hint(self.path)
+        self.prepare_path = None if prepare_path is None else Path(prepare_path)
         self._loaded = False
         self._variants: dict[str, VariantData] | None = None
 
     # -- preparation -------------------------------------------------------------------------
     def _missing(self) -> FileNotFoundError:
-        return FileNotFoundError(f"dataset file {self.path} does not exist; {self.prepare_hint}")
+        return MissingFileError(f"dataset file {self.path} does not exist; {self.prepare_hint}")
 
     def prepare_data(self) -> None:
         """Create the file with ``prepare`` when it is missing, else say how to create it.
@@ -124,6 +140,8 @@ class SpectralDataModule(pl.LightningDataModule):
         that was interrupted) is handed to ``prepare`` again, which resumes it (the
         ``prepare_*`` functions keep an existing file and compute only the missing rows).
         """
+        if self.path.is_dir():
+            raise InputError(f"data.path={self.path} is a directory; pass the dataset .h5 file.")
         if self.path.is_file():
             if self.prepare is None:
                 return
@@ -137,6 +155,12 @@ class SpectralDataModule(pl.LightningDataModule):
             )
         elif self.prepare is None:
             raise self._missing()
+        elif self.prepare_path is not None and _resolved(self.path) != _resolved(self.prepare_path):
+            raise MissingFileError(
+                f"dataset file {self.path} does not exist; {self.prepare_hint}. (Only the "
+                f"default {self.prepare_path} is generated automatically: is data.path "
+                "mistyped?)"
+            )
         else:
             log.info("%s missing: preparing it with %r", self.path, self.prepare)
         self.prepare(self.path)
@@ -151,13 +175,13 @@ class SpectralDataModule(pl.LightningDataModule):
             raise self._missing()
         with open_dataset(self.path, prepare_hint=self.prepare_hint) as ds:
             if self.mode == "mesh" and not ds.shared_faces:
-                raise ValueError(
+                raise InputError(
                     f"{self.path}: shapes do not share connectivity (ragged "
                     "storage); mesh mode needs one faces array, use mode='points'"
                 )
             stored = str(ds.evals_attrs.get("boundary", "neumann"))
             if stored != self.boundary:
-                raise ValueError(
+                raise InputError(
                     f"{self.path}: field 'evals' holds {stored} spectra (attribute "
                     f"'boundary'), but the config asks for data.boundary={self.boundary!r}; set "
                     f"data.boundary={stored} or recompute them with `python data_prep/"
@@ -175,7 +199,7 @@ class SpectralDataModule(pl.LightningDataModule):
             )
             self._splits = {name: ds.split_indices(name) for name in ds.split_names}
         if "train" not in self._splits:
-            raise ValueError(
+            raise InputError(
                 f"{self.path}: field 'split': no 'train' split (found "
                 f"{sorted(self._splits)}); re-create the file with a train split"
             )
@@ -201,11 +225,11 @@ class SpectralDataModule(pl.LightningDataModule):
         if isinstance(self._n_points_arg, float):
             fraction = self._n_points_arg
             if not 0 < fraction < 1:
-                raise ValueError(f"n_points as a fraction must lie in (0, 1), got {fraction}")
+                raise InputError(f"n_points as a fraction must lie in (0, 1), got {fraction}")
             smallest = source.shape[1] if isinstance(source, np.ndarray) else min(map(len, source))
             self._n_points_arg = max(1, round(fraction * smallest))
         if self.resample_points and stored_points is None and self._n_points_arg is None:
-            raise ValueError("resample_points=True needs n_points (points drawn from vertices)")
+            raise InputError("resample_points=True needs n_points (points drawn from vertices)")
         return PointSpectrumDataset(source, self._evals64, rows, self._n_points_arg, self.seed)
 
     # -- properties of the data --------------------------------------------------------------
@@ -264,7 +288,7 @@ class SpectralDataModule(pl.LightningDataModule):
         """File rows of split ``name``, (n,) int64."""
         self._require_setup()
         if name not in self._splits:
-            raise ValueError(f"{self.path}: no {name!r} split; the file has {sorted(self._splits)}")
+            raise InputError(f"{self.path}: no {name!r} split; the file has {sorted(self._splits)}")
         return self._splits[name]
 
     def train_evals(self) -> np.ndarray:

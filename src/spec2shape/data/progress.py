@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import math
 
+from spec2shape.errors import InputError
+
 __all__ = ["RemainingTime", "format_duration"]
 
 
@@ -49,7 +51,7 @@ class RemainingTime:
 
     def __init__(self, total: int, halflife: float = 200.0):
         if halflife <= 0:
-            raise ValueError(f"halflife must be > 0 items, got {halflife}.")
+            raise InputError(f"halflife must be > 0 items, got {halflife}.")
         self.total = int(total)
         self.done = 0
         self._beta = 2.0 ** (-1.0 / float(halflife))

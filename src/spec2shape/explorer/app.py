@@ -40,6 +40,8 @@ import trimesh
 import viser
 from matplotlib import colormaps
 
+from spec2shape.config import check_int
+from spec2shape.errors import InputError
 from spec2shape.explorer.session import SPACES, Decoded, ExplorerSession, as_3d
 
 log = logging.getLogger(__name__)
@@ -106,7 +108,7 @@ class ExplorerApp:
         actions: Mapping[str, Callable[[ExplorerSession], None]] | None = None,
     ):
         if up not in _CAMERA:
-            raise ValueError(f"explore.up must be one of {sorted(_CAMERA)}, got {up!r}.")
+            raise InputError(f"explore.up must be one of {sorted(_CAMERA)}, got {up!r}.")
         self.session = session
         self.save_dir = Path(save_dir)
         self.gain_range = tuple(float(g) for g in gain_range)
@@ -122,17 +124,25 @@ class ExplorerApp:
         self._lock = threading.RLock()
         self._quiet = False  # set while controls are reset programmatically
         self._mesh = None
+        port = check_int(port, "explore.port", minimum=1, maximum=65535, fix="e.g. 8080.")
         self._upload_dir = tempfile.TemporaryDirectory(prefix="spec2shape-explorer-")
-
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
-        self.server.gui.configure_theme(control_width="large")
-        self.server.scene.set_up_direction(up)
-        self.server.scene.configure_default_lights(cast_shadow=False)
-        if not environment_map:
-            self.server.scene.configure_environment_map(hdri=None)
-        self._build_gui()
-        self._show_input()
-        self.refresh()
+        try:
+            self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        except BaseException:
+            self._upload_dir.cleanup()
+            raise
+        try:
+            self.server.gui.configure_theme(control_width="large")
+            self.server.scene.set_up_direction(up)
+            self.server.scene.configure_default_lights(cast_shadow=False)
+            if not environment_map:
+                self.server.scene.configure_environment_map(hdri=None)
+            self._build_gui()
+            self._show_input()
+            self.refresh()
+        except BaseException:
+            self.stop()  # a half-built page must not keep the server thread (and process) alive
+            raise
 
     @property
     def url(self) -> str:
@@ -254,7 +264,7 @@ class ExplorerApp:
 
     def _load(self, path: str, name: str | None = None) -> None:
         if not path.strip():
-            raise ValueError("type the path of a mesh or point-cloud file on the server first.")
+            raise InputError("type the path of a mesh or point-cloud file on the server first.")
         self.session.load_file(path.strip(), name=name)
         self._sync_inputs()
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import hydra.utils
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.config import check_int
 from spec2shape.errors import ConfigError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
@@ -34,6 +35,9 @@ __all__ = ["build_app", "serve"]
 def build_app(cfg: DictConfig) -> ExplorerApp:
     """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking."""
     ex = cfg.explore
+    # Checked before the (slow) checkpoint load and before any server starts.
+    check_int(ex.port, "explore.port", minimum=1, maximum=65535, fix="e.g. explore.port=8080.")
+    check_int(ex.max_shapes, "explore.max_shapes", fix="e.g. explore.max_shapes=100.")
     if ex.get("save_dir"):
         raise ConfigError(
             f"explore.save_dir is spelled explore.out now: pass explore.out={ex.save_dir}"
@@ -41,7 +45,9 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
     ckpt = str(cfg.get("ckpt_path") or "")
     run = load_trained(ckpt) if ckpt else load_pretrained(cfg.get("pretrained") or DEFAULT)
     data = cfg.get("data")
+    # data.<key>: null (conf/explore.yaml lists data.path) means "the training run's value".
     overrides = OmegaConf.to_container(data, resolve=True) if data else {}
+    overrides = {key: value for key, value in overrides.items() if value is not None}
     session = ExplorerSession.from_run(
         run, split=ex.split, max_shapes=int(ex.max_shapes), order=ex.order, data=overrides
     )

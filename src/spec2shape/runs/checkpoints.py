@@ -28,7 +28,7 @@ import hydra.utils
 import torch
 from omegaconf import DictConfig, OmegaConf
 
-from spec2shape.errors import ConfigError
+from spec2shape.errors import ConfigError, InputError, MissingFileError
 
 log = logging.getLogger(__name__)
 
@@ -66,23 +66,23 @@ def read_checkpoint(ckpt_path: str | os.PathLike) -> dict[str, Any]:
     path = Path(ckpt_path)
     if not path.is_file():
         kind = "is a directory" if path.is_dir() else "does not exist"
-        raise FileNotFoundError(f"ckpt_path={str(path)!r} {kind}; {_FIX}.")
+        raise MissingFileError(f"ckpt_path={str(path)!r} {kind}; {_FIX}.")
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=False)
     except (RuntimeError, EOFError, OSError, zipfile.BadZipFile, ValueError) as err:
         size = path.stat().st_size
-        raise ValueError(
+        raise InputError(
             f"{path} ({size} bytes) is not a readable PyTorch checkpoint ({type(err).__name__}: "
             f"{str(err).splitlines()[0] if str(err) else 'no detail'}); the file is truncated "
             f"or of another format: copy it again or {_FIX}."
         ) from err
     except Exception as err:  # unpickling arbitrary bytes raises anything
-        raise ValueError(
+        raise InputError(
             f"{path} is not a PyTorch checkpoint ({type(err).__name__}: {err}); {_FIX}."
         ) from err
     missing = [key for key in ("state_dict", "hyper_parameters") if key not in ckpt]
     if not isinstance(ckpt, dict) or missing:
-        raise ValueError(
+        raise InputError(
             f"{path} is a torch file but not a Lightning checkpoint of spec2shape (missing "
             f"{missing or 'everything: not a dict'}); {_FIX}."
         )
@@ -177,11 +177,34 @@ class TrainedRun:
         return OmegaConf.create(OmegaConf.to_container(cfg.data, resolve=True))
 
     def datamodule(self, stage: str | None = "test", **overrides: Any):
-        """The training run's :class:`SpectralDataModule`, set up for ``stage``."""
+        """The training run's :class:`SpectralDataModule`, set up for ``stage``.
+
+        Raises
+        ------
+        InputError
+            If the dataset's shapes do not fit the model (another vertex count or
+            dimension than it was trained on: ``data.path`` names another dataset).
+        """
         dm = hydra.utils.instantiate(self.data_config(**overrides))
         dm.prepare_data()
         dm.setup(stage)
+        self.check_data(dm)
         return dm
+
+    def check_data(self, dm) -> None:
+        """Refuse a datamodule whose shape size differs from the model's (see ``datamodule``)."""
+        hp = self.model.hparams
+        sizes = {"dim": getattr(dm, "dim", None)}
+        if self.mode == "mesh":
+            sizes["n_vertices"] = dm.n_vertices
+        for key, found in sizes.items():
+            expected = hp.get(key)
+            if expected is not None and found is not None and int(found) != int(expected):
+                raise InputError(
+                    f"{dm.path}: shapes with {key}={found}, but {self.ckpt_path} was trained "
+                    f"on {key}={expected}: the dataset is not the one this model was trained "
+                    "on; pass the training run's dataset (or leave data.path at the run's)."
+                )
 
 
 def load_trained(ckpt_path: str | os.PathLike, model_class: str | None = None) -> TrainedRun:
@@ -213,7 +236,7 @@ def build_model(hparams, state_dict, target: str | None, source: str | os.PathLi
         model = cls(**hparams)
         model.load_state_dict(state_dict)
     except (TypeError, RuntimeError, ValueError) as err:
-        raise ValueError(
+        raise InputError(
             f"{source}: its hyper-parameters / weights do not build {cls.__name__} ({err}); "
             f"was it written by another version or model? {_FIX}."
         ) from err

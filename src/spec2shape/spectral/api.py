@@ -6,10 +6,14 @@ import logging
 
 import numpy as np
 
+from spec2shape.errors import InputError
 from spec2shape.geometry.checks import (
+    DisconnectedMeshError,
     check_manifold,
+    coincident_vertices,
     connected_components,
     largest_component,
+    seam_note,
     validate_mesh,
 )
 
@@ -38,6 +42,7 @@ def mesh_spectrum(
     normalize: str = "none",
     component: str = "error",
     boundary: str = "neumann",
+    source: str = "mesh_spectrum",
 ):
     """First ``k`` Laplace–Beltrami eigenvalues of a triangle mesh.
 
@@ -71,7 +76,11 @@ def mesh_spectrum(
         area deficit of flat triangles on curved surfaces.
     component : {"error", "largest"}
         A mesh with more than one connected component has one zero eigenvalue per
-        component; ``"error"`` raises, ``"largest"`` keeps the component with most vertices.
+        component; ``"error"`` raises, ``"largest"`` keeps the component with most vertices
+        (logged as a warning, with the count of coincident vertices when a duplicated seam
+        may have split the surface).
+    source : str
+        The mesh's name (its file) in error messages and warnings.
 
     Returns
     -------
@@ -96,41 +105,53 @@ def mesh_spectrum(
         discretisation.
     """
     if normalize not in NORMALIZATIONS:
-        raise ValueError(f"normalize must be one of {NORMALIZATIONS}, got {normalize!r}.")
+        raise InputError(f"normalize must be one of {NORMALIZATIONS}, got {normalize!r}.")
     if component not in COMPONENT_POLICIES:
-        raise ValueError(f"component must be one of {COMPONENT_POLICIES}, got {component!r}.")
+        raise InputError(f"component must be one of {COMPONENT_POLICIES}, got {component!r}.")
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
-        raise ValueError(f"k must be a positive integer, got {k!r}.")
+        raise InputError(f"k must be a positive integer, got {k!r}.")
     check_boundary(boundary, "mesh_spectrum")
-    v, f = validate_mesh(vertices, faces, source="mesh_spectrum")
-    check_manifold(f, source="mesh_spectrum")
+    v, f = validate_mesh(vertices, faces, source=source)
+    check_manifold(f, source=source)
     n_in = v.shape[0]
 
     if component == "largest":
+        n_comp, _ = connected_components(f, n_in)
+        v_all = v
         v, f, kept = largest_component(v, f)
         if kept.size < n_in:
-            logger.info(
-                "mesh_spectrum: kept the largest component, %d of %d vertices.", kept.size, n_in
+            # Dropping pieces changes the spectrum: never silently (a split seam is welded).
+            logger.warning(
+                "%s: the mesh has %d connected components; kept the largest, %d of %d vertices.%s",
+                source,
+                n_comp,
+                kept.size,
+                n_in,
+                seam_note(coincident_vertices(v_all)),
             )
     else:
         unused = np.setdiff1d(np.arange(n_in), f.ravel())
         if unused.size:
-            raise ValueError(
-                f"mesh_spectrum: {unused.size} vertices are used by no face, indices "
-                f"{_list(unused)}; remove them (geometry.io.clean_mesh) or pass "
-                "component='largest'."
+            raise InputError(
+                f"{source}: {unused.size} vertices are used by no face, indices "
+                f"{_list(unused)}; remove them (geometry.io.clean_mesh; src/spectrum.py --weld) or "
+                "pass component='largest' (src/spectrum.py --component largest)."
             )
         n_comp, _ = connected_components(f, n_in)
         if n_comp > 1:
-            raise ValueError(
-                f"mesh_spectrum: the mesh has {n_comp} connected components, so its spectrum "
-                f"starts with {n_comp} zero eigenvalues; pass component='largest' to keep the "
-                "largest one, or compute each component separately."
+            n_coincident = coincident_vertices(v)
+            raise DisconnectedMeshError(
+                f"{source}: the mesh has {n_comp} connected components, so its spectrum "
+                f"starts with {n_comp} zero eigenvalues.{seam_note(n_coincident)} Otherwise "
+                "pass component='largest' to keep the largest one, or compute each component "
+                "separately.",
+                n_comp,
+                n_coincident,
             )
         kept = None
 
     K, M = fem_matrices(v, f, order=order)
-    evals, evecs = pencil_eigenpairs(K, M, k, f, v.shape[0], order, boundary, where="mesh_spectrum")
+    evals, evecs = pencil_eigenpairs(K, M, k, f, v.shape[0], order, boundary, where=source)
     evals = np.maximum(evals, 0.0)
     if normalize == "area":
         # 1ᵀ M 1 = ∫ 1 dA is the exact total area of the flat triangles.

@@ -50,6 +50,8 @@ import numpy as np
 import scipy.sparse as sp
 import torch
 
+from spec2shape.errors import InputError
+
 from .block_krylov import BLOCK_RTOL
 from .boundary import check_boundary, pencil_eigenpairs
 from .eigs import BLOCK_MIN_DOFS
@@ -77,9 +79,9 @@ def fem_pencil(vertices, faces, order: int = 1, mass: str = "consistent"):
     K, M : scipy.sparse.csr_matrix, float64, shape (n_dofs, n_dofs)
     """
     if mass not in MASS_TYPES:
-        raise ValueError(f"mass must be one of {MASS_TYPES}, got {mass!r}.")
+        raise InputError(f"mass must be one of {MASS_TYPES}, got {mass!r}.")
     if mass == "lumped" and order != 1:
-        raise ValueError(
+        raise InputError(
             f"mass='lumped' needs order=1 (row-sum lumping of P{order} elements gives "
             "zero or negative vertex masses); use mass='consistent'."
         )
@@ -248,12 +250,12 @@ def fem_eigenvalues(
     if not isinstance(vertices, torch.Tensor) or not vertices.is_floating_point():
         raise TypeError("fem_eigenvalues: vertices must be a floating-point torch.Tensor.")
     if vertices.ndim != 2 or vertices.shape[1] not in (2, 3):
-        raise ValueError(
+        raise InputError(
             f"fem_eigenvalues: vertices must have shape (n, 2) or (n, 3), got "
             f"{tuple(vertices.shape)}; call it once per shape of a batch."
         )
     if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 1:
-        raise ValueError(f"fem_eigenvalues: k must be a positive integer, got {k!r}.")
+        raise InputError(f"fem_eigenvalues: k must be a positive integer, got {k!r}.")
     check_boundary(boundary, "fem_eigenvalues")
     f = faces.detach().cpu().numpy() if isinstance(faces, torch.Tensor) else np.asarray(faces)
     return FEMEigenvalues.apply(

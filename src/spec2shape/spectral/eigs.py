@@ -34,6 +34,8 @@ import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from spec2shape.errors import InputError
+
 from . import block_krylov
 from .block_krylov import BlockNoConvergence, block_shift_invert
 from .factorization import factorize_spd
@@ -145,15 +147,15 @@ def smallest_eigenpairs(
     """
     N = K.shape[0]
     if K.shape != (N, N) or M.shape != (N, N):
-        raise ValueError(f"K and M must be square of equal shape, got {K.shape} and {M.shape}.")
+        raise InputError(f"K and M must be square of equal shape, got {K.shape} and {M.shape}.")
     if not 1 <= n <= N:
-        raise ValueError(f"n must be in [1, {N}] (the number of degrees of freedom), got {n}.")
+        raise InputError(f"n must be in [1, {N}] (the number of degrees of freedom), got {n}.")
     if verify not in (True, False, "auto"):
-        raise ValueError(f"verify must be True, False or 'auto', got {verify!r}.")
+        raise InputError(f"verify must be True, False or 'auto', got {verify!r}.")
     if method not in ("auto", "block", "arpack"):
-        raise ValueError(f"method must be 'auto', 'block' or 'arpack', got {method!r}.")
+        raise InputError(f"method must be 'auto', 'block' or 'arpack', got {method!r}.")
     if not shift < 0:
-        raise ValueError(f"shift must be negative (so K - σM is positive definite), got {shift}.")
+        raise InputError(f"shift must be negative (so K - σM is positive definite), got {shift}.")
     null = None if nullspace is None else _m_orthonormal_nullspace(K, M, nullspace, n)
     p = 0 if null is None else null[0].shape[1]
     if N <= DENSE_MAX_DOFS or n + p == N:
@@ -166,7 +168,7 @@ def smallest_eigenpairs(
         start = np.asarray(start, dtype=np.float64)
         start = start[:, None] if start.ndim == 1 else start
         if start.ndim != 2 or start.shape[0] != N or not np.isfinite(start).all():
-            raise ValueError(
+            raise InputError(
                 f"start must be a finite (N={N}, r) array (e.g. a previous shape's "
                 f"eigenvectors on the same mesh), got shape {start.shape}."
             )
@@ -246,22 +248,22 @@ def _m_orthonormal_nullspace(K, M, Z, n):
     Z = np.asarray(Z, dtype=np.float64)
     Z = Z[:, None] if Z.ndim == 1 else Z
     if Z.ndim != 2 or Z.shape[0] != N or not 1 <= Z.shape[1] <= N - n:
-        raise ValueError(
+        raise InputError(
             f"nullspace must have shape (N={N}, p) with 1 ≤ p ≤ N - n = {N - n}, got {Z.shape}."
         )
     if not np.isfinite(Z).all():
-        raise ValueError("nullspace contains NaN or inf.")
+        raise InputError("nullspace contains NaN or inf.")
     norm_k = float(abs(K).sum(axis=0).max())
     leak = np.linalg.norm(K @ Z, axis=0) / (norm_k * np.linalg.norm(Z, axis=0))
     if not (leak <= NULLSPACE_RTOL).all():
-        raise ValueError(
+        raise InputError(
             f"nullspace is not annihilated by K: ‖K z‖ / (‖K‖₁ ‖z‖) = {leak.max():.2e} > "
             f"{NULLSPACE_RTOL:g} (column {int(np.argmax(leak))}); pass the exact null space or "
             "none."
         )
     s, U = np.linalg.eigh(Z.T @ (M @ Z))
     if s.min() <= 1e-12 * s.max():
-        raise ValueError("nullspace columns are linearly dependent; pass a basis.")
+        raise InputError("nullspace columns are linearly dependent; pass a basis.")
     Z = Z @ (U / np.sqrt(s))
     return Z, M @ Z
 

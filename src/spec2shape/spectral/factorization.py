@@ -16,6 +16,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
+from spec2shape.errors import InputError
+
 __all__ = ["factorize_spd"]
 
 logger = logging.getLogger(__name__)
@@ -69,13 +71,13 @@ def factorize_spd(a: sp.spmatrix, backend: str = "auto") -> Callable[[np.ndarray
         Maps an (N,) or (N, r) float64 array to the solution of the same shape.
     """
     if backend not in ("auto", "cholmod", "superlu"):
-        raise ValueError(f"backend must be 'auto', 'cholmod' or 'superlu', got {backend!r}.")
+        raise InputError(f"backend must be 'auto', 'cholmod' or 'superlu', got {backend!r}.")
     if backend in ("auto", "cholmod"):
         solve = _cholmod_solver(a)
         if solve is not None:
             return solve
         if backend == "cholmod":
-            raise ValueError(
+            raise InputError(
                 "backend='cholmod' needs the optional package cholespy (pip install cholespy) "
                 "and a positive definite matrix; use backend='superlu' otherwise."
             )

@@ -11,13 +11,15 @@ import numpy as np
 import pytorch_lightning as pl
 import torch
 
+from spec2shape.errors import InputError
+
 FULL = "full"
 
 
 def attached_datamodule(trainer: pl.Trainer, who: str):
     dm = getattr(trainer, "datamodule", None)
     if dm is None or not hasattr(dm, "train_evals"):
-        raise ValueError(
+        raise InputError(
             f"{who} needs a SpectralDataModule attached to the trainer; call "
             "trainer.test(model, datamodule=dm) (or trainer.fit/validate with datamodule=dm)."
         )

@@ -20,6 +20,8 @@ import time
 
 import pytorch_lightning as pl
 
+from spec2shape.errors import InputError
+
 log = logging.getLogger(__name__)
 
 __all__ = ["EpochLog"]
@@ -36,7 +38,7 @@ class EpochLog(pl.Callback):
 
     def __init__(self, every_n_epochs: int = 1):
         if every_n_epochs < 1:
-            raise ValueError(f"every_n_epochs must be >= 1, got {every_n_epochs}.")
+            raise InputError(f"every_n_epochs must be >= 1, got {every_n_epochs}.")
         self.every_n_epochs = int(every_n_epochs)
         self._start = time.perf_counter()
 

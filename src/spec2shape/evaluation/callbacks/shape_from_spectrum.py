@@ -19,6 +19,7 @@ import pytorch_lightning as pl
 import torch
 
 from spec2shape.data.batch import batch_shapes
+from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import (
     nearest_neighbor_spectrum,
     select_ridge,
@@ -110,7 +111,7 @@ class ShapeFromSpectrumTable(pl.Callback):
     ):
         super().__init__()
         if n_meshes < 0 or chunk_size < 1:
-            raise ValueError(
+            raise InputError(
                 f"ShapeFromSpectrumTable: n_meshes must be >= 0 and chunk_size >= 1, got "
                 f"{n_meshes} and {chunk_size}."
             )

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.errors import InputError
+
 from ...data.pool import WorkerPool
 from ..common import build_or_resume
 from .model import LENGTH_UNIT, N_IDENTITY_FILES, REGIONS, UPSTREAM, load_face_model
@@ -118,50 +120,50 @@ class ICTFaceConfig:
 
     def __post_init__(self):
         if self.protocol not in PROTOCOLS:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: protocol must be one of {PROTOCOLS}, got {self.protocol!r}."
             )
         if self.protocol == "sequences":
             counts = tuple(int(c) for c in self.identities_per_split)
             if len(counts) != 3 or min(counts) < 0 or counts[0] < 1:
-                raise ValueError(
+                raise InputError(
                     f"ict_face: identities_per_split must be three counts (train >= 1, val, "
                     f"test >= 0), got {self.identities_per_split!r}."
                 )
             if self.frames_per_sequence < 1 or self.eval_shapes < 1:
-                raise ValueError(
+                raise InputError(
                     f"ict_face: frames_per_sequence={self.frames_per_sequence} and eval_shapes="
                     f"{self.eval_shapes} must be >= 1."
                 )
             if not 0 <= self.subject_variation < 1:
-                raise ValueError(
+                raise InputError(
                     f"ict_face: subject_variation must lie in [0, 1), got {self.subject_variation}."
                 )
             if self.has_ood:
-                raise ValueError(
+                raise InputError(
                     "ict_face: the out-of-distribution splits (ood_*) are not defined for "
                     "protocol='sequences'."
                 )
             self.identities_per_split = counts
             self.n_identities = sum(counts)
         if self.region not in REGIONS:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: region must be one of {sorted(REGIONS)}, got {self.region!r}."
             )
         if not 1 <= self.expressions_per_identity <= self.n_expression_types:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: expressions_per_identity={self.expressions_per_identity} must lie in "
                 f"[1, n_expression_types={self.n_expression_types}]."
             )
         if self.n_identities < 1 or self.max_active < 1:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: n_identities={self.n_identities} and max_active={self.max_active} "
                 "must be >= 1."
             )
         if min(self.ood_identities, self.ood_expression_identities) < 0 or (
             self.ood_expression_identities and self.ood_expression_types < 1
         ):
-            raise ValueError(
+            raise InputError(
                 f"ict_face: ood_identities={self.ood_identities} and ood_expression_identities="
                 f"{self.ood_expression_identities} must be >= 0, and ood_expression_types="
                 f"{self.ood_expression_types} >= 1 when the latter is used."
@@ -214,7 +216,7 @@ def _draw_prototypes(rng, n_types: int, n_ex: int, max_active: int, names, exclu
             if frozenset(active.tolist()) not in exclude:
                 break
         else:
-            raise ValueError(
+            raise InputError(
                 f"ict_face: could not draw an expression combination outside {len(exclude)} "
                 f"used ones from {n_ex} blendshapes with max_active={max_active}; raise "
                 "ood_max_active or use more expressions."
