@@ -83,10 +83,11 @@ def test_eval_script_refuses_a_model_override(run_dir, tmp_path):
          f"hydra.run.dir={tmp_path}"],
         capture_output=True, text=True, env=env, timeout=300,
     )  # fmt: skip
-    assert proc.returncode != 0
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stdout + proc.stderr
     assert (
         "eval.py uses the checkpoint's model; model.alpha cannot be changed at evaluation"
-        in proc.stdout + proc.stderr
+        in proc.stderr.strip().splitlines()[0]
     )
 
 
