@@ -1,13 +1,24 @@
 # Style transfer (Eq. 8): min_v ‖W(λ_style − ρ(v))‖² + w‖v − E(X_pose)‖², then D(v).
 # python src/apply.py app=style_transfer ckpt_path=... app.style=<mesh|evals|test:i> app.pose=<mesh|test:j>
+# python src/apply.py app=style_transfer ckpt_path=... app.evaluate_pairs=50   # vs exact ground truth
 name: style_transfer
 style: test:0
 pose: test:1
 decimate: null        # decimate the style mesh first (its spectrum is all that is used)
 w: 1.0
+# Optimiser and stopping rule: Adam stops when the objective fell by less than tol
+# (relative) over the last `window` steps, at `steps` at the latest (tol: null = always
+# `steps`). Defaults chosen on validation triples (docs/applications.md § 2).
 steps: 300
 lr: 0.01
+tol: 1.0e-4
+window: 20
 weighting: std        # std (residual / training std per eigenvalue) | none (Eq. 8 as written)
 optimizer: adam       # adam | lbfgs
-evaluate_pairs: 0     # > 0: quantitative synthetic evaluation over this many test pairs
+# Evaluation against exact ground truth (datasets with generating factors: synthetic tubes,
+# ICT-FaceKit's linear_model/, SMAL's smal_model/): > 0 = this many (pose, style, truth) triples.
+evaluate_pairs: 0
+evaluate_splits: [test]   # donor splits, e.g. [test, ood_identity] (ICT: in and out of the training spread)
+evaluate_select: signal   # signal (largest min(pose, style) signal of 10x candidates) | random
+w_curve: []               # e.g. [0, 0.01, 0.1, 1, 10]: the w trade-off on the same triples (CSV + PNGs)
 seed: 0

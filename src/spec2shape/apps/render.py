@@ -12,7 +12,9 @@ where mplot3d re-sorts and re-projects every artist and slows to seconds.
 The camera is shared by all panels of a figure (so shapes are comparable): principal axes
 of the first panel's vertices, the view along the axis of least variance; its sign is chosen
 so that the area-weighted mean normal faces the camera (an open face surface is seen from
-the front). Point clouds are scatter plots in the same projection, sorted by depth.
+the front). With ``up`` (a world direction, e.g. +y for ICT faces) the screen's y axis is
+``up`` projected onto the image plane, so faces are drawn upright. Point clouds are
+scatter plots in the same projection, sorted by depth.
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ def _normals(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     return np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
 
 
-def camera_frame(vertices: np.ndarray, faces: np.ndarray | None = None) -> np.ndarray:
+def camera_frame(vertices: np.ndarray, faces: np.ndarray | None = None, up=None) -> np.ndarray:
     """(3, 3) rotation whose rows are the screen x, screen y and depth axes (see docstring)."""
     v = np.asarray(vertices, dtype=np.float64)
     _, _, vt = np.linalg.svd(v - v.mean(axis=0), full_matrices=False)
@@ -72,6 +74,11 @@ def camera_frame(vertices: np.ndarray, faces: np.ndarray | None = None) -> np.nd
     if faces is not None and len(faces):
         if _normals(v, np.asarray(faces)).sum(axis=0) @ frame[2] < 0:
             frame[2] *= -1
+    if up is not None:
+        y = np.asarray(up, dtype=np.float64) - (np.asarray(up) @ frame[2]) * frame[2]
+        if np.linalg.norm(y) > 1e-6 * np.linalg.norm(up):  # up not along the view direction
+            frame[1] = y / np.linalg.norm(y)
+            frame[0] = np.cross(frame[1], frame[2])
     if np.linalg.det(frame) < 0:  # keep a right-handed frame (no mirror image)
         frame[0] *= -1
     return frame
@@ -112,10 +119,12 @@ def render_panels(
     cmap: str = "inferno_r",
     vmax: float | None = None,
     panel_size: float = 2.4,
+    up=None,
 ) -> Path:
     """Draw shapes side by side (or in a grid of ``ncols``) into a PNG.
 
-    All panels share one camera (:func:`camera_frame` of the first) and, where values are
+    All panels share one camera (:func:`camera_frame` of the first, ``up`` its screen-up
+    world direction) and, where values are
     given, one colour scale ``[0, vmax]`` (default: the largest value), shown as a colour bar.
     """
     if not panels:
@@ -123,7 +132,7 @@ def render_panels(
     path = Path(path)
     ncols = ncols or len(panels)
     nrows = -(-len(panels) // ncols)
-    frame = camera_frame(panels[0].vertices, panels[0].faces)
+    frame = camera_frame(panels[0].vertices, panels[0].faces, up)
     values = [p.values for p in panels if p.values is not None and p.colors is None]
     vmax = vmax or (max(float(np.max(x)) for x in values) if values else 1.0) or 1.0
     colormap = plt.get_cmap(cmap)
@@ -151,8 +160,10 @@ def plot_curves(
     ylabel: str,
     title: str | None = None,
     logy: bool = False,
+    logx: bool = False,
 ) -> Path:
-    """Line plot of named ``(x, y)`` curves into a PNG."""
+    """Line plot of named ``(x, y)`` curves into a PNG (``logx``: symmetric log, so x = 0
+    stays on the axis, linear below the smallest positive x)."""
     path = Path(path)
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for label, (x, y) in curves.items():
@@ -161,6 +172,10 @@ def plot_curves(
     ax.set_ylabel(ylabel)
     if logy:
         ax.set_yscale("log")
+    if logx:
+        xs = np.concatenate([np.asarray(x, dtype=np.float64) for x, _ in curves.values()])
+        positive = xs[xs > 0]
+        ax.set_xscale("symlog", linthresh=float(positive.min()) if positive.size else 1.0)
     if title:
         ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)

@@ -21,6 +21,15 @@ The reported numbers are the paper's (its figures print the distance from the st
 spectrum to the pose shape's and to the result's): with ``d(a, b) = Σ_i |a_i − b_i| / b_i``
 (the Fig. 11 measure), ``d(Spec(X_pose), λ_style)``, ``d(ρ(v*), λ_style)`` and
 ``d(FEM(D(v*)), λ_style)``, the last recomputed on the decoded mesh.
+
+Stopping rule (:func:`stop_reason`). Adam runs until the objective f of a pair stops
+decreasing: after step t ≥ ``window`` it stops when the relative decrease over the last
+``window`` steps, ``(f_{t−window} − f_t) / |f_{t−window}|``, is below ``tol``
+(``"converged"``; ``"stalled"`` when f rose over the window), and at ``steps`` at the latest
+(``"max_steps"``); ``tol=None`` always runs ``steps``. A batch of pairs is stopped pair by pair
+(a stopped pair's code is held while the others go on), so a batch gives exactly what each
+pair gives alone. The defaults (``conf/app/style_transfer.yaml``) were chosen on validation
+triples with exact ground truth (docs/applications.md § 2).
 """
 
 from __future__ import annotations
@@ -35,7 +44,7 @@ from .shape_from_spectrum import check_spectrum
 
 log = logging.getLogger(__name__)
 
-__all__ = ["StyleTransferResult", "style_transfer"]
+__all__ = ["StyleTransferResult", "stop_reason", "style_transfer"]
 
 WEIGHTINGS = ("std", "none")
 OPTIMIZERS = ("adam", "lbfgs")
@@ -53,8 +62,12 @@ class StyleTransferResult:
     pose_latent : (latent_dim,) float64, E(X_pose)
     pose_rho : (k,) float64, ρ(E(X_pose))
     objective : float64 array, the objective (summed over pairs) before every step and at the end
+    steps : int, optimiser steps taken
+    final_objective : float, the objective of v*
+    stop : str, why the optimiser stopped: "converged", "stalled" or "max_steps"
+        (:func:`stop_reason`; L-BFGS: "converged" when it ended before ``steps``)
 
-    With B pairs every array but ``objective`` has a leading axis of length B.
+    With B pairs every field but ``objective`` has a leading axis of length B.
     """
 
     latent: np.ndarray
@@ -63,6 +76,34 @@ class StyleTransferResult:
     pose_latent: np.ndarray
     pose_rho: np.ndarray
     objective: np.ndarray
+    steps: np.ndarray | int = 0
+    final_objective: np.ndarray | float = np.nan
+    stop: np.ndarray | str = "max_steps"
+
+
+def stop_reason(history, tol: float | None, window: int) -> str | None:
+    """Whether to stop after the last entry of ``history`` (the stopping rule above).
+
+    Parameters
+    ----------
+    history : sequence of float
+        The objective before step 0 and after each step taken, f_0..f_t.
+    tol : float or None
+        Relative decrease over ``window`` steps below which the optimiser stops; None: never.
+    window : int, >= 1
+
+    Returns
+    -------
+    "converged", "stalled" or None (go on).
+    """
+    t = len(history) - 1
+    if tol is None or t < window:
+        return None
+    before, now = float(history[t - window]), float(history[t])
+    decrease = (before - now) / max(abs(before), np.finfo(float).tiny)
+    if decrease >= tol:
+        return None
+    return "stalled" if decrease < 0 else "converged"
 
 
 def style_transfer(
@@ -74,6 +115,8 @@ def style_transfer(
     lr: float = 1e-2,
     weighting: str = "std",
     optimizer: str = "adam",
+    tol: float | None = None,
+    window: int = 20,
 ) -> StyleTransferResult:
     """Solve Eq. 8 for one (style spectrum, pose shape) pair.
 
@@ -87,12 +130,17 @@ def style_transfer(
     w : float
         Weight of the latent proximity term, >= 0.
     steps : int
-        Optimiser steps (Adam) or L-BFGS iterations.
+        Most optimiser steps (Adam) or L-BFGS iterations.
     lr : float
         Learning rate (Adam) or initial step (L-BFGS).
     weighting : {"std", "none"}
         Residual weighting ``W`` (module docstring).
     optimizer : {"adam", "lbfgs"}
+    tol : float or None
+        Stopping tolerance on the relative decrease of the objective (module docstring);
+        L-BFGS uses it as its ``tolerance_change`` relative to the starting objective.
+    window : int
+        Steps over which the decrease is measured.
 
     Returns
     -------
@@ -107,8 +155,13 @@ def style_transfer(
         raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}.")
     if optimizer not in OPTIMIZERS:
         raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}.")
-    if not (np.isfinite(w) and w >= 0) or steps < 0 or not lr > 0:
-        raise ValueError(f"need w >= 0, steps >= 0, lr > 0; got w={w}, steps={steps}, lr={lr}.")
+    if not (np.isfinite(w) and w >= 0) or steps < 0 or not lr > 0 or window < 1:
+        raise ValueError(
+            f"need w >= 0, steps >= 0, lr > 0, window >= 1; got w={w}, steps={steps}, lr={lr}, "
+            f"window={window}."
+        )
+    if tol is not None and not (np.isfinite(tol) and tol >= 0):
+        raise ValueError(f"tol must be None or a number >= 0, got {tol}.")
     single = np.ndim(style_evals) == 1
     lam = torch.as_tensor(check_spectrum(model, style_evals, "style spectrum"), dtype=torch.float32)
     poses = np.asarray(pose_shape, dtype=np.float32)
@@ -132,40 +185,76 @@ def style_transfer(
         v = z0.clone().requires_grad_(True)
 
         def objective() -> torch.Tensor:
-            # Sum over pairs: rows are independent (batch norm in eval mode) and Adam's update
-            # is elementwise, so a batch of pairs is solved exactly as each pair alone.
+            # Per pair: rows are independent (batch norm in eval mode) and Adam's update is
+            # elementwise, so a batch of pairs is solved exactly as each pair alone.
             residual = (lam - model.latent_to_spectrum(v)) / scale
-            return (residual**2).sum() + w * ((v - z0) ** 2).sum()
+            return (residual**2).sum(1) + w * ((v - z0) ** 2).sum(1)
 
-        history = []
+        n_pairs = lam.shape[0]
+        taken = np.full(n_pairs, steps)
+        reasons = np.full(n_pairs, "max_steps", dtype=object)
         if optimizer == "adam":
+            rows = []  # (steps taken + 1, B) per-pair objective
+            done = torch.zeros(n_pairs, dtype=torch.bool)
             opt = torch.optim.Adam([v], lr=lr)
-            for _ in range(steps):
-                opt.zero_grad()
+            for t in range(steps + 1):
                 loss = objective()
-                loss.backward()
-                history.append(float(loss.detach()))
+                rows.append(loss.detach().double().numpy())
+                for i in np.flatnonzero(~done.numpy()):
+                    reason = stop_reason([r[i] for r in rows], tol, window)
+                    if reason is not None:
+                        done[i], taken[i], reasons[i] = True, t, reason
+                if t == steps or bool(done.all()):
+                    break
+                held = v.detach().clone()
+                opt.zero_grad()
+                loss[~done].sum().backward()
                 opt.step()
-        elif steps:
-            opt = torch.optim.LBFGS([v], lr=lr, max_iter=steps, line_search_fn="strong_wolfe")
+                with torch.no_grad():  # a stopped pair keeps its code
+                    v[done] = held[done]
+            history = [float(r.sum()) for r in rows]
+            final = rows[-1]
+        else:
+            history = []
+            if steps:
+                with torch.no_grad():
+                    start = float(objective().sum())
+                opt = torch.optim.LBFGS(
+                    [v],
+                    lr=lr,
+                    max_iter=steps,
+                    line_search_fn="strong_wolfe",
+                    **({} if tol is None else {"tolerance_change": tol * abs(start)}),
+                )
 
-            def closure():
-                opt.zero_grad()
-                loss = objective()
-                loss.backward()
-                history.append(float(loss.detach()))
-                return loss
+                def closure():
+                    opt.zero_grad()
+                    loss = objective().sum()
+                    loss.backward()
+                    history.append(float(loss.detach()))
+                    return loss
 
-            opt.step(closure)
+                opt.step(closure)
+                taken[:] = opt.state[v].get("n_iter", steps)
+                if taken[0] < steps:
+                    reasons[:] = "converged"
+            with torch.no_grad():
+                final = objective().double().numpy()
+            history.append(float(final.sum()))
         with torch.no_grad():
-            history.append(float(objective()))
             latent = v.detach()
             rho = model.latent_to_spectrum(latent)
             vertices = model.decode(latent)
     finally:
         for p, flag in zip(params, flags, strict=True):
             p.requires_grad_(flag)
-    log.info("style transfer: objective %.4g -> %.4g", history[0], history[-1])
+    log.info(
+        "style transfer: objective %.4g -> %.4g, steps %s, stop %s",
+        history[0],
+        history[-1],
+        taken.tolist(),
+        sorted(set(reasons.tolist())),
+    )
 
     def out(t: torch.Tensor) -> np.ndarray:
         a = t.double().numpy()
@@ -178,4 +267,7 @@ def style_transfer(
         pose_latent=out(z0),
         pose_rho=out(pose_rho),
         objective=np.asarray(history),
+        steps=int(taken[0]) if single else taken,
+        final_objective=float(final[0]) if single else final,
+        stop=str(reasons[0]) if single else reasons.astype(str),
     )

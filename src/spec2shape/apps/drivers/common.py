@@ -18,6 +18,9 @@ from ..outputs import Outputs
 from ..render import Panel
 from ..shape_from_spectrum import recomputed_spectrum
 
+# Datasets whose shapes have a known up direction (ICT-FaceKit faces are +y up).
+UP = {"spec2shape.sources.ict_facekit.prepare_ict_face": (0.0, 1.0, 0.0)}
+
 
 @dataclass
 class Context:
@@ -39,6 +42,11 @@ class Context:
     def faces(self) -> np.ndarray | None:
         """Connectivity of the decoder's output (None for point-cloud models)."""
         return self.data.faces if self.run.mode == "mesh" else None
+
+    @property
+    def up(self) -> tuple[float, float, float] | None:
+        """World up direction of the dataset's shapes for upright figures (None: unknown)."""
+        return UP.get(str(self.data.attrs.get("generator", "")))
 
     def spectrum(self, spec, decimate_to: int | None = None, name: str = "input") -> Spectrum:
         """A spectrum input; with ``decimate_to`` the input mesh is decimated first."""
