@@ -51,3 +51,20 @@ def test_order_policies():
 def test_bad_bands_are_named(band, message):
     with pytest.raises(ValueError, match=message):
         edit_spectrum(LAM, [band])
+
+
+def test_check_edit_measures_the_realised_share_of_each_band():
+    from spec2shape.apps.editing import check_edit
+
+    unedited = LAM.copy()
+    edited = LAM.copy()
+    edited[:12] *= 1.04  # low band asked × 0.8, moved up: the wrong direction
+    edited[18:] *= 1.18  # high band asked × 1.2, realised 90 % of the change
+    low, high = check_edit(edited, unedited, [low_pass(30, 12, 0.8), band_pass(30, 12, 1.2)])
+    assert low.verdict == "wrong direction" and low.realised == pytest.approx(1.04)
+    assert low.share == pytest.approx(-0.2)
+    assert high.verdict == "honoured" and high.share == pytest.approx(0.9)
+    assert "NOT honoured" in low.describe()
+    weak, over = check_edit(edited, unedited, [(1, 12, 1.5), (19, 30, 1.1)])
+    assert (weak.verdict, over.verdict) == ("too weak", "overshoot")
+    assert check_edit(edited, unedited, [(1, 30, 1.0)]) == []  # a gain of 1 is no edit

@@ -9,3 +9,4 @@ gain: null            # null: the preset's default (low_pass 0.8, band_pass 1.2)
 bands: []             # with preset=null: [[start, stop, gain], ...], 1-based inclusive indices
 order: sort           # sort | keep | error (edits that break monotonicity)
 sweep_gains: [0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4]   # realised vs requested gain plot
+evaluate_shapes: 0    # > 0: the edit on this many test shapes, realised / requested per band by FEM

@@ -20,5 +20,6 @@ optimizer: adam       # adam | lbfgs
 evaluate_pairs: 0
 evaluate_splits: [test]   # donor splits, e.g. [test, ood_identity] (ICT: in and out of the training spread)
 evaluate_select: signal   # signal (largest min(pose, style) signal of 10x candidates) | random
+evaluate_fem: true        # recompute the FEM spectra of results and truths (false: faster)
 w_curve: []               # e.g. [0, 0.01, 0.1, 1, 10]: the w trade-off on the same triples (CSV + PNGs)
 seed: 0

@@ -13,6 +13,15 @@ in edit order (what the user typed, e.g. one slider per eigenvalue); ``"error"``
 
 :func:`decode_edit` decodes an edit, ``D(π(μ))``, and reports ``ρ(E(D(π(μ))))`` against μ:
 how much of the edit the decoder realised.
+
+Is the edit honoured? :func:`check_edit` measures it on a spectrum of the result — the
+cubic-FEM spectrum recomputed on the decoded mesh (exact) in the application, ``ρ`` in the
+explorer (cheap) — against the same spectrum of the *unedited* decode ``D(π(λ))``, the
+baseline that isolates the edit from the model's own error: per band the realised gain
+``r = mean_band(s_edited / s_unedited)`` and the realised share of the requested change
+``(r − 1) / (g − 1)``. The verdict is ``"honoured"`` for a share in [0.8, 1.2], ``"too weak"``
+below, ``"overshoot"`` above, and ``"wrong direction"`` for a share ≤ 0 (the band moved the
+other way, or not at all).
 """
 
 from __future__ import annotations
@@ -22,9 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Band", "band_pass", "decode_edit", "edit_spectrum", "low_pass"]
+__all__ = ["Band", "BandCheck", "band_pass", "check_edit", "decode_edit", "edit_spectrum"]
+__all__ += ["low_pass"]
 
 ORDERS = ("sort", "keep", "error")
+# Realised share of the requested change counted as honouring the edit.
+HONOURED = (0.8, 1.2)
 
 
 @dataclass(frozen=True)
@@ -133,3 +145,70 @@ def decode_edit(model, evals, bands: Iterable[Band | tuple], order: str = "sort"
         "error_rho": None if rho is None else spectral_error(rho, mu),
         "error_unedited": None if rho is None else spectral_error(rho, evals),
     }
+
+
+@dataclass(frozen=True)
+class BandCheck:
+    """How far one band of an edit was realised (module docstring).
+
+    Attributes
+    ----------
+    band : Band
+    realised : float
+        Mean ratio of the edited result's spectrum to the unedited result's on the band.
+    share : float
+        ``(realised − 1) / (gain − 1)``, the realised fraction of the requested change.
+    verdict : {"honoured", "too weak", "overshoot", "wrong direction"}
+    """
+
+    band: Band
+    realised: float
+    share: float
+    verdict: str
+
+    def describe(self, measured_by: str = "the FEM spectrum") -> str:
+        b = self.band
+        text = (
+            f"λ{b.start}..λ{b.stop} × {b.gain:g}: realised × {self.realised:.3f} by "
+            f"{measured_by} ({100 * self.share:.0f} % of the requested change)"
+        )
+        if self.verdict == "honoured":
+            return text + ", honoured"
+        if self.verdict == "wrong direction":
+            return text + ": NOT honoured, the band moved the other way (or not at all)"
+        return text + f": not honoured ({self.verdict})"
+
+
+def check_edit(edited, unedited, bands: Iterable[Band | tuple]) -> list[BandCheck]:
+    """Realised gain, share and verdict of every band whose gain is not 1.
+
+    Parameters
+    ----------
+    edited, unedited : (k,) float
+        The same kind of spectrum (FEM or ρ) of ``D(π(μ))`` and of ``D(π(λ))``.
+    bands : iterable of Band or (start, stop, gain)
+
+    Returns
+    -------
+    list of BandCheck
+    """
+    edited, unedited = np.asarray(edited, np.float64), np.asarray(unedited, np.float64)
+    out = []
+    for band in bands:
+        band = band if isinstance(band, Band) else Band(*band)
+        band.check(edited.shape[-1])
+        if band.gain == 1.0:
+            continue
+        sel = slice(band.start - 1, band.stop)
+        realised = float(np.mean(edited[sel] / unedited[sel]))
+        share = (realised - 1.0) / (band.gain - 1.0)
+        if share <= 0:
+            verdict = "wrong direction"
+        elif share < HONOURED[0]:
+            verdict = "too weak"
+        elif share > HONOURED[1]:
+            verdict = "overshoot"
+        else:
+            verdict = "honoured"
+        out.append(BandCheck(band, realised, float(share), verdict))
+    return out

@@ -1,8 +1,12 @@
 """Driver of ``app=editing``: scale eigenvalue bands, decode D(π(μ)) and compare ρ(E(D(π(μ))))
-and the recomputed FEM spectrum with the requested μ.
+and the recomputed FEM spectrum with the requested μ; say per band whether the FEM spectrum
+of the result honours the edit (:func:`~spec2shape.apps.editing.check_edit`, against the
+unedited decode D(π(λ))), and, with ``app.evaluate_shapes=N``, the same over N test shapes.
 """
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 from omegaconf import DictConfig
@@ -11,6 +15,8 @@ from .. import editing
 from ..render import Panel, plot_curves, plot_spectra, render_panels
 from ..shape_from_spectrum import spectral_error
 from .common import Context, set_if
+
+log = logging.getLogger(__name__)
 
 
 def _bands(cfg: DictConfig, k: int) -> list:
@@ -45,6 +51,16 @@ def run_editing(ctx: Context, cfg: DictConfig) -> dict:
         ),
     }
     set_if(numbers, "error_fem_vs_mu", None if fem is None else spectral_error(fem, edit["mu"]))
+    base_fem = ctx.fem(base["vertices"])
+    title = None
+    if fem is not None and base_fem is not None:
+        set_if(numbers, "error_fem_unedited_vs_mu", spectral_error(base_fem, edit["mu"]))
+        checks = editing.check_edit(fem, base_fem, bands)
+        numbers["bands_realised"] = [_check_json(c) for c in checks]
+        numbers["honoured"] = all(c.verdict == "honoured" for c in checks)
+        for c in checks:
+            (log.info if c.verdict == "honoured" else log.warning)("edit %s", c.describe())
+        title = "; ".join(c.describe() for c in checks)
     render_panels(
         ctx.out.path("panel.png"),
         [
@@ -57,6 +73,7 @@ def run_editing(ctx: Context, cfg: DictConfig) -> dict:
             ),
         ],
         value_label="displacement from D(π(λ))",
+        title=title,
     )
     plot_spectra(
         ctx.out.path("spectra.png"),
@@ -90,4 +107,58 @@ def run_editing(ctx: Context, cfg: DictConfig) -> dict:
             "requested gain on the band",
             "realised gain (mean ratio to D(π(λ))'s)",
         )
+    n_shapes = int(cfg.get("evaluate_shapes") or 0)
+    if n_shapes and bands:
+        numbers["evaluation"] = _evaluate(ctx, bands, n_shapes, cfg.order)
     return numbers
+
+
+def _check_json(c: editing.BandCheck) -> dict:
+    b = c.band
+    return {
+        "band": [b.start, b.stop],
+        "requested": b.gain,
+        "realised": c.realised,
+        "share_of_requested_change": c.share,
+        "verdict": c.verdict,
+    }
+
+
+def _evaluate(ctx: Context, bands, n_shapes: int, order: str) -> dict:
+    """The edit on the first ``n_shapes`` test shapes: per band the FEM-realised gain, its
+    share of the request and the verdicts; Σ|Δλ|/λ to μ of the edited vs unedited decode."""
+    if ctx.faces is None:
+        raise ValueError("app.evaluate_shapes needs a mesh checkpoint (FEM of the decoded mesh).")
+    rows = ctx.data.rows("test")[:n_shapes]
+    per_band: dict = {}
+    dist_edit, dist_base = [], []
+    for r in rows:
+        lam = ctx.data.evals[r]
+        base = editing.decode_edit(ctx.model, lam, [])
+        edit = editing.decode_edit(ctx.model, lam, bands, order=order)
+        fem, base_fem = ctx.fem(edit["vertices"]), ctx.fem(base["vertices"])
+        if fem is None or base_fem is None:
+            continue
+        dist_edit.append(spectral_error(fem, edit["mu"]))
+        dist_base.append(spectral_error(base_fem, edit["mu"]))
+        for c in editing.check_edit(fem, base_fem, bands):
+            key = f"{c.band.start}..{c.band.stop} x {c.band.gain:g}"
+            per_band.setdefault(key, []).append(c)
+    out = {"n_shapes": len(dist_edit), "bands": {}}
+    for key, checks in per_band.items():
+        share = np.array([c.share for c in checks])
+        realised = np.array([c.realised for c in checks])
+        verdicts = [c.verdict for c in checks]
+        out["bands"][key] = {
+            "realised_gain": {"mean": float(realised.mean()), "std": float(realised.std())},
+            "share_of_requested_change": {"mean": float(share.mean()), "std": float(share.std())},
+            "verdicts": {v: verdicts.count(v) for v in sorted(set(verdicts))},
+        }
+        log.info("edit %s over %d test shapes: %s", key, len(checks), out["bands"][key])
+    de, db = np.asarray(dist_edit), np.asarray(dist_base)
+    out["fem_distance_to_mu"] = {
+        "edited": {"mean": float(de.mean()), "std": float(de.std())},
+        "unedited_baseline": {"mean": float(db.mean()), "std": float(db.std())},
+        "edited_closer": int((de < db).sum()),
+    }
+    return out

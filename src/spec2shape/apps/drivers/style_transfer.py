@@ -123,7 +123,10 @@ def _evaluate(ctx: Context, cfg: DictConfig, options: dict, n_pairs: int) -> dic
     triples = style_eval.draw_triples(
         fm, n_pairs, splits, int(cfg.seed), str(cfg.get("evaluate_select") or "signal")
     )
-    ev = style_eval.evaluate_style_transfer(ctx.model, ctx.data, triples=triples, **options)
+    fem = bool(cfg.get("evaluate_fem", True))
+    ev = style_eval.evaluate_style_transfer(
+        ctx.model, ctx.data, triples=triples, fem=fem, **options
+    )
     per, summary = ev["per_triple"], ev["summary"]
     ctx.out.array("evaluation_triples", ev["triples"])
     _write_csv(
@@ -154,7 +157,7 @@ def _evaluate(ctx: Context, cfg: DictConfig, options: dict, n_pairs: int) -> dic
     out = {"family": fm.family, "splits": splits, "n_pairs": len(triples), **summary}
     ws = list(cfg.get("w_curve") or [])
     if ws:
-        out["w_curve"] = _w_curve(ctx, triples, ws, options)
+        out["w_curve"] = _w_curve(ctx, triples, ws, options, fem)
     return out
 
 
@@ -216,9 +219,9 @@ def _evaluation_panel(ctx: Context, ev: dict, rows: int = 3) -> None:
     render_panels(ctx.out.path("evaluation_panel.png"), panels, ncols=5, panel_size=3.2, up=ctx.up)
 
 
-def _w_curve(ctx: Context, triples, ws, options: dict) -> dict:
+def _w_curve(ctx: Context, triples, ws, options: dict, fem: bool) -> dict:
     rest = {k: v for k, v in options.items() if k != "w"}
-    curve = style_eval.w_curve(ctx.model, ctx.data, triples, ws, **rest)
+    curve = style_eval.w_curve(ctx.model, ctx.data, triples, ws, fem=fem, **rest)
     _write_csv(ctx.out.path("w_curve.csv"), curve)
     x = curve["w"]
     plot_curves(
