@@ -356,3 +356,19 @@ def test_style_transfer_action_adds_the_eq8_result(session):
         rtol=1e-8,
     )
     assert session.decode().vertices.shape == pose.vertices.shape
+
+
+def test_edit_checks_say_whether_rho_follows_each_band(session):
+    from spec2shape.apps.editing import check_edit
+
+    session.edit.low_pass = 0.7
+    decoded = session.decode()
+    with torch.no_grad():
+        lam = torch.tensor(session.current.evals[None], dtype=torch.float32)
+        base = session.model.spectrum_from_shape(session.model.shape_from_spectrum(lam))[0]
+    (got,) = session.edit_checks(decoded)
+    (want,) = check_edit(decoded.rho, base.double().numpy(), [low_pass(K, gain=0.7)])
+    assert got.band.gain == 0.7 and got.verdict == want.verdict
+    np.testing.assert_allclose(got.realised, np.mean(decoded.rho / base.double().numpy()))
+    session.reset()
+    assert session.edit_checks(session.decode()) == []  # no edit, nothing to check

@@ -331,11 +331,12 @@ class ExplorerApp:
             self.last_decoded = decoded
             self.updates += 1
             d = decoded.displacement
+            unmet = [c for c in self.session.edit_checks(decoded) if c.verdict != "honoured"]
             self.status.content = (
                 f"**update {self.updates}** · {self.last_ms:.1f} ms · input "
                 f"`{self.session.current.name}` · displacement max {d.max():.3g}, mean "
                 f"{d.mean():.3g} (colour 0 → {self.color_scale * self._diagonal:.3g})"
-            )
+            ) + "".join(f"  \n**⚠ edit** {c.describe('ρ')}" for c in unmet)
             log.debug("update %d decoded in %.1f ms", self.updates, self.last_ms)
             return decoded
 

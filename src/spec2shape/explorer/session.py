@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from spec2shape.apps.editing import Band, band_pass, edit_spectrum, low_pass
+from spec2shape.apps.editing import Band, BandCheck, band_pass, check_edit, edit_spectrum, low_pass
 from spec2shape.geometry.io import load_mesh, load_points, save_mesh
 
 log = logging.getLogger(__name__)
@@ -376,6 +376,18 @@ class ExplorerSession:
             rho=rho,
             displacement=self.displacement(vertices),
         )
+
+    def edit_checks(self, decoded: Decoded) -> list[BandCheck]:
+        """Per band of the current edit (gain ≠ 1), how far the decoded shape follows it:
+        ρ(E(D(π(μ)))) against ρ of the unedited decode D(π(λ))
+        (:func:`~spec2shape.apps.editing.check_edit`; ρ, not the FEM, because it must keep up
+        with a slider). Empty without ρ or while interpolating towards another shape."""
+        if decoded.rho is None or (self.edit.other and self.edit.t > 0):
+            return []
+        with torch.no_grad():
+            lam = torch.as_tensor(self.current.evals[None]).float()
+            base = self.model.spectrum_from_shape(self.model.shape_from_spectrum(lam))
+        return check_edit(decoded.rho, base[0].double().numpy(), self.edit.bands())
 
     def displacement(self, vertices: np.ndarray) -> np.ndarray:
         """(n,) distance of each decoded vertex from the current input (module docstring)."""
