@@ -149,14 +149,36 @@ def test_shape_from_spectrum_table_hand_computed(sphere_file, tmp_path, caplog):
         assert table.results[row][col] == pytest.approx(value, abs=1e-6, rel=1e-5)
         assert logged[f"test/sfs_table/{col}/{row}"] == pytest.approx(value, abs=1e-6, rel=1e-5)
     assert table.results["Ours without ρ"] == {"full": 3e-5, "res42": 4e-5}
+    # Mean shape: radius mean(TRAIN) = 1.5 on the unit sphere's vertices, for both columns.
+    mean_err = ((1.2 - 1.5) ** 2 + (1.9 - 1.5) ** 2) / 2
+    assert table.results["mean_shape"] == pytest.approx({"full": mean_err, "res42": mean_err})
+    assert logged["test/sfs_table/full/mean_shape"] == pytest.approx(mean_err, rel=1e-5)
+    # Ridge: every standardised eigenvalue is the same column u = (t − t̄) / σ_t, t = 1/s², so
+    # with K copies the fit is r(t_q) = r̄ + u_q K Σ u_i (s_i − r̄) / (K Σ u_i² + w).
+    t = 1 / np.array(TRAIN) ** 2
+    u = (t - t.mean()) / t.std()
+    w = json.loads((tmp_path / "evaluation" / "shape_from_spectrum.json").read_text())["ridge"][
+        "weight"
+    ]
+    slope = K * (u * (np.array(TRAIN) - 1.5)).sum() / (K * (u**2).sum() + w)
+
+    def ridge_radius(lam_scale, s):
+        return 1.5 + (lam_scale / s**2 - t.mean()) / t.std() * slope
+
+    for col, lam_scale in (("full", 1.0), ("res42", 1 + EPS)):
+        by_hand = np.mean([(ridge_radius(lam_scale, s) - s) ** 2 for s in TEST])
+        assert table.results["ridge"][col] == pytest.approx(by_hand, rel=1e-5)
+        assert logged[f"test/sfs_table/{col}/ridge"] == pytest.approx(by_hand, rel=1e-5)
 
     out = tmp_path / "evaluation"
     with open(out / "shape_from_spectrum.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == ["method", "full", "res42"]
-    assert [r[0] for r in rows[1:]] == ["model", "nn_spectrum", "Ours without ρ", "external"]
+    assert [r[0] for r in rows[1:]] == [
+        "model", "nn_spectrum", "ridge", "mean_shape", "Ours without ρ", "external"
+    ]  # fmt: skip
     assert float(rows[2][1]) == pytest.approx(nn_full, rel=1e-5)
-    assert rows[4][2] == ""  # external row has no res42 value
+    assert rows[6][2] == ""  # external row has no res42 value
     meta = json.loads((out / "shape_from_spectrum.json").read_text())
     assert meta["k"] == K and meta["use_rho"] is True
     assert meta["n_shapes"] == {"full": 2, "res42": 2}
@@ -343,3 +365,32 @@ def test_eval_rejects_missing_checkpoint(tmp_path):
     ecfg = _compose("eval", [f"ckpt_path={tmp_path}/nope.ckpt", f"paths.output_dir={tmp_path}"])
     with pytest.raises(FileNotFoundError, match="nope.ckpt' does not exist; pass ckpt_path="):
         evaluate(ecfg)
+
+
+def test_points_table_baselines_use_independent_clouds_and_print_the_floor(sphere_file, tmp_path):
+    """Points mode: NN / mean shape / floor clouds are an independent vertex subset; the
+    floor is the Chamfer error of the test shape itself through that other subset."""
+    from scipy.spatial import cKDTree
+
+    table = ShapeFromSpectrumTable(n_meshes=0)
+    dm = SpectralDataModule(
+        sphere_file, k=K, batch_size=2, mode="points", points_from="vertices", n_points=0.3
+    )
+    _trainer(tmp_path, [table]).test(SphereOracle(), datamodule=dm)
+    ico = trimesh.creation.icosphere(subdivisions=3).vertices
+    test_idx = dm._datasets["test"].fixed
+    other = table._cloud_index
+    assert len(other) == len(test_idx) and not np.array_equal(other, test_idx)
+
+    def chamfer(a, b):  # squared nearest-neighbour distances, both directions (scipy)
+        return (cKDTree(b).query(a)[0] ** 2).mean() + (cKDTree(a).query(b)[0] ** 2).mean()
+
+    floor = np.mean([chamfer(s * ico[test_idx], s * ico[other]) for s in TEST])
+    assert table.results["sampling_floor"]["full"] == pytest.approx(floor, rel=1e-5)
+    assert table.results["sampling_floor"]["res42"] == pytest.approx(floor, rel=1e-5)
+    assert floor > 0
+    # NN picks radius 1.5 for 1.2 and 2.0 for 1.9, answered through the other subset.
+    nn = np.mean([chamfer(r * ico[other], s * ico[test_idx]) for r, s in ((1.5, 1.2), (2.0, 1.9))])
+    assert table.results["nn_spectrum"]["full"] == pytest.approx(nn, rel=1e-5)
+    mean = np.mean([chamfer(1.5 * ico[other], s * ico[test_idx]) for s in TEST])
+    assert table.results["mean_shape"]["full"] == pytest.approx(mean, rel=1e-5)
