@@ -176,6 +176,8 @@ def plot_curves(
         xs = np.concatenate([np.asarray(x, dtype=np.float64) for x, _ in curves.values()])
         positive = xs[xs > 0]
         ax.set_xscale("symlog", linthresh=float(positive.min()) if positive.size else 1.0)
+        if xs.min() >= 0:
+            ax.set_xlim(left=0)
     if title:
         ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)

@@ -157,7 +157,7 @@ def _evaluate(ctx: Context, cfg: DictConfig, options: dict, n_pairs: int) -> dic
     out = {"family": fm.family, "splits": splits, "n_pairs": len(triples), **summary}
     ws = list(cfg.get("w_curve") or [])
     if ws:
-        out["w_curve"] = _w_curve(ctx, triples, ws, options, fem)
+        out["w_curve"] = _w_curve(ctx, triples, ws, options, fem, summary)
     return out
 
 
@@ -219,14 +219,18 @@ def _evaluation_panel(ctx: Context, ev: dict, rows: int = 3) -> None:
     render_panels(ctx.out.path("evaluation_panel.png"), panels, ncols=5, panel_size=3.2, up=ctx.up)
 
 
-def _w_curve(ctx: Context, triples, ws, options: dict, fem: bool) -> dict:
+def _w_curve(ctx: Context, triples, ws, options: dict, fem: bool, summary: dict) -> dict:
     rest = {k: v for k, v in options.items() if k != "w"}
     curve = style_eval.w_curve(ctx.model, ctx.data, triples, ws, fem=fem, **rest)
     _write_csv(ctx.out.path("w_curve.csv"), curve)
     x = curve["w"]
+    flat = {  # the baselines do not depend on w: drawn as flat lines
+        f"{name} (w-independent)": (x, np.full(len(x), summary[f"shape_error/{name}"]["mean"]))
+        for name in ("pose_input", "shape_from_spectrum", "nn_baseline", "autoencoder_limit")
+    }
     plot_curves(
         ctx.out.path("w_curve_shape_error.png"),
-        {"result D(v*)": (x, curve["shape_error"])},
+        {"result D(v*)": (x, curve["shape_error"]), **flat},
         "w",
         "mean squared vertex error to the ground truth",
         logy=True,
