@@ -88,6 +88,9 @@ def test_linear_model_ground_truth_is_the_style_identity_in_the_pose_expression(
     assert {tuple(sorted((int(t.style[0]), int(t.pose[0]))))} == {(2, 3)}
     np.testing.assert_allclose([t.pose_signal[0], t.style_signal[0]], [1.0, 1.0])
     np.testing.assert_allclose(fm.pose_magnitude([0, 1, 3]), [0.0, 0.5, 1.0])
+    # Only two ordered pairs of the two test rows exist: both, each once.
+    both = draw_triples(fm, 2, splits=["test"], seed=0, select="signal")
+    assert sorted(zip(both.style.tolist(), both.pose.tolist(), strict=True)) == [(2, 3), (3, 2)]
 
 
 def test_a_file_without_factors_is_refused_naming_what_is_missing(tmp_path):

@@ -20,7 +20,8 @@ times more random pairs than asked and keeps the ``n`` with the largest
 ``min(pose signal, style signal)`` — on ICT these are the extreme expressions and distinct
 identities; ``select="random"`` keeps the first ``n``. Donors come from ``splits`` (several
 allowed, e.g. ``test`` and ``ood_identity`` for identities in and out of the training
-spread); a pair needs two rows whose truth differs from both donors.
+spread); a pair needs two rows whose truth differs from both donors, and no pair is drawn
+twice.
 
 Spectral distances Σ|Δλ|/λ to the style spectrum: of the pose shape, of ``ρ(v*)``, of the
 FEM spectrum of ``D(v*)`` and of the truth's own FEM spectrum (how far an exact answer is
@@ -109,7 +110,9 @@ def draw_triples(
     rng = np.random.default_rng(seed)
     n_draw = n * (candidates if select == "signal" else 1)
     pairs = rng.choice(rows, size=(2 * n_draw + 10, 2))
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]][: 2 * n_draw]
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    _, first = np.unique(pairs, axis=0, return_index=True)  # distinct pairs, in draw order
+    pairs = pairs[np.sort(first)][: 2 * n_draw]
     cand = Triples(fm, pairs[:, 0], pairs[:, 1])
     scale = np.mean(data.vertices[rows] ** 2)
     usable = np.flatnonzero(np.minimum(cand.pose_signal, cand.style_signal) > 1e-10 * scale)
