@@ -9,12 +9,12 @@ import pytest
 import pytorch_lightning as pl
 import torch
 
+from helpers.models import linear_autoencoder
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.linear_model import write_linear_model
 from spec2shape.data.store import write_dataset
 from spec2shape.evaluation.shift import DistributionShiftTable, aggregate_shift_tables
 from spec2shape.evaluation.tables import read_results_csv
-from test_linear_latent import linear_autoencoder
 
 N, C = 12, 5
 
@@ -67,7 +67,7 @@ def test_table_rows_match_an_independent_computation(tmp_path):
                                                           "mean_shape"}  # fmt: skip
     meta = json.loads((tmp_path / "out" / "evaluation" / "distribution_shift.json").read_text())
     assert meta["sets"] == {"test": 4, "ood_wide": 6} and meta["latent"] == "stored"
-    assert meta["unit"] == "cm^2"
+    assert meta["length_unit"] == "cm"  # the file's legacy "units" attribute, recorded
 
     # Two "seeds": mean ± std (ddof=1) per cell.
     other = tmp_path / "other" / "distribution_shift.csv"

@@ -14,6 +14,7 @@ from torch.utils.data import DataLoader
 
 from spec2shape.data.datasets import EpochSampler, MeshSpectrumDataset, PointSpectrumDataset
 from spec2shape.data.store import default_prepare_hint, open_dataset
+from spec2shape.spectral.boundary import check_boundary
 
 log = logging.getLogger(__name__)
 
@@ -58,14 +59,19 @@ class SpectralDataModule(pl.LightningDataModule):
         (default) or always from the mesh vertices (with ``n_points`` and
         ``resample_points``: a fresh ≈20 % vertex subset per shape and epoch, the paper's
         PointNet training).
-    seed : int
-        Seed of shuffling and point subsets.
+    seed : int or None
+        Seed of shuffling and point subsets (the configs pass the run's ``seed``); None (an
+        unseeded run) uses 0, so the data order stays reproducible and equal on every rank.
     prepare : callable, optional
         ``prepare(path)`` creates the file when it is missing, or resumes it when its spectra
         are incomplete (e.g. a partial of the synthetic generator); without it a missing file
         raises with ``prepare_hint``.
     prepare_hint : str, optional
         The command that creates the file, quoted in the error.
+    boundary : {"neumann", "dirichlet"}
+        Boundary condition the training expects of the stored spectra; :meth:`setup` refuses
+        a file whose ``evals`` attribute ``boundary`` differs (files without the attribute
+        hold Neumann spectra).
     """
 
     def __init__(
@@ -77,13 +83,15 @@ class SpectralDataModule(pl.LightningDataModule):
         num_workers: int = 0,
         n_points: int | None = None,
         resample_points: bool = False,
-        seed: int = 0,
+        seed: int | None = 0,
         prepare: Callable[[Path], object] | None = None,
         pin_memory: bool = False,
         prepare_hint: str | None = None,
         points_from: str = "stored",
+        boundary: str = "neumann",
     ):
         super().__init__()
+        self.boundary = check_boundary(boundary, "SpectralDataModule")
         if points_from not in ("stored", "vertices"):
             raise ValueError(f"points_from must be 'stored' or 'vertices', got {points_from!r}")
         if mode not in MODES:
@@ -97,7 +105,7 @@ class SpectralDataModule(pl.LightningDataModule):
         self.num_workers = int(num_workers)
         self._n_points_arg = n_points
         self.resample_points = bool(resample_points)
-        self.seed = int(seed)
+        self.seed = 0 if seed is None else int(seed)
         self.prepare = prepare
         self.points_from = points_from
         self.pin_memory = bool(pin_memory)
@@ -146,6 +154,15 @@ class SpectralDataModule(pl.LightningDataModule):
                 raise ValueError(
                     f"{self.path}: shapes do not share connectivity (ragged "
                     "storage); mesh mode needs one faces array, use mode='points'"
+                )
+            stored = str(ds.evals_attrs.get("boundary", "neumann"))
+            if stored != self.boundary:
+                raise ValueError(
+                    f"{self.path}: field 'evals' holds {stored} spectra (attribute "
+                    f"'boundary'), but the config asks for data.boundary={self.boundary!r}; set "
+                    f"data.boundary={stored} or recompute them with `python data_prep/"
+                    f"compute_spectra.py {self.path} --boundary {self.boundary} "
+                    "--overwrite-evals`."
                 )
             self._evals64 = ds.evals_for(self._k)
             self._dim = ds.dim

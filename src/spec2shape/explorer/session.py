@@ -38,6 +38,7 @@ import torch
 from scipy.spatial import cKDTree
 
 from spec2shape.apps.editing import Band, BandCheck, band_pass, check_edit, edit_spectrum, low_pass
+from spec2shape.data.batch import batch_shapes
 from spec2shape.geometry.io import load_mesh, load_points, save_mesh
 
 log = logging.getLogger(__name__)
@@ -216,6 +217,8 @@ class ExplorerSession:
         How the dataset's spectra were computed (used for loaded meshes).
     train_range : (2,) float, optional
         (min, max) of the training λ1, for the out-of-range warning of loaded files.
+    source : str
+        The dataset's ``generator`` attribute (the page adds notes for some datasets).
     """
 
     def __init__(
@@ -228,6 +231,7 @@ class ExplorerSession:
         fem_order: int = 3,
         normalize: str = "none",
         train_range: tuple[float, float] | None = None,
+        source: str = "",
     ):
         self.model = model
         self.k = int(model.hparams.k)
@@ -241,6 +245,7 @@ class ExplorerSession:
         self.fem_order = fem_order
         self.normalize = normalize
         self.train_range = train_range
+        self.source = source
         self.current = next(iter(self.shapes.values()))
         self.edit = Edit(self.k)
 
@@ -265,21 +270,21 @@ class ExplorerSession:
         rows = dm.split_indices(split)[:max_shapes]
         loaders = {"train": dm.train_dataloader, "val": dm.val_dataloader}
         dataset = loaders.get(split, dm.test_dataloader)().dataset
-        key = "vertices" if run.mode == "mesh" else "points"
         shapes = []
         for i in range(len(rows)):
             item = dataset[i]
+            x, kind = batch_shapes(item)
             shapes.append(
                 Shape(
                     f"{split} {int(item['index'])}",
-                    item[key].double().numpy(),
-                    dm.faces if run.mode == "mesh" else None,
+                    x.double().numpy(),
+                    dm.faces if kind == "mesh" else None,
                     item["evals"].double().numpy(),
-                    in_template=run.mode == "mesh",
+                    in_template=kind == "mesh",
                 )
             )
         with open_dataset(dm.path) as ds:
-            attrs = ds.evals_attrs
+            attrs, generator = ds.evals_attrs, str(ds.attrs.get("generator", ""))
         first = dm.train_evals()[:, 0]
         return cls(
             run.model,
@@ -288,6 +293,7 @@ class ExplorerSession:
             fem_order=int(attrs.get("order", 3)),
             normalize=str(attrs.get("normalize", "none")),
             train_range=(float(first.min()), float(first.max())),
+            source=generator,
             **kwargs,
         )
 
