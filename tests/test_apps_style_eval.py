@@ -251,3 +251,29 @@ def test_stopping_rule_stops_a_convex_objective_at_the_right_step():
         model, lam[0], z0[0][None], w=w, lr=lr, steps=15, tol=tol, window=window
     )
     assert capped.steps == 15 and capped.stop == "max_steps"
+
+
+def test_smal_ground_truth_reposes_the_style_animal(tmp_path):
+    from helpers.smal import toy_model_arrays, write_families, write_model
+    from spec2shape.sources import smal
+
+    write_model(tmp_path / "smal_CVPR2017.pkl", toy_model_arrays()[0])
+    write_families(tmp_path / "smal_CVPR2017_data.pkl")
+    path = smal.prepare_smal(
+        tmp_path / "smal_CVPR2017.pkl",
+        tmp_path / "smal_CVPR2017_data.pkl",
+        tmp_path / "smal.h5",
+        n_shapes=6,
+        K=K,
+        seed=1,
+        progress=False,
+    )
+    data = RunData.open(path, K)
+    fm = factor_model(data)
+    assert fm.family == "smal"
+    for row in range(6):  # every stored animal is its own factors, re-posed
+        np.testing.assert_allclose(fm.shape(row, row), data.vertices[row], atol=1e-5)
+    truth = fm.shape(0, 1)  # animal 0's shape in animal 1's pose: neither donor
+    assert np.abs(truth - data.vertices[0]).max() > 1e-3
+    assert np.abs(truth - data.vertices[1]).max() > 1e-3
+    assert fm.pose_magnitude([0])[0] > 0
