@@ -25,7 +25,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "ict"))
 from run_table import scalars  # noqa: E402
 
-from spec2shape.evaluation.report import read_results_csv  # noqa: E402
+from spec2shape.evaluation.tables import read_results_csv  # noqa: E402
 
 CM2_TO_E5M2 = 1e-4 / 1e-5  # cm² → ×1e-5 m²
 
