@@ -18,7 +18,7 @@ import numpy as np
 from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.schema import length_unit_metres
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum, select_ridge
-from spec2shape.evaluation.report import resolution_columns
+from spec2shape.evaluation.tables import resolution_columns
 
 
 def _err(pred: np.ndarray, target: np.ndarray) -> float:
