@@ -1,6 +1,6 @@
 """The training-free baselines of docs/results/ict_coma/README.md for k = 15 / 30 / 60.
 
-    python docs/results/ict_coma/baselines.py /work/data/ict_coma.h5
+    python docs/results/ict_coma/baselines.py data/ict_coma.h5
 
 NN by spectrum, ridge regression λ → X (fit on train, weight chosen on val) and the training
 mean shape, on the test split at full resolution and on every resolution variant (input:

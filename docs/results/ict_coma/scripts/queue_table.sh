@@ -4,6 +4,7 @@
 # authors' no ρ, each seeds 1-3.
 # Skips runs that already finished (resumable by re-running this script).
 R=$(dirname "$0")/run_one.sh
+RUNS=$(cd "$(dirname "$0")/../../../.." && pwd)/outputs/i20/runs
 COMMON=(experiment=ict_coma_mesh 'callbacks=[default,evaluation]' '~callbacks.spectrum_estimation_curves' logger=many_loggers trainer.max_epochs=100)
 for p in def auth; do
   extra=(); [ $p = auth ] && extra=(model=mesh_mlp_authors)
@@ -11,8 +12,8 @@ for p in def auth; do
     for s in 1 2 3; do
       u=true; [ $rho = norho ] && u=false
       name=c_${p}_${rho}_s$s
-      [ -f /work/wt-20/outputs/i20/runs/$name/evaluation/shape_from_spectrum.csv ] && continue
-      rm -rf /work/wt-20/outputs/i20/runs/$name
+      [ -f $RUNS/$name/evaluation/shape_from_spectrum.csv ] && continue
+      rm -rf $RUNS/$name
       $R 10 $name "${COMMON[@]}" "${extra[@]}" model.use_rho=$u seed=$s data.seed=$s
     done
   done
