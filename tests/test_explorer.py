@@ -7,6 +7,7 @@ leaves it. The browser test drives ``src/explore.py`` in Debian's Chromium throu
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 import re
@@ -243,6 +244,51 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+class _Server:
+    """A running ``src/explore.py`` (see :func:`_explorer_server`)."""
+
+    url: str
+    log_path: Path
+    exit_code: int | None = None
+
+
+@contextlib.contextmanager
+def _explorer_server(args: list[str], tmp_path: Path):
+    """Start ``python src/explore.py <args>`` on a free port, wait for its URL, and on exit stop
+    it with SIGTERM (the exit code is recorded on the yielded object)."""
+    port, log_path = _free_port(), tmp_path / "explore.log"
+    command = [
+        sys.executable,
+        "src/explore.py",
+        f"explore.port={port}",
+        f"hydra.run.dir={tmp_path / 'hydra'}",
+        "explore.environment_map=false",
+        *args,
+    ]  # fmt: skip  (no environment map: lighter for software WebGL)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out = _Server()
+    out.log_path = log_path
+    with open(log_path, "w") as log_file:
+        server = subprocess.Popen(
+            command, cwd=ROOT, stdout=log_file, stderr=subprocess.STDOUT, env=env
+        )
+    try:
+        url, deadline = None, time.monotonic() + 300
+        while url is None and time.monotonic() < deadline and server.poll() is None:
+            time.sleep(0.5)
+            url = re.search(r" at (http://127\.0\.0\.1:\d+)", log_path.read_text())
+        assert url, f"the explorer did not start (exit {server.poll()}):\n{log_path.read_text()}"
+        out.url = url.group(1)
+        yield out
+    finally:
+        server.send_signal(signal.SIGTERM)
+        try:
+            out.exit_code = server.wait(timeout=180)  # teardown is slow on a loaded machine
+        except subprocess.TimeoutExpired:
+            server.kill()
+            raise
+
+
 # The control panel's box: the ancestor of a slider label that also holds the status badge.
 _PANEL_BOX = """() => {
   let e = [...document.querySelectorAll('label')].find(l => l.textContent.includes('low-pass'));
@@ -279,30 +325,9 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
         pytest.skip(
             "Debian's chromium is not installed (apt-get install -y chromium; .ci/run does)"
         )
-    port, saved = _free_port(), tmp_path / "saved"
-    ckpt = run_dir / "checkpoints" / "last.ckpt"
-    log_path = tmp_path / "explore.log"
-    command = [
-        sys.executable,
-        "src/explore.py",
-        f"ckpt_path={ckpt}",
-        f"explore.port={port}",
-        f"explore.out={saved}",
-        f"hydra.run.dir={tmp_path / 'hydra'}",
-        "explore.environment_map=false",  # lighter for software WebGL
-    ]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    with open(log_path, "w") as log_file:
-        server = subprocess.Popen(
-            command, cwd=ROOT, stdout=log_file, stderr=subprocess.STDOUT, env=env
-        )
-    try:
-        url, deadline = None, time.monotonic() + 300
-        while url is None and time.monotonic() < deadline and server.poll() is None:
-            time.sleep(0.5)
-            url = re.search(r" at (http://127\.0\.0\.1:\d+)", log_path.read_text())
-        assert url, f"the explorer did not start (exit {server.poll()}):\n{log_path.read_text()}"
-        with headless_page(url.group(1), 1200, 800) as page:
+    saved, ckpt = tmp_path / "saved", run_dir / "checkpoints" / "last.ckpt"
+    with _explorer_server([f"ckpt_path={ckpt}", f"explore.out={saved}"], tmp_path) as server:
+        with headless_page(server.url, 1200, 800) as page:
             before = _settled(page)
             Image.fromarray(before.astype(np.uint8)).save(tmp_path / "before.png")
             n = status_update(page)
@@ -325,14 +350,8 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
         with torch.no_grad():
             want = run.model.shape_from_spectrum(torch.tensor(mu[None]).float())[0].numpy()
         np.testing.assert_allclose(load_mesh(ply)[0], want, rtol=1e-5, atol=1e-6)
-    finally:
-        server.send_signal(signal.SIGTERM)
-        try:
-            code = server.wait(timeout=180)  # interpreter teardown is slow on a loaded machine
-        except subprocess.TimeoutExpired:
-            server.kill()
-            raise
-    assert code == 0 and "explorer stopped" in log_path.read_text(), log_path.read_text()
+    log = server.log_path.read_text()
+    assert server.exit_code == 0 and "explorer stopped" in log, log
 
 
 def test_style_transfer_action_adds_the_eq8_result(session):
@@ -443,24 +462,9 @@ def test_shipped_face_model_page_without_a_checkpoint(tmp_path):
     in view, an eigenvalue-index x axis and the colour scale fitted to the first decode."""
     if find_chromium() is None:
         pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)")
-    port, log_path = _free_port(), tmp_path / "explore.log"
-    command = [
-        sys.executable, "src/explore.py", f"explore.port={port}",
-        f"hydra.run.dir={tmp_path / 'hydra'}", "explore.environment_map=false",
-    ]  # fmt: skip
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    with open(log_path, "w") as log_file:
-        server = subprocess.Popen(
-            command, cwd=ROOT, stdout=log_file, stderr=subprocess.STDOUT, env=env
-        )
-    try:
-        url, deadline = None, time.monotonic() + 300
-        while url is None and time.monotonic() < deadline and server.poll() is None:
-            time.sleep(0.5)
-            url = re.search(r" at (http://127\.0\.0\.1:\d+)", log_path.read_text())
-        assert url, f"the explorer did not start (exit {server.poll()}):\n{log_path.read_text()}"
-        assert "the shipped model 'ict_face'" in log_path.read_text()
-        with headless_page(url.group(1), 1400, 900, init_script=_RECORD_CANVAS_TEXT) as page:
+    with _explorer_server([], tmp_path) as server:
+        assert "the shipped model 'ict_face'" in server.log_path.read_text()
+        with headless_page(server.url, 1400, 900, init_script=_RECORD_CANVAS_TEXT) as page:
             page.wait_for_selector(".uplot canvas")
             page.wait_for_function("() => window.__canvasText.length > 0")
             drawn = page.evaluate("() => window.__canvasText")
@@ -483,10 +487,3 @@ def test_shipped_face_model_page_without_a_checkpoint(tmp_path):
                 page.inner_text("body"),
             )
             assert status and status.group(1) == status.group(2), status
-    finally:
-        server.send_signal(signal.SIGTERM)
-        try:
-            server.wait(timeout=180)
-        except subprocess.TimeoutExpired:
-            server.kill()
-            raise
