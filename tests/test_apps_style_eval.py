@@ -207,6 +207,9 @@ class _Quadratic(torch.nn.Module):
     def latent_to_spectrum(self, v):
         return v
 
+    def spectrum_to_latent(self, lam):  # π = identity: the style's code is λ itself
+        return lam
+
     def decode(self, v):
         return v.reshape(len(v), 1, 2)
 
@@ -251,6 +254,29 @@ def test_stopping_rule_stops_a_convex_objective_at_the_right_step():
         model, lam[0], z0[0][None], w=w, lr=lr, steps=15, tol=tol, window=window
     )
     assert capped.steps == 15 and capped.stop == "max_steps"
+
+
+def test_init_spectrum_starts_at_pi_of_the_style_and_reaches_the_same_minimum():
+    model, w = _Quadratic(), 1.0
+    lam = np.array([[3.0, 1.0]], dtype=np.float32)
+    z0 = np.array([[0.0, 2.0]], dtype=np.float32)
+    # No step: init=pose returns E(X_pose) = z0, init=spectrum returns π(λ) = λ.
+    for init, start in [("pose", z0[0]), ("spectrum", lam[0])]:
+        out = style_transfer(model, lam[0], z0, w=w, steps=0, init=init)
+        np.testing.assert_allclose(out.latent, start)
+        np.testing.assert_allclose(out.vertices, start[None])
+        # start objective ‖λ − v‖² + w‖v − z0‖²: ‖λ − z0‖² = 9 + 1 at either end (w = 1)
+        np.testing.assert_allclose(out.objective[0], 10.0)
+    # Convex: both starts reach the analytic minimum (λ + w z0) / (1 + w) = (1.5, 1.5).
+    for init in ("pose", "spectrum"):
+        out = style_transfer(model, lam[0], z0, w=w, lr=0.01, steps=2000, tol=None, init=init)
+        np.testing.assert_allclose(out.latent, [1.5, 1.5], atol=1e-3)
+    # w = 3: the pose start is closer to the minimum (0.75, 1.75); a step of the spectrum
+    # start moves away from λ, towards z0.
+    one = style_transfer(model, lam[0], z0, w=3.0, lr=0.1, steps=1, init="spectrum")
+    assert np.all(np.abs(one.latent - z0[0]) < np.abs(lam[0] - z0[0]))
+    with pytest.raises(InputError, match="init must be one of"):
+        style_transfer(model, lam[0], z0, init="style")
 
 
 def test_smal_ground_truth_reposes_the_style_animal(tmp_path):

@@ -18,6 +18,7 @@ tol: 1.0e-3
 window: 20
 weighting: std        # std (residual / training std per eigenvalue) | none (Eq. 8 as written)
 optimizer: adam       # adam | lbfgs
+init: pose            # start the descent at E(X_pose) (pose, Eq. 8) | π(λ_style) (spectrum)
 # Evaluation against exact ground truth (datasets with generating factors: synthetic tubes,
 # ICT-FaceKit's linear_model/, SMAL's smal_model/): > 0 = this many (pose, style, truth) triples.
 evaluate_pairs: 0

@@ -5,10 +5,11 @@ spectrum) and a *pose* shape in the model's representation, find the latent code
 
     v* = argmin_v  ‖W (Spec(X_style) − ρ(v))‖²  +  w ‖v − E(X_pose)‖²,
 
-starting from ``v = E(X_pose)``, and decode ``D(v*)``. Gradients flow through ρ only (its
-weights frozen, batch norm in eval mode); the first term pulls the intrinsic geometry
-towards the style's spectrum, the second keeps the code near the pose shape's, so the
-extrinsic pose survives. ``w → ∞`` returns ``E(X_pose)``; ``w = 0`` is pure spectrum
+starting from ``v = E(X_pose)`` (``init="pose"``, the paper's choice) or from
+``v = π(Spec(X_style))`` (``init="spectrum"``), and decode ``D(v*)``. Gradients flow
+through ρ only (its weights frozen, batch norm in eval mode); the first term pulls the
+intrinsic geometry towards the style's spectrum, the second keeps the code near the pose
+shape's, so the extrinsic pose survives. ``w → ∞`` returns ``E(X_pose)``; ``w = 0`` is pure spectrum
 matching in the latent space.
 
 Choice: ``W``. Eq. 8 compares eigenvalues in the data's units (``weighting="none"``,
@@ -21,6 +22,13 @@ The reported numbers are the paper's (its figures print the distance from the st
 spectrum to the pose shape's and to the result's): with ``d(a, b) = Σ_i |a_i − b_i| / b_i``
 (the Fig. 11 measure), ``d(Spec(X_pose), λ_style)``, ``d(ρ(v*), λ_style)`` and
 ``d(FEM(D(v*)), λ_style)``, the last recomputed on the decoded mesh.
+
+Choice: the starting point. The objective is not convex (ρ is an MLP) and ρ is not injective
+on every dataset: on faces, descending from ``E(X_pose)`` reaches a code whose ρ matches the
+style spectrum but whose face is another identity (docs/applications.md § 2). ``init="spectrum"``
+starts from the shape-from-spectrum code ``π(λ_style)`` instead, so the descent begins at the
+style's identity and the proximity term pulls it towards the pose; the objective is the same
+(with ``steps=0`` it returns ``D(π(λ_style))``; ``init="pose"`` then returns ``D(E(X_pose))``).
 
 Stopping rule (:func:`stop_reason`). Adam runs until the objective f of a pair stops
 decreasing: after step t ≥ ``window`` it stops when the relative decrease over the last
@@ -50,6 +58,7 @@ __all__ = ["StyleTransferResult", "stop_reason", "style_transfer"]
 
 WEIGHTINGS = ("std", "none")
 OPTIMIZERS = ("adam", "lbfgs")
+INITS = ("pose", "spectrum")
 
 
 @dataclass
@@ -119,6 +128,7 @@ def style_transfer(
     optimizer: str = "adam",
     tol: float | None = None,
     window: int = 20,
+    init: str = "pose",
 ) -> StyleTransferResult:
     """Solve Eq. 8 for one (style spectrum, pose shape) pair.
 
@@ -143,6 +153,9 @@ def style_transfer(
         L-BFGS uses it as its ``tolerance_change`` relative to the starting objective.
     window : int
         Steps over which the decrease is measured.
+    init : {"pose", "spectrum"}
+        Starting code: ``E(X_pose)`` or ``π(style_evals)`` (module docstring). The proximity
+        term always pulls towards ``E(X_pose)``.
 
     Returns
     -------
@@ -157,6 +170,8 @@ def style_transfer(
         raise InputError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}.")
     if optimizer not in OPTIMIZERS:
         raise InputError(f"optimizer must be one of {OPTIMIZERS}, got {optimizer!r}.")
+    if init not in INITS:
+        raise InputError(f"init must be one of {INITS}, got {init!r}.")
     if not (np.isfinite(w) and w >= 0) or steps < 0 or not lr > 0 or window < 1:
         raise InputError(
             f"need w >= 0, steps >= 0, lr > 0, window >= 1; got w={w}, steps={steps}, lr={lr}, "
@@ -184,7 +199,8 @@ def style_transfer(
         with torch.no_grad():
             z0 = model.encode(poses)
             pose_rho = model.latent_to_spectrum(z0)
-        v = z0.clone().requires_grad_(True)
+            v0 = z0 if init == "pose" else model.spectrum_to_latent(lam)
+        v = v0.clone().requires_grad_(True)
 
         def objective() -> torch.Tensor:
             # Per pair: rows are independent (batch norm in eval mode) and Adam's update is

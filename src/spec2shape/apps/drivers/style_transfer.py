@@ -23,7 +23,7 @@ from .common import Context, distance, input_panel, mse, set_if
 
 log = logging.getLogger(__name__)
 
-OPTIONS = ("w", "steps", "lr", "weighting", "optimizer", "tol", "window")
+OPTIONS = ("w", "steps", "lr", "weighting", "optimizer", "tol", "window", "init")
 
 
 def run_style_transfer(ctx: Context, cfg: DictConfig) -> dict:
