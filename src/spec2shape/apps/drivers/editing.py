@@ -76,6 +76,8 @@ def run_editing(ctx: Context, cfg: DictConfig) -> dict:
         ],
         value_label="displacement from D(π(λ))",
         title=title,
+        panel_size=3.6,
+        up=ctx.up,
     )
     plot_spectra(
         ctx.out.path("spectra.png"),

@@ -43,6 +43,7 @@ def run_exploration(ctx: Context, cfg: DictConfig) -> dict:
             ncols=n,
             title=f"bilinear interpolation in {space} space",
             panel_size=1.8,
+            up=ctx.up,
         )
     path = exploration.explore_path(ctx.model, lam[0], lam[1], int(cfg.path_steps), "latent")
     for t, shape in enumerate(path):
@@ -52,9 +53,10 @@ def run_exploration(ctx: Context, cfg: DictConfig) -> dict:
         [Panel(f"t={t / (len(path) - 1):.2f}", x, ctx.faces) for t, x in enumerate(path)],
         title="linear path in latent space",
         panel_size=1.8,
+        up=ctx.up,
     )
     inputs = [p for s in spectra if (p := input_panel(s.name, s))]
     if inputs:
-        render_panels(ctx.out.path("inputs.png"), inputs, title="grid corners (inputs)")
+        render_panels(ctx.out.path("inputs.png"), inputs, title="grid corners (inputs)", up=ctx.up)
     plot_spectra(ctx.out.path("spectra.png"), {s.name: s.evals for s in spectra})
     return numbers

@@ -66,7 +66,7 @@ def run_shape_from_spectrum(ctx: Context, cfg: DictConfig) -> dict:
             Panel("D(π(λ))", res["vertices"], ctx.faces),
             Panel("NN baseline", nn_shape, ctx.data.faces),
         ]
-    render_panels(ctx.out.path("panel.png"), panels)
+    render_panels(ctx.out.path("panel.png"), panels, up=ctx.up)
     plot_spectra(
         ctx.out.path("spectra.png"),
         {

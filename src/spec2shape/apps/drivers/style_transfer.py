@@ -190,7 +190,9 @@ def format_summary(summary: dict, family: str, splits) -> str:
 
 
 def _evaluation_panel(ctx: Context, ev: dict, rows: int = 3) -> None:
-    """Pose, style, truth, result and D(π(λ_s)) for the triples of largest pose signal."""
+    """Pose, style, truth, result and D(π(λ_s)) for the triples of largest pose signal; the
+    colour scale ends at the 99th percentile of the distances shown (a few chin vertices
+    would otherwise make every face look alike)."""
     per = ev["per_triple"]
     pick = np.argsort(-per["signal/pose"])[:rows]
     panels = []
@@ -216,7 +218,16 @@ def _evaluation_panel(ctx: Context, ev: dict, rows: int = 3) -> None:
                 distance(sfs, truth, "mesh"),
             ),
         ]
-    render_panels(ctx.out.path("evaluation_panel.png"), panels, ncols=5, panel_size=3.2, up=ctx.up)
+    shown = np.concatenate([p.values for p in panels if p.values is not None])
+    render_panels(
+        ctx.out.path("evaluation_panel.png"),
+        panels,
+        ncols=5,
+        panel_size=3.6,
+        up=ctx.up,
+        vmax=float(np.percentile(shown, 99)),
+        value_label="distance to ground truth (clipped at the 99th percentile)",
+    )
 
 
 def _w_curve(ctx: Context, triples, ws, options: dict, fem: bool, summary: dict) -> dict:
