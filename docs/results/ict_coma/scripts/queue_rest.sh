@@ -1,8 +1,8 @@
 #!/bin/bash
 # The rest of the 100-epoch COMA-like table, shared by WORKERS parallel workers (default 2,
 # one per core): the authors' parametrisation (ρ seeds 2-3, no ρ seeds 1-3), detach_latent
-# (ρ trained, not shaping the encoder), k = 15 and k = 60 (default parametrisation, ρ), then
-# PointNet (experiment=ict_coma_pointnet), each seeds 1-3. A run is claimed by creating
+# (ρ trained, not shaping the encoder), k = 15 and k = 60 (default parametrisation, ρ),
+# PointNet (experiment=ict_coma_pointnet), then α = 1e-4 (the balance ablation), each seeds 1-3. A run is claimed by creating
 # outputs/i20/claims/NAME, so workers never take the same run; finished runs (with
 # evaluation/shape_from_spectrum.csv) are skipped, so re-running resumes the queue
 # (delete outputs/i20/claims first after an interruption).
@@ -16,6 +16,8 @@ for s in 1 2 3; do queue+=("c_auth_norho_s$s|model=mesh_mlp_authors model.use_rh
 for s in 1 2 3; do queue+=("c_def_detach_s$s|model.use_rho=true model.detach_latent=true"); done
 for k in 15 60; do for s in 1 2 3; do queue+=("c_def_k${k}_s$s|model.use_rho=true model.k=$k"); done; done
 for s in 1 2 3; do queue+=("pn_def_rho_s$s|POINTNET"); done
+# the balance ablation: the paper's α = 1e-4 instead of COMA's balance (1.6e-5), with ρ
+for s in 1 2 3; do queue+=("c_def_a1e-4_s$s|model.use_rho=true model.alpha=1e-4"); done
 worker() {
   for item in "${queue[@]}"; do
     name=${item%%|*}; args=${item#*|}
