@@ -148,8 +148,8 @@ def render_panels(
     if values:
         mappable = plt.cm.ScalarMappable(cmap=colormap, norm=plt.Normalize(0, vmax))
         fig.colorbar(mappable, ax=axes.ravel().tolist(), shrink=0.6, label=value_label)
-    if title:  # wrapped to the figure's width (about 16 characters per inch at 9 pt)
-        fig.suptitle(textwrap.fill(title, int(16 * panel_size * ncols)), fontsize=9)
+    if title:  # wrapped to the figure's width (about 11 characters per inch at 9 pt)
+        fig.suptitle(textwrap.fill(title, int(11 * panel_size * ncols)), fontsize=9)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
