@@ -19,6 +19,8 @@ window: 20
 weighting: std        # std (residual / training std per eigenvalue) | none (Eq. 8 as written)
 optimizer: adam       # adam | lbfgs
 init: pose            # start the descent at E(X_pose) (pose, Eq. 8) | π(λ_style) (spectrum)
+# On ICT faces init=spectrum with w=0.1 was best on validation triples (4 models); it beats
+# D(π(λ_style)) only for identities out of the training spread (docs/applications.md § 2).
 # Evaluation against exact ground truth (datasets with generating factors: synthetic tubes,
 # ICT-FaceKit's linear_model/, SMAL's smal_model/): > 0 = this many (pose, style, truth) triples.
 evaluate_pairs: 0
