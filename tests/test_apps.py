@@ -237,6 +237,7 @@ def test_bad_inputs_name_the_input_and_the_fix(run, tmp_path):
                 "lr": 0.01,
                 "weighting": "std",
                 "optimizer": "adam",
+                "init": "spectrum",
                 "evaluate_pairs": 0,
                 "seed": 0,
             },
@@ -297,3 +298,5 @@ def test_apply_writes_meshes_figures_and_numbers(run, tmp_path, app, options):
     assert numbers["app"] == app
     if app == "exploration":
         assert numbers["corner_max_deviation_latent"] < 1e-5
+    if app == "style_transfer":  # the driver forwards app.init to Eq. 8
+        assert numbers["options"]["init"] == "spectrum"
