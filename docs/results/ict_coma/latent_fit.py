@@ -1,10 +1,11 @@
 """How well π predicts the latent code, per run: the part of D(π(λ))'s error that is π's.
 
-    python docs/results/ict_coma/latent_fit.py <data.h5> <run dir> [<run dir> ...]
+    python docs/results/ict_coma/latent_fit.py <run dir> [<run dir> ...]
 
-For each run (its ``checkpoints/last.ckpt``, the weights the tables test) and each of the
-train and test splits: the latent codes z = E(X) of the split's shapes and π's predictions
-ẑ = π(λ1..λk) from their stored spectra, and
+For each run (its ``checkpoints/last.ckpt``, the weights the tables test; its own dataset, as
+``SPEC2SHAPE_DATA_DIR`` resolves it) and each of the train and test splits: the latent codes
+z = E(X) of the split's shapes and π's predictions ẑ = π(λ1..λk) from their stored spectra,
+and
 
     unexplained = mean_i ‖ẑ_i − z_i‖² / mean_i ‖z_i − z̄_train‖²
 
@@ -17,64 +18,51 @@ in the model's own latent units, so only the ratio is compared across runs.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
-import h5py
-import numpy as np
 import torch
 
+from spec2shape.data.schema import length_unit_metres
 from spec2shape.runs.checkpoints import load_trained
-
-CM2_TO_E5M2 = 1e-4 / 1e-5  # cm² → ×1e-5 m²
-
-
-def _split_rows(f: h5py.File, name: str) -> np.ndarray:
-    names = json.loads(f["split"].attrs["names"])
-    return np.flatnonzero(f["split"][:] == names.index(name))
 
 
 def _shape_error(pred: torch.Tensor, target: torch.Tensor) -> float:
-    return float(((pred - target) ** 2).sum(-1).mean()) * CM2_TO_E5M2
+    return float(((pred - target) ** 2).sum(-1).mean())
 
 
 @torch.no_grad()
-def latent_fit(data: Path, run: Path) -> dict[str, dict[str, float]]:
+def latent_fit(run: Path) -> dict[str, dict[str, float]]:
     trained = load_trained(run / "checkpoints" / "last.ckpt")
     model = trained.model.eval()
-    k = trained.k
-    out = {}
-    with h5py.File(data, "r") as f:
-        z_mean = None
-        for split in ("train", "test"):
-            rows = _split_rows(f, split)
-            x = torch.as_tensor(f["vertices"][rows], dtype=torch.float32)
-            lam = torch.as_tensor(f["evals"][rows, :k], dtype=torch.float32)
-            z = model.encode(x)
-            z_hat = model.spectrum_to_latent(lam)
-            if z_mean is None:
-                z_mean = z.mean(0, keepdim=True)
-            spread = float(((z - z_mean) ** 2).sum(-1).mean())
-            out[split] = {
-                "unexplained": float(((z_hat - z) ** 2).sum(-1).mean()) / spread,
-                "D(E(X))": _shape_error(model.decode(z), x),
-                "D(π(λ))": _shape_error(model.decode(z_hat), x),
-                "D(z̄)": _shape_error(model.decode(z_mean.expand_as(z)), x),
-            }
+    dm = trained.datamodule("fit")
+    scale = length_unit_metres(dm.length_unit) ** 2 / 1e-5  # data unit² → ×1e-5 m²
+    out, z_mean = {}, None
+    for split in ("train", "test"):
+        x = torch.as_tensor(dm.split_shapes(split))
+        z = model.encode(x)
+        z_hat = model.spectrum_to_latent(torch.as_tensor(dm.split_evals(split)))
+        if z_mean is None:
+            z_mean = z.mean(0, keepdim=True)
+        spread = float(((z - z_mean) ** 2).sum(-1).mean())
+        out[split] = {
+            "unexplained": float(((z_hat - z) ** 2).sum(-1).mean()) / spread,
+            "D(E(X))": scale * _shape_error(model.decode(z), x),
+            "D(π(λ))": scale * _shape_error(model.decode(z_hat), x),
+            "D(z̄)": scale * _shape_error(model.decode(z_mean.expand_as(z)), x),
+        }
     return out
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) < 2:
+    if not argv:
         print(__doc__)
         return 2
-    data = Path(argv[0])
     cols = ("unexplained", "D(E(X))", "D(π(λ))", "D(z̄)")
     print("| run | " + " | ".join(f"{s} {c}" for s in ("train", "test") for c in cols) + " |")
     print("|---|" + "---:|" * (2 * len(cols)))
-    for run in map(Path, argv[1:]):
-        rec = latent_fit(data, run)
+    for run in map(Path, argv):
+        rec = latent_fit(run)
         cells = [f"{rec[s][c]:.3g}" for s in ("train", "test") for c in cols]
         print(f"| {run.name} | " + " | ".join(cells) + " |")
     return 0
