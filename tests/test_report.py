@@ -122,6 +122,37 @@ def test_seeds_are_aggregated_mean_and_sample_std(runs, tmp_path):
         table1([load_run(p) for p in seeds] + [other], k=30)
 
 
+def test_runs_that_differ_in_alpha_are_not_averaged_as_seeds(tmp_path):
+    from spec2shape.evaluation.report import name_differing_alphas
+
+    def run(name, alpha, base, seed):
+        path = _run(tmp_path, name, 30, True, base, seed=seed)
+        with open(path / ".hydra" / "config.yaml", "a") as fh:
+            fh.write(f"model:\n  alpha: {alpha}\n")
+        return load_run(path)
+
+    loaded = [
+        run("a", "1.6e-05", 1e-5, 1),
+        run("b", "1.6e-05", 3e-5, 2),
+        run("c", "1.0e-4", 9e-5, 1),
+    ]
+    assert [r.alpha for r in loaded] == [1.6e-5, 1.6e-5, 1e-4]
+    with pytest.raises(ValueError, match="differ in configuration"):  # unlabelled: refused
+        table1(loaded, k=30)
+    name_differing_alphas(loaded)  # the most frequent α (1.6e-5) is the reference
+    _, rows = table1(loaded, k=30)
+    assert rows["Ours (n=2)"]["full"][0] == pytest.approx(2e-5)
+    assert rows["Ours, α = 0.0001 (n=1)"]["full"][0] == pytest.approx(9e-5)
+
+
+def test_equal_values_have_zero_std():
+    from spec2shape.evaluation.report import aggregate
+
+    # np.std(ddof=1) of three 0.1s is 1.7e-17, not 0 (the mean is not exactly 0.1)
+    assert aggregate([0.1, 0.1, 0.1]) == (pytest.approx(0.1), 0.0)
+    assert aggregate([1.0, 3.0])[1] == pytest.approx(math.sqrt(2))
+
+
 def test_table2_sorted_by_k_with_paper_rows(runs):
     results = [load_run(p) for p in runs.values()]
     _, rows = table2(results)

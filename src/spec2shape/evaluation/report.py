@@ -10,8 +10,11 @@ raw errors in the data's squared length unit) with ``shape_from_spectrum.json`` 
 ``trainer.max_epochs``) and the TensorBoard events with the encoder gradient norms
 (``train/grad_encoder/*``).
 
-* Runs are grouped by configuration (k, ρ, encoder); a cell is mean ± sample std over the
-  group's seeds (std needs ≥ 2 seeds) — a claim needs ≥ 3.
+* Runs are grouped by configuration (k, ρ, encoder, epochs, the options that differ from
+  the defaults, α); a cell is mean ± sample std over the group's seeds (std needs ≥ 2
+  seeds) — a claim needs ≥ 3. Runs that differ in α are rows of their own, labelled with
+  their α where it is not the report's most frequent one (an α ablation beside the
+  experiment's α), never averaged as seeds.
 * **Table 1** — "Ours" (ρ, k = ``table1_k``), "Ours without ρ", and the baselines over the
   "Ours" seeds: "NN" (nearest-neighbour spectrum), "Ridge λ → X" (fitted on train, weight
   chosen on val) and "Training mean shape" (runs that wrote them); **Table 2** — Ours and
@@ -32,6 +35,7 @@ import json
 import logging
 import math
 import os
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -95,14 +99,15 @@ class RunResult:
     epochs: int | None = None
     encoder: str = ""
     variant: str = ""
+    alpha: float | None = None
     length_unit_m: float | None = None
     curves: dict[tuple[str, str], float] = field(default_factory=dict)
     grad_ratios: dict[str, float] = field(default_factory=dict)
 
     @property
     def config(self) -> tuple:
-        """What seeds of one configuration share: (k, ρ, encoder, epochs, variant)."""
-        return (self.k, self.use_rho, self.encoder, self.epochs, self.variant)
+        """What seeds of one configuration share: (k, ρ, encoder, epochs, variant, α)."""
+        return (self.k, self.use_rho, self.encoder, self.epochs, self.variant, self.alpha)
 
 
 def _hydra_cfg(run_dir: Path) -> dict:
@@ -167,6 +172,7 @@ def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> 
         epochs=int(epochs) if isinstance(epochs, int) else None,
         encoder=encoder,
         variant=_variant(model_cfg),
+        alpha=_float_or_none(model_cfg.get("alpha")),
         length_unit_m=unit_m,
     )
     summary = csv_path.with_name("spectrum_curves_summary.csv")
@@ -203,6 +209,27 @@ def _variant(model_cfg: dict) -> str:
     if model_cfg.get("objective_unit", "m") is None:
         parts.append("objective in data units")
     return ", ".join(parts)
+
+
+def _float_or_none(value) -> float | None:
+    try:
+        return float(value)
+    except (TypeError, ValueError):  # absent, or an unresolved interpolation
+        return None
+
+
+def name_differing_alphas(runs: Sequence[RunResult]) -> None:
+    """Where the runs of one report differ in α, name it in the variant of the runs whose α
+    is not the most frequent one (the reference, e.g. an experiment's α beside an α
+    ablation), so that they form rows of their own instead of being averaged with the
+    reference runs as if they were seeds of one configuration. In place."""
+    counts = Counter(r.alpha for r in runs if r.alpha is not None)
+    if len(counts) < 2:
+        return
+    reference = counts.most_common(1)[0][0]
+    for r in runs:
+        if r.alpha is not None and r.alpha != reference:
+            r.variant = ", ".join(filter(None, (r.variant, f"α = {r.alpha:g}")))
 
 
 def _dataset_unit_m(path) -> float | None:
@@ -259,7 +286,11 @@ def aggregate(values: Sequence[float]) -> tuple[float, float]:
     v = np.asarray([x for x in values if x is not None and math.isfinite(x)], dtype=float)
     if v.size == 0:
         return (math.nan, math.nan)
-    return (float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else math.nan)
+    if v.size < 2:
+        return (float(v.mean()), math.nan)
+    # Equal values (a deterministic baseline repeated per seed) have std 0 exactly, not the
+    # rounding noise of subtracting their mean.
+    return (float(v.mean()), 0.0 if np.all(v == v[0]) else float(v.std(ddof=1)))
 
 
 def _row(runs: Sequence[RunResult], row: str, columns: Sequence[str]) -> dict[str, tuple]:
@@ -398,7 +429,7 @@ def gradient_ratios(runs: Sequence[RunResult]) -> dict[str, dict[str, tuple]]:
         group = [r for r in runs if r.config == config and r.grad_ratios]
         if not group:
             continue
-        k, use_rho, encoder, epochs, variant = config
+        k, use_rho, encoder, epochs, variant, _ = config
         label = f"{encoder or 'model'}, k={k}, ρ={'yes' if use_rho else 'no'}"
         label += f", {variant}" if variant else ""
         label += f", {epochs} epochs (n={len(group)})"
@@ -433,6 +464,7 @@ def write_report(
     """
     dirs = find_runs([str(r) for r in runs])
     results = [load_run(d, length_unit_m) for d in dirs]
+    name_differing_alphas(results)
     units = {r.length_unit_m for r in results}
     if len(units) > 1:
         raise InputError(
