@@ -7,6 +7,7 @@ import pytest
 import trimesh
 from scipy.spatial import cKDTree
 
+from spec2shape.geometry import remesh
 from spec2shape.geometry.checks import check_manifold, connected_components
 from spec2shape.geometry.remesh import (
     apply_barycentric,
@@ -145,3 +146,47 @@ def test_decimate_says_when_target_is_unreachable(caplog):
     # Without the constraint the target is reached.
     v_free, _ = decimate(v, f, 50)
     assert abs(v_free.shape[0] - 50) <= 0.05 * 50
+
+
+def _folding_simplify(monkeypatch, fold):
+    """Patch fast_simplification so that the aggressiveness values with ``fold(agg)`` come back
+    folded: a reversed copy of their first face appended (the defect seen on a decimated ICT
+    face, where it survived every face count near the target)."""
+    real = remesh.fast_simplification.simplify
+    calls = []
+
+    def simplify(v, f, target_count, agg, **kwargs):
+        calls.append((target_count, agg))
+        v_out, f_out = real(v, f, target_count=target_count, agg=agg, **kwargs)
+        if fold(agg):
+            f_out = np.vstack([f_out, f_out[:1, ::-1]])
+        return v_out, f_out
+
+    monkeypatch.setattr(remesh.fast_simplification, "simplify", simplify)
+    return calls
+
+
+def test_decimate_replaces_a_folded_result_by_a_neighbouring_aggressiveness(
+    sphere5, monkeypatch, caplog
+):
+    v, f = sphere5
+    calls = _folding_simplify(monkeypatch, lambda agg: agg == 7.0)
+    with caplog.at_level(logging.INFO, logger="spec2shape.geometry.remesh"):
+        v_lo, f_lo = decimate(v, f, 500)
+    check_manifold(f_lo)  # no duplicate face left
+    assert connected_components(f_lo, v_lo.shape[0])[0] == 1
+    assert abs(v_lo.shape[0] - 500) <= 0.05 * 500
+    # the folded default (7) was replaced by its nearest neighbour, 6.5, at the same face count
+    assert calls[-1] == (calls[-2][0], 6.5)
+    assert "aggressiveness 7 was not manifold" in caplog.text and "used 6.5" in caplog.text
+    assert "WARNING" not in caplog.text
+
+
+def test_decimate_warns_when_every_neighbouring_face_count_folds(sphere5, monkeypatch, caplog):
+    v, f = sphere5
+    _folding_simplify(monkeypatch, lambda agg: True)
+    with caplog.at_level(logging.WARNING, logger="spec2shape.geometry.remesh"):
+        _, f_lo = decimate(v, f, 500)
+    assert "duplicate" in caplog.text
+    with pytest.raises(ValueError, match="duplicate"):
+        check_manifold(f_lo)  # returned as it is: the caller decides

@@ -82,9 +82,12 @@ def decimate(
 
     Notes
     -----
-    The result is checked for being one connected, manifold component; a violation is
-    logged as a warning naming it (decimation of a valid closed mesh keeps both in
-    practice, and the caller decides whether a broken result is acceptable).
+    The result is checked for being one connected, manifold component. Quadric collapses
+    occasionally fold the surface (two faces on the same three vertices) in one collapse
+    order and not in a slightly different one, so a broken result is replaced by the nearest
+    ``aggressiveness`` (±0.5 … ±2) that gives a clean result within ``rel_tol`` (logged).
+    If none does, the broken result is returned with a warning naming the violation (the
+    caller decides whether it is acceptable; the FEM spectrum refuses duplicate faces).
     """
     v, f = validate_mesh(vertices, faces, source=source, dim=(3,))
     n = v.shape[0]
@@ -95,22 +98,40 @@ def decimate(
             f"got {target_vertices}."
         )
     face_target = target * f.shape[0] / n
-    best = None
+    best = None  # (vertices, faces, face count, topology problem or None)
     for _ in range(max_iter):
         count = int(np.clip(round(face_target), 2, f.shape[0] - 1))
-        v_out, f_out = fast_simplification.simplify(
-            v, f, target_count=count, agg=aggressiveness, preserve_border=preserve_border
-        )
-        v_out, f_out = _drop_unreferenced(np.asarray(v_out), np.asarray(f_out, dtype=np.int64))
+        v_out, f_out = _simplify(v, f, count, aggressiveness, preserve_border)
         n_out = v_out.shape[0]
         if best is None or abs(n_out - target) < abs(best[0].shape[0] - target):
-            best = (v_out, f_out)
+            best = (v_out, f_out, count, _topology_problem(v_out, f_out, source))
         if abs(n_out - target) <= rel_tol * target:
             break
         face_target = count * target / max(n_out, 1)
         if int(np.clip(round(face_target), 2, f.shape[0] - 1)) == count:
             break  # the update is stuck: another try would repeat this one
-    v_out, f_out = best
+    if best[3] is not None:
+        # A collapse early in the sequence can fold the surface (leave two faces on the same
+        # three vertices); the fold then survives every later face count (measured on an ICT
+        # face: all counts ±12 around the target folded) but not a slightly different
+        # collapse order. Take the nearest aggressiveness whose result is a clean single
+        # manifold component within rel_tol, if one is.
+        for delta in _NEIGHBOUR_AGGRESSIVENESS:
+            agg = aggressiveness + delta
+            v_out, f_out = _simplify(v, f, best[2], agg, preserve_border)
+            if abs(v_out.shape[0] - target) <= rel_tol * target and (
+                _topology_problem(v_out, f_out, source) is None
+            ):
+                log.info(
+                    "%s: decimation with aggressiveness %g was not manifold (%s); used %g",
+                    source,
+                    aggressiveness,
+                    best[3],
+                    agg,
+                )
+                best = (v_out, f_out, best[2], None)
+                break
+    v_out, f_out, _, problem = best
     n_out = v_out.shape[0]
     if abs(n_out - target) > rel_tol * target:
         log.warning(
@@ -121,8 +142,21 @@ def decimate(
             100 * rel_tol,
             max_iter,
         )
-    _warn_topology(v_out, f_out, source)
+    if problem is not None:
+        log.warning("%s", problem)
     return v_out, f_out
+
+
+# aggressiveness offsets tried, nearest first, when the decimated mesh is not one manifold
+# component (all keep agg > 0)
+_NEIGHBOUR_AGGRESSIVENESS = (-0.5, 0.5, -1.0, 1.0, -1.5, 1.5, -2.0, 2.0)
+
+
+def _simplify(v, f, count: int, aggressiveness: float, preserve_border: bool):
+    v_out, f_out = fast_simplification.simplify(
+        v, f, target_count=count, agg=aggressiveness, preserve_border=preserve_border
+    )
+    return _drop_unreferenced(np.asarray(v_out), np.asarray(f_out, dtype=np.int64))
 
 
 def _drop_unreferenced(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -134,14 +168,16 @@ def _drop_unreferenced(v: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.nda
     return v[used], new_index[f]
 
 
-def _warn_topology(v: np.ndarray, f: np.ndarray, source: str) -> None:
+def _topology_problem(v: np.ndarray, f: np.ndarray, source: str) -> str | None:
+    """Why the decimated mesh is not one manifold component, or None when it is."""
     n_comp, _ = connected_components(f, v.shape[0])
     if n_comp != 1:
-        log.warning("%s: decimated mesh has %d connected components", source, n_comp)
+        return f"{source}: decimated mesh has {n_comp} connected components"
     try:
         check_manifold(f, source=f"{source} (decimated)")
     except ValueError as err:
-        log.warning("%s", err)
+        return str(err)
+    return None
 
 
 def barycentric_coordinates(
