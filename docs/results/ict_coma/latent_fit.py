@@ -14,6 +14,11 @@ perfect π, 1 is no better than always predicting the training mean code. Beside
 errors of the same split (×1e-5 m², the paper's metric): D(E(X)) (the decoder's own error,
 the floor of D(π(λ))), D(π(λ)), and D(z̄_train) (the decoded mean code). Latent norms are
 in the model's own latent units, so only the ratio is compared across runs.
+
+The ablation beside π: a *linear* π, ridge regression λ → z fitted on the training codes
+(weight chosen on the validation codes, the same ``select_ridge`` as the λ → X baseline),
+decoded by the same D: its unexplained fraction ("lin. unexpl.") and D(ridge(λ)). A linear
+π that beats the MLP π locates the gap to ridge λ → X in π's training, not in D.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from pathlib import Path
 import torch
 
 from spec2shape.data.schema import length_unit_metres
+from spec2shape.evaluation.baselines import select_ridge
 from spec2shape.runs.checkpoints import load_trained
 
 
@@ -37,18 +43,27 @@ def latent_fit(run: Path) -> dict[str, dict[str, float]]:
     model = trained.model.eval()
     dm = trained.datamodule("fit")
     scale = length_unit_metres(dm.length_unit) ** 2 / 1e-5  # data unit² → ×1e-5 m²
-    out, z_mean = {}, None
+    codes = {s: model.encode(torch.as_tensor(dm.split_shapes(s))) for s in ("train", "val")}
+    # ridge λ → z on (N, L, 1) "shapes": select_ridge's per-vertex error is then the latent MSE
+    linear_pi = select_ridge(
+        dm.split_evals("train"), codes["train"][..., None].double().numpy(),
+        dm.split_evals("val"), codes["val"][..., None].double().numpy(),
+    )
+    z_mean = codes["train"].mean(0, keepdim=True)
+    out = {}
     for split in ("train", "test"):
         x = torch.as_tensor(dm.split_shapes(split))
+        lam = dm.split_evals(split)
         z = model.encode(x)
-        z_hat = model.spectrum_to_latent(torch.as_tensor(dm.split_evals(split)))
-        if z_mean is None:
-            z_mean = z.mean(0, keepdim=True)
+        z_hat = model.spectrum_to_latent(torch.as_tensor(lam))
+        z_lin = torch.as_tensor(linear_pi.predict(lam)[..., 0], dtype=z.dtype)
         spread = float(((z - z_mean) ** 2).sum(-1).mean())
         out[split] = {
             "unexplained": float(((z_hat - z) ** 2).sum(-1).mean()) / spread,
+            "lin. unexpl.": float(((z_lin - z) ** 2).sum(-1).mean()) / spread,
             "D(E(X))": scale * _shape_error(model.decode(z), x),
             "D(π(λ))": scale * _shape_error(model.decode(z_hat), x),
+            "D(ridge(λ))": scale * _shape_error(model.decode(z_lin), x),
             "D(z̄)": scale * _shape_error(model.decode(z_mean.expand_as(z)), x),
         }
     return out
@@ -58,7 +73,7 @@ def main(argv: list[str]) -> int:
     if not argv:
         print(__doc__)
         return 2
-    cols = ("unexplained", "D(E(X))", "D(π(λ))", "D(z̄)")
+    cols = ("unexplained", "lin. unexpl.", "D(E(X))", "D(π(λ))", "D(ridge(λ))", "D(z̄)")
     print("| run | " + " | ".join(f"{s} {c}" for s in ("train", "test") for c in cols) + " |")
     print("|---|" + "---:|" * (2 * len(cols)))
     for run in map(Path, argv):
