@@ -1,8 +1,9 @@
 """How well π predicts the latent code, per run: the part of D(π(λ))'s error that is π's.
 
-    python docs/results/ict_coma/latent_fit.py <run dir> [<run dir> ...]
+    python docs/results/ict_coma/latent_fit.py <run dir | .ckpt> [<run dir | .ckpt> ...]
 
-For each run (its ``checkpoints/last.ckpt``, the weights the tables test; its own dataset, as
+For each run (its ``checkpoints/last.ckpt``, the weights the tables test, or the checkpoint
+file given, e.g. the 2,010-epoch pair's ``epoch_1999.ckpt``; its own dataset, as
 ``SPEC2SHAPE_DATA_DIR`` resolves it) and each of the train and test splits: the latent codes
 z = E(X) of the split's shapes and π's predictions ẑ = π(λ1..λk) from their stored spectra,
 and
@@ -39,7 +40,7 @@ def _shape_error(pred: torch.Tensor, target: torch.Tensor) -> float:
 
 @torch.no_grad()
 def latent_fit(run: Path) -> dict[str, dict[str, float]]:
-    trained = load_trained(run / "checkpoints" / "last.ckpt")
+    trained = load_trained(run if run.suffix == ".ckpt" else run / "checkpoints" / "last.ckpt")
     model = trained.model.eval()
     dm = trained.datamodule("fit")
     scale = length_unit_metres(dm.length_unit) ** 2 / 1e-5  # data unit² → ×1e-5 m²
@@ -79,7 +80,8 @@ def main(argv: list[str]) -> int:
     for run in map(Path, argv):
         rec = latent_fit(run)
         cells = [f"{rec[s][c]:.3g}" for s in ("train", "test") for c in cols]
-        print(f"| {run.name} | " + " | ".join(cells) + " |")
+        name = f"{run.parents[1].name}/{run.stem}" if run.suffix == ".ckpt" else run.name
+        print(f"| {name} | " + " | ".join(cells) + " |")
     return 0
 
 
