@@ -47,8 +47,10 @@ def latent_fit(run: Path) -> dict[str, dict[str, float]]:
     codes = {s: model.encode(torch.as_tensor(dm.split_shapes(s))) for s in ("train", "val")}
     # ridge λ → z on (N, L, 1) "shapes": select_ridge's per-vertex error is then the latent MSE
     linear_pi = select_ridge(
-        dm.split_evals("train"), codes["train"][..., None].double().numpy(),
-        dm.split_evals("val"), codes["val"][..., None].double().numpy(),
+        dm.split_evals("train"),
+        codes["train"][..., None].double().numpy(),
+        dm.split_evals("val"),
+        codes["val"][..., None].double().numpy(),
     )
     z_mean = codes["train"].mean(0, keepdim=True)
     out = {}
