@@ -2,11 +2,16 @@
 
     python docs/results/ict_coma/baselines.py data/ict_coma.h5
 
-NN by spectrum, ridge regression λ → X (fit on train, weight chosen on val) and the training
-mean shape, on the test split at full resolution and on every resolution variant (input:
-the variant's spectrum; target: the full-resolution test shape), with the metric of Table 1
-(mean squared vertex distance, ×1e-5 m²). The same functions as the ShapeFromSpectrumTable
-callback (spec2shape.evaluation.baselines), so the k = 30 rows equal every run's table.
+NN by spectrum, ridge regression λ → X (fit on train, weight chosen on val), the training
+mean shape, and the floor of a *linear* autoencoder with the mesh MLP's code size (latent
+dim = k, conf/model/mesh_mlp.yaml): the test shapes projected on the training shapes' first
+k principal components, which needs no spectrum and is the same in every column (the error
+D(E(X)) would have if the MLP autoencoder were as good as PCA). On the test split at full
+resolution and on every resolution variant (input: the variant's spectrum; target: the
+full-resolution test shape), with the metric of Table 1 (mean squared vertex distance,
+×1e-5 m²). The same functions as the ShapeFromSpectrumTable callback
+(spec2shape.evaluation.baselines), so the k = 30 NN / ridge / mean rows equal every run's
+table.
 """
 
 from __future__ import annotations
@@ -23,6 +28,14 @@ from spec2shape.evaluation.tables import resolution_columns
 
 def _err(pred: np.ndarray, target: np.ndarray) -> float:
     return float(((pred - target) ** 2).sum(-1).mean(-1).mean())
+
+
+def _pca_floor(train_x: np.ndarray, test_x: np.ndarray, rank: int) -> float:
+    centre = train_x.mean(0)
+    _, _, vt = np.linalg.svd((train_x - centre).reshape(len(train_x), -1), full_matrices=False)
+    basis = vt[:rank]
+    y = (test_x - centre).reshape(len(test_x), -1)
+    return _err(((y @ basis.T) @ basis).reshape(test_x.shape), test_x - centre)
 
 
 def main(argv: list[str]) -> int:
@@ -44,6 +57,8 @@ def main(argv: list[str]) -> int:
             inputs[name] = (np.asarray(v.evals, np.float64), np.asarray(v.source_index))
         cols = resolution_columns(dm.variants)
         rows: dict[str, list[float]] = {"NN (spectrum)": [], "ridge λ → X": [], "mean shape": []}
+        pca = _pca_floor(train_x, shapes, k)  # the mesh MLP's latent_dim is k
+        rows[f"PCA-{k} code (linear-autoencoder floor)"] = [pca] * len(cols)
         for col in cols:
             lam, src = inputs[col]
             y = np.stack([target[int(r)] for r in src])
