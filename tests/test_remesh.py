@@ -182,7 +182,7 @@ def test_decimate_replaces_a_folded_result_by_a_neighbouring_aggressiveness(
     assert "WARNING" not in caplog.text
 
 
-def test_decimate_warns_when_every_neighbouring_face_count_folds(sphere5, monkeypatch, caplog):
+def test_decimate_warns_when_every_neighbouring_aggressiveness_folds(sphere5, monkeypatch, caplog):
     v, f = sphere5
     _folding_simplify(monkeypatch, lambda agg: True)
     with caplog.at_level(logging.WARNING, logger="spec2shape.geometry.remesh"):

@@ -44,20 +44,21 @@ def latent_fit(run: Path) -> dict[str, dict[str, float]]:
     model = trained.model.eval()
     dm = trained.datamodule("fit")
     scale = length_unit_metres(dm.length_unit) ** 2 / 1e-5  # data unit² → ×1e-5 m²
-    codes = {s: model.encode(torch.as_tensor(dm.split_shapes(s))) for s in ("train", "val")}
+    splits = ("train", "val", "test")
+    shapes = {s: torch.as_tensor(dm.split_shapes(s)) for s in splits}
+    evals = {s: dm.split_evals(s) for s in splits}
+    codes = {s: model.encode(shapes[s]) for s in splits}
     # ridge λ → z on (N, L, 1) "shapes": select_ridge's per-vertex error is then the latent MSE
     linear_pi = select_ridge(
-        dm.split_evals("train"),
+        evals["train"],
         codes["train"][..., None].double().numpy(),
-        dm.split_evals("val"),
+        evals["val"],
         codes["val"][..., None].double().numpy(),
     )
     z_mean = codes["train"].mean(0, keepdim=True)
     out = {}
     for split in ("train", "test"):
-        x = torch.as_tensor(dm.split_shapes(split))
-        lam = dm.split_evals(split)
-        z = model.encode(x)
+        x, lam, z = shapes[split], evals[split], codes[split]
         z_hat = model.spectrum_to_latent(torch.as_tensor(lam))
         z_lin = torch.as_tensor(linear_pi.predict(lam)[..., 0], dtype=z.dtype)
         spread = float(((z - z_mean) ** 2).sum(-1).mean())

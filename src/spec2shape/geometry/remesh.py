@@ -98,19 +98,20 @@ def decimate(
             f"got {target_vertices}."
         )
     face_target = target * f.shape[0] / n
-    best = None  # (vertices, faces, face count, topology problem or None)
+    best = None  # (vertices, faces, face count)
     for _ in range(max_iter):
         count = int(np.clip(round(face_target), 2, f.shape[0] - 1))
         v_out, f_out = _simplify(v, f, count, aggressiveness, preserve_border)
         n_out = v_out.shape[0]
         if best is None or abs(n_out - target) < abs(best[0].shape[0] - target):
-            best = (v_out, f_out, count, _topology_problem(v_out, f_out, source))
+            best = (v_out, f_out, count)
         if abs(n_out - target) <= rel_tol * target:
             break
         face_target = count * target / max(n_out, 1)
         if int(np.clip(round(face_target), 2, f.shape[0] - 1)) == count:
             break  # the update is stuck: another try would repeat this one
-    if best[3] is not None:
+    problem = _topology_problem(best[0], best[1], source)
+    if problem is not None:
         # A collapse early in the sequence can fold the surface (leave two faces on the same
         # three vertices); the fold then survives every later face count (measured on an ICT
         # face: all counts ±12 around the target folded) but not a slightly different
@@ -126,12 +127,12 @@ def decimate(
                     "%s: decimation with aggressiveness %g was not manifold (%s); used %g",
                     source,
                     aggressiveness,
-                    best[3],
+                    problem,
                     agg,
                 )
-                best = (v_out, f_out, best[2], None)
+                best, problem = (v_out, f_out, best[2]), None
                 break
-    v_out, f_out, _, problem = best
+    v_out, f_out, _ = best
     n_out = v_out.shape[0]
     if abs(n_out - target) > rel_tol * target:
         log.warning(
