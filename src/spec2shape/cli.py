@@ -32,7 +32,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import Spec2ShapeError
+from spec2shape.errors import Spec2ShapeError
 
 __all__ = [
     "EXIT_USER_ERROR",

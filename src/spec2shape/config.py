@@ -16,7 +16,7 @@ from typing import Any
 
 import hydra.utils
 
-from .errors import ConfigError
+from spec2shape.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

@@ -10,9 +10,8 @@ import numpy as np
 import trimesh
 from hydra import compose, initialize_config_dir
 
+from helpers.spectra import sphere_eigenvalues
 from spec2shape.data.store import write_dataset
-
-from .spectra import sphere_eigenvalues
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository
 CONF = str(ROOT / "conf")

@@ -14,10 +14,9 @@ import torch
 import trimesh
 from omegaconf import OmegaConf
 
+from helpers.models import tiny_model
+from helpers.spectra import sphere_eigenvalues
 from spec2shape.data.store import write_dataset
-
-from .models import tiny_model
-from .spectra import sphere_eigenvalues
 
 
 def save_run(root: Path, model, data_name: str, k: int, trainer=None, **data) -> Path:

@@ -135,7 +135,7 @@ def decode_edit(model, evals, bands: Iterable[Band | tuple], order: str = "sort"
     or None) and ``error_unedited`` = Σ|ρ_i − λ_i|/λ_i, the distance of the result to the
     *original* spectrum (small when the edit was ignored).
     """
-    from .shape_from_spectrum import decode_spectrum, encode_shape, spectral_error
+    from spec2shape.apps.shape_from_spectrum import decode_spectrum, encode_shape, spectral_error
 
     mu = edit_spectrum(evals, bands, order=order)
     vertices = decode_spectrum(model, mu)

@@ -18,9 +18,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from spec2shape.apps.shape_from_spectrum import check_spectrum
 from spec2shape.errors import InputError
-
-from .shape_from_spectrum import check_spectrum
 
 __all__ = ["SPACES", "bilinear", "explore_grid", "explore_path"]
 

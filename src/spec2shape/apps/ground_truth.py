@@ -40,9 +40,8 @@ from spec2shape.data.smal_model import GROUP as SMAL_GROUP
 from spec2shape.data.smal_model import has_smal_model, read_smal_model
 from spec2shape.errors import InputError
 from spec2shape.geometry.smal import lbs
+from spec2shape.runs.inputs import RunData
 from spec2shape.sources.synthetic.tubes import TubePose, TubeStyle, tube_vertices
-
-from ..runs.inputs import RunData
 
 __all__ = ["FactorModel", "STYLE_BLOCKS", "TUBES_GENERATOR", "factor_model"]
 

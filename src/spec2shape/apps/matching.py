@@ -32,11 +32,10 @@ import logging
 import numpy as np
 from scipy.spatial import cKDTree
 
+from spec2shape.apps.shape_from_spectrum import decode_spectrum
 from spec2shape.errors import InputError
 from spec2shape.spectral.eigs import smallest_eigenpairs
 from spec2shape.spectral.fem import fem_matrices
-
-from .shape_from_spectrum import decode_spectrum
 
 log = logging.getLogger(__name__)
 

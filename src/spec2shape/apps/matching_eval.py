@@ -245,9 +245,8 @@ def evaluate_matching(
     on :data:`THRESHOLDS` (``curves``) and per-method percentages of matches under 0.05,
     0.1 and 0.25 (``percent_under``).
     """
+    from spec2shape.apps.matching import icp_match, match_from_spectrum
     from spec2shape.spectral import mesh_spectrum
-
-    from .matching import icp_match, match_from_spectrum
 
     k = int(model.hparams.k)
     errors = {"ours": [], "ours_template_nn": [], "icp": []}

@@ -15,10 +15,9 @@ import logging
 
 import numpy as np
 
+from spec2shape.apps.shape_from_spectrum import encode_shape, spectral_error
 from spec2shape.errors import InputError
 from spec2shape.spectral import point_cloud_spectrum
-
-from .shape_from_spectrum import encode_shape, spectral_error
 
 log = logging.getLogger(__name__)
 

@@ -25,21 +25,20 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from spec2shape.apps.drivers.common import Context
+from spec2shape.apps.drivers.editing import run_editing
+from spec2shape.apps.drivers.exploration import run_exploration
+from spec2shape.apps.drivers.isospectralize import run_isospectralize
+from spec2shape.apps.drivers.matching import run_matching
+from spec2shape.apps.drivers.point_spectrum import run_point_spectrum
+from spec2shape.apps.drivers.shape_from_spectrum import run_shape_from_spectrum
+from spec2shape.apps.drivers.style_transfer import run_style_transfer
+from spec2shape.apps.outputs import Outputs
 from spec2shape.config import check_int
 from spec2shape.errors import ConfigError, InputError
 from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs.inputs import RunData
 from spec2shape.runs.pretrained import PRETRAINED, load_pretrained
-
-from ..runs.inputs import RunData
-from .drivers.common import Context
-from .drivers.editing import run_editing
-from .drivers.exploration import run_exploration
-from .drivers.isospectralize import run_isospectralize
-from .drivers.matching import run_matching
-from .drivers.point_spectrum import run_point_spectrum
-from .drivers.shape_from_spectrum import run_shape_from_spectrum
-from .drivers.style_transfer import run_style_transfer
-from .outputs import Outputs
 
 log = logging.getLogger(__name__)
 

@@ -21,9 +21,8 @@ from spec2shape.config import check_int
 from spec2shape.errors import InputError
 from spec2shape.geometry.checks import DisconnectedMeshError
 from spec2shape.geometry.io import clean_mesh, load_mesh
+from spec2shape.runs.inputs import write_eigenvalues
 from spec2shape.spectral import mesh_spectrum
-
-from ..runs.inputs import write_eigenvalues
 
 log = logging.getLogger(__name__)
 

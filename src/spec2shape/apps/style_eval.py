@@ -38,13 +38,12 @@ import logging
 import numpy as np
 import torch
 
+from spec2shape.apps.ground_truth import FactorModel, factor_model
+from spec2shape.apps.shape_from_spectrum import decode_spectrum, recomputed_spectrum, spectral_error
+from spec2shape.apps.style_transfer import style_transfer
 from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
-
-from ..runs.inputs import RunData
-from .ground_truth import FactorModel, factor_model
-from .shape_from_spectrum import decode_spectrum, recomputed_spectrum, spectral_error
-from .style_transfer import style_transfer
+from spec2shape.runs.inputs import RunData
 
 log = logging.getLogger(__name__)
 

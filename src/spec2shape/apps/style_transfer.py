@@ -48,9 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from spec2shape.apps.shape_from_spectrum import check_spectrum
 from spec2shape.errors import InputError
-
-from .shape_from_spectrum import check_spectrum
 
 log = logging.getLogger(__name__)
 

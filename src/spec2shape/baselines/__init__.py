@@ -4,13 +4,16 @@ of a surface or of a planar domain (Cosmo et al. 2019) and test-time refinement 
 decoder's latent code.
 """
 
-from .isospectralization import (
+from spec2shape.baselines.isospectralization import (
     IsospectralizationConfig,
     IsospectralizationResult,
     isospectralize,
 )
-from .latent_refinement import refine_latent
-from .planar_isospectralization import PlanarIsospectralizationConfig, isospectralize_planar
+from spec2shape.baselines.latent_refinement import refine_latent
+from spec2shape.baselines.planar_isospectralization import (
+    PlanarIsospectralizationConfig,
+    isospectralize_planar,
+)
 
 __all__ = [
     "IsospectralizationConfig",

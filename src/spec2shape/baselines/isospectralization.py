@@ -55,17 +55,16 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import torch
 
-from spec2shape.errors import InputError
-from spec2shape.geometry.checks import validate_mesh
-from spec2shape.spectral.autograd import MASS_TYPES, fem_eigenvalues
-from spec2shape.spectral.boundary import boundary_dofs
-
-from .isospectral_common import (
+from spec2shape.baselines.isospectral_common import (
     EIGENSOLVE_ERRORS,
     IsospectralizationResult,
     cosine_decay,
     mean_relative_error,
 )
+from spec2shape.errors import InputError
+from spec2shape.geometry.checks import validate_mesh
+from spec2shape.spectral.autograd import MASS_TYPES, fem_eigenvalues
+from spec2shape.spectral.boundary import boundary_dofs
 
 __all__ = [
     "EIGENSOLVE_ERRORS",
@@ -265,7 +264,7 @@ def isospectralize(
     """
     v, f = validate_mesh(vertices, faces, source="isospectralize")
     if v.shape[1] == 2:
-        from .planar_isospectralization import (
+        from spec2shape.baselines.planar_isospectralization import (
             PlanarIsospectralizationConfig,
             isospectralize_planar,
         )

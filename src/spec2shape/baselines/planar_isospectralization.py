@@ -56,17 +56,16 @@ import numpy as np
 import threadpoolctl
 import torch
 
-from spec2shape.errors import ConfigError, InputError
-from spec2shape.geometry.checks import check_manifold, connected_components, validate_mesh
-from spec2shape.spectral.autograd import fem_eigenvalues
-from spec2shape.spectral.boundary import boundary_dofs, check_boundary
-
-from .isospectral_common import (
+from spec2shape.baselines.isospectral_common import (
     EIGENSOLVE_ERRORS,
     IsospectralizationResult,
     cosine_decay,
     mean_relative_error,
 )
+from spec2shape.errors import ConfigError, InputError
+from spec2shape.geometry.checks import check_manifold, connected_components, validate_mesh
+from spec2shape.spectral.autograd import fem_eigenvalues
+from spec2shape.spectral.boundary import boundary_dofs, check_boundary
 
 __all__ = ["PlanarIsospectralizationConfig", "isospectralize_planar", "signed_areas"]
 

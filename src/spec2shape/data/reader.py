@@ -15,9 +15,8 @@ from typing import Any
 import h5py
 import numpy as np
 
+from spec2shape.data.schema import FORMAT_NAME, LENGTH_UNITS, default_prepare_hint
 from spec2shape.errors import InputError, MissingFileError
-
-from .schema import FORMAT_NAME, LENGTH_UNITS, default_prepare_hint
 
 # Rows read per block when a whole array is scanned (NaN checks): bounds memory on big files.
 _SCAN_BLOCK = 1 << 22

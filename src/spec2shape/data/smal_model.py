@@ -28,8 +28,7 @@ import h5py
 import numpy as np
 
 from spec2shape.errors import InputError
-
-from ..geometry.smal import SMALModel, lbs
+from spec2shape.geometry.smal import SMALModel, lbs
 
 __all__ = ["GROUP", "FACTOR_NAMES", "StoredSMAL", "has_smal_model", "read_smal_model"]
 __all__ += ["write_smal_model"]

@@ -13,15 +13,15 @@ The format lives in :mod:`.schema`, writing in :mod:`.writer` and the validated 
 :mod:`.reader`; this module is the public entry point that re-exports them.
 """
 
-from .reader import DatasetFile, ShapeGroup, Variant, open_dataset, read_failures
-from .schema import (
+from spec2shape.data.reader import DatasetFile, ShapeGroup, Variant, open_dataset, read_failures
+from spec2shape.data.schema import (
     FORMAT_NAME,
     FORMAT_VERSION,
     SPLIT_NAMES,
     default_prepare_hint,
     spec2shape_version,
 )
-from .writer import write_dataset
+from spec2shape.data.writer import write_dataset
 
 __all__ = [
     "FORMAT_NAME",

@@ -16,15 +16,14 @@ from typing import Any
 import h5py
 import numpy as np
 
-from spec2shape.errors import InputError
-
-from .schema import (
+from spec2shape.data.schema import (
     FORMAT_NAME,
     FORMAT_VERSION,
     SPLIT_NAMES,
     length_unit_metres,
     spec2shape_version,
 )
+from spec2shape.errors import InputError
 
 log = logging.getLogger(__name__)
 

@@ -16,8 +16,7 @@ import numpy as np
 import torch
 
 from spec2shape.data.batch import batch_shapes
-
-from .baselines import nearest_neighbor_spectrum
+from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
 
 __all__ = ["test_summary", "nn_spectrum_test_error"]
 

@@ -25,8 +25,7 @@ from scipy.sparse.csgraph import connected_components as _csgraph_components
 from scipy.spatial import cKDTree
 
 from spec2shape.errors import InputError, MissingFileError
-
-from .checks import degenerate_faces, manifold_fans
+from spec2shape.geometry.checks import degenerate_faces, manifold_fans
 
 __all__ = [
     "CleanReport",

@@ -20,8 +20,7 @@ import numpy as np
 import trimesh
 
 from spec2shape.errors import InputError
-
-from .checks import check_manifold, connected_components, validate_mesh
+from spec2shape.geometry.checks import check_manifold, connected_components, validate_mesh
 
 __all__ = ["decimate", "barycentric_coordinates", "apply_barycentric", "barycentric_transfer"]
 

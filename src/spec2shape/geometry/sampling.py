@@ -10,8 +10,7 @@ import numpy as np
 import trimesh
 
 from spec2shape.errors import InputError
-
-from .checks import validate_mesh
+from spec2shape.geometry.checks import validate_mesh
 
 __all__ = ["sample_surface", "sample_surface_nonuniform", "vertex_subset"]
 

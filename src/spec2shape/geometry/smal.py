@@ -317,7 +317,7 @@ def rodrigues(rotvec) -> np.ndarray:
     """
     import torch
 
-    from .skinning import rodrigues as rodrigues_torch
+    from spec2shape.geometry.skinning import rodrigues as rodrigues_torch
 
     r = torch.as_tensor(np.asarray(rotvec, dtype=np.float64))
     return rodrigues_torch(r).numpy()
@@ -342,7 +342,7 @@ def lbs(model: SMALModel, betas, pose) -> np.ndarray:
     """
     import torch
 
-    from .skinning import blend_skinning
+    from spec2shape.geometry.skinning import blend_skinning
 
     betas = np.asarray(betas, dtype=np.float64).ravel()
     pose = np.asarray(pose, dtype=np.float64)

@@ -1,5 +1,5 @@
 """Models: the spectral autoencoder and its building blocks."""
 
-from .spectral_ae import SpectralAutoencoder
+from spec2shape.models.spectral_ae import SpectralAutoencoder
 
 __all__ = ["SpectralAutoencoder"]

@@ -16,8 +16,8 @@ import logging
 import time
 from collections.abc import Callable
 
-from ..cli import user_errors
-from ..data.spectra import SpectraFailedError
+from spec2shape.cli import user_errors
+from spec2shape.data.spectra import SpectraFailedError
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):

@@ -67,7 +67,7 @@ def build_or_resume(
     else:
         log.info("%s exists with the same parameters; resuming its spectra", out)
     if spectra:
-        from ..data.spectra import compute_spectra
+        from spec2shape.data.spectra import compute_spectra
 
         compute_spectra(out, order=order, workers=workers, progress=progress)
     return out

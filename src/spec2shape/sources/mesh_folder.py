@@ -22,9 +22,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from spec2shape.errors import InputError, MissingFileError
-
-from ..geometry.io import load_mesh
-from .common import build_or_resume, random_split
+from spec2shape.geometry.io import load_mesh
+from spec2shape.sources.common import build_or_resume, random_split
 
 __all__ = [
     "find_mesh_files",
@@ -287,8 +286,8 @@ def prepare_mesh_folder(
     Path
         The dataset file.
     """
-    from ..data.schema import length_unit_metres
-    from ..data.store import write_dataset
+    from spec2shape.data.schema import length_unit_metres
+    from spec2shape.data.store import write_dataset
 
     out = Path(out)
     length_unit_metres(length_unit, "prepare_mesh_folder(length_unit=...)")

@@ -32,14 +32,13 @@ import h5py
 import numpy as np
 from tqdm.auto import tqdm
 
+from spec2shape.data.pool import WorkerPool
 from spec2shape.errors import InputError, MissingFileError
-
-from ..data.pool import WorkerPool
-from ..geometry.checks import check_manifold, connected_components, validate_mesh
-from ..geometry.io import load_mesh
-from ..geometry.remesh import decimate
-from ..geometry.sampling import sample_surface
-from .common import build_or_resume, random_split
+from spec2shape.geometry.checks import check_manifold, connected_components, validate_mesh
+from spec2shape.geometry.io import load_mesh
+from spec2shape.geometry.remesh import decimate
+from spec2shape.geometry.sampling import sample_surface
+from spec2shape.sources.common import build_or_resume, random_split
 
 __all__ = [
     "SHAPENET_SYNSETS",
@@ -278,7 +277,7 @@ def prepare_shapenet_wt(
     -------
     Path
     """
-    from ..data.store import write_dataset
+    from spec2shape.data.store import write_dataset
 
     out = Path(out)
 
@@ -431,8 +430,8 @@ def prune_spectral_outliers(
     ndarray, int64
         Rows marked as excluded.
     """
-    from ..data.store import open_dataset
-    from ..data.writer import _split_codes
+    from spec2shape.data.store import open_dataset
+    from spec2shape.data.writer import _split_codes
 
     path = Path(path)
     with open_dataset(path) as ds:

@@ -27,10 +27,9 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from spec2shape.errors import InputError
-
-from ..geometry.sampling import vertex_subset
-from ..geometry.smal import SMALModel, lbs, load_smal_families, load_smal_model
-from .common import build_or_resume, random_split
+from spec2shape.geometry.sampling import vertex_subset
+from spec2shape.geometry.smal import SMALModel, lbs, load_smal_families, load_smal_model
+from spec2shape.sources.common import build_or_resume, random_split
 
 __all__ = [
     "SMAL_FAMILIES",
@@ -199,8 +198,8 @@ def prepare_smal(
     -------
     Path
     """
-    from ..data.smal_model import has_smal_model, write_smal_model
-    from ..data.store import write_dataset
+    from spec2shape.data.smal_model import has_smal_model, write_smal_model
+    from spec2shape.data.store import write_dataset
 
     out = Path(out)
 

@@ -1,11 +1,11 @@
 """Laplace–Beltrami spectra: FEM matrices, eigensolver, mesh / point-cloud / planar spectra."""
 
-from .api import mesh_spectrum
-from .boundary import BOUNDARY_CONDITIONS
-from .eigs import smallest_eigenpairs
-from .fem import fem_matrices, lagrange_nodes
-from .planar import contour_spectrum, planar_spectrum
-from .pointcloud import point_cloud_spectrum
+from spec2shape.spectral.api import mesh_spectrum
+from spec2shape.spectral.boundary import BOUNDARY_CONDITIONS
+from spec2shape.spectral.eigs import smallest_eigenpairs
+from spec2shape.spectral.fem import fem_matrices, lagrange_nodes
+from spec2shape.spectral.planar import contour_spectrum, planar_spectrum
+from spec2shape.spectral.pointcloud import point_cloud_spectrum
 
 __all__ = [
     "BOUNDARY_CONDITIONS",

@@ -16,9 +16,8 @@ from spec2shape.geometry.checks import (
     seam_note,
     validate_mesh,
 )
-
-from .boundary import check_boundary, pencil_eigenpairs
-from .fem import fem_matrices
+from spec2shape.spectral.boundary import check_boundary, pencil_eigenpairs
+from spec2shape.spectral.fem import fem_matrices
 
 __all__ = ["mesh_spectrum"]
 

@@ -51,11 +51,10 @@ import scipy.sparse as sp
 import torch
 
 from spec2shape.errors import InputError
-
-from .block_krylov import BLOCK_RTOL
-from .boundary import check_boundary, pencil_eigenpairs
-from .eigs import BLOCK_MIN_DOFS
-from .fem import _local_to_global, fem_matrices, reference_matrices
+from spec2shape.spectral.block_krylov import BLOCK_RTOL
+from spec2shape.spectral.boundary import check_boundary, pencil_eigenpairs
+from spec2shape.spectral.eigs import BLOCK_MIN_DOFS
+from spec2shape.spectral.fem import _local_to_global, fem_matrices, reference_matrices
 
 __all__ = ["FEMEigenvalues", "MASS_TYPES", "fem_eigenvalues", "fem_pencil", "solver_tol"]
 

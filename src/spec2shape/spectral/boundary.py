@@ -32,9 +32,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from spec2shape.errors import ConfigError, InputError
-
-from .eigs import smallest_eigenpairs
-from .fem import _check_order, mesh_edges
+from spec2shape.spectral.eigs import smallest_eigenpairs
+from spec2shape.spectral.fem import _check_order, mesh_edges
 
 __all__ = ["BOUNDARY_CONDITIONS", "boundary_dofs", "check_boundary", "pencil_eigenpairs"]
 

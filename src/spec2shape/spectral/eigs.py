@@ -35,10 +35,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from spec2shape.errors import InputError
-
-from . import block_krylov
-from .block_krylov import BlockNoConvergence, block_shift_invert
-from .factorization import factorize_spd
+from spec2shape.spectral import block_krylov
+from spec2shape.spectral.block_krylov import BlockNoConvergence, block_shift_invert
+from spec2shape.spectral.factorization import factorize_spd
 
 __all__ = ["smallest_eigenpairs", "factorize_spd"]
 

@@ -9,15 +9,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from spec2shape.apps.outputs import Outputs
+from spec2shape.apps.render import Panel
+from spec2shape.apps.shape_from_spectrum import recomputed_spectrum
 from spec2shape.errors import InputError
 from spec2shape.geometry.remesh import decimate
 from spec2shape.runs.checkpoints import TrainedRun
+from spec2shape.runs.inputs import COMPONENT_POLICY, RunData, Spectrum, load_spectrum
 from spec2shape.spectral import mesh_spectrum
-
-from ...runs.inputs import COMPONENT_POLICY, RunData, Spectrum, load_spectrum
-from ..outputs import Outputs
-from ..render import Panel
-from ..shape_from_spectrum import recomputed_spectrum
 
 # Datasets whose shapes have a known up direction (ICT-FaceKit faces are +y up).
 UP = {"spec2shape.sources.ict_facekit.prepare_ict_face": (0.0, 1.0, 0.0)}

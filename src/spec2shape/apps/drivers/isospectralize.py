@@ -19,6 +19,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
+from spec2shape.apps.outputs import Outputs
+from spec2shape.apps.render import plot_spectra
 from spec2shape.baselines import (
     IsospectralizationConfig,
     PlanarIsospectralizationConfig,
@@ -29,9 +31,6 @@ from spec2shape.errors import ConfigError, InputError
 from spec2shape.geometry.io import load_mesh
 from spec2shape.runs.inputs import EIGENVALUE_FORMATS, read_eigenvalues
 from spec2shape.spectral.autograd import fem_eigenvalues
-
-from ..outputs import Outputs
-from ..render import plot_spectra
 
 log = logging.getLogger(__name__)
 

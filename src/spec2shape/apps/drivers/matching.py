@@ -7,14 +7,13 @@ from __future__ import annotations
 import numpy as np
 from omegaconf import DictConfig
 
+from spec2shape.apps import matching
+from spec2shape.apps.drivers.common import Context
+from spec2shape.apps.render import Panel, plot_curves, render_panels
+from spec2shape.apps.shape_from_spectrum import encode_shape
 from spec2shape.errors import InputError
+from spec2shape.runs.inputs import Spectrum, load_shape
 from spec2shape.spectral import mesh_spectrum
-
-from ...runs.inputs import Spectrum, load_shape
-from .. import matching
-from ..render import Panel, plot_curves, render_panels
-from ..shape_from_spectrum import encode_shape
-from .common import Context
 
 
 def run_matching(ctx: Context, cfg: DictConfig) -> dict:
@@ -71,7 +70,7 @@ def run_matching(ctx: Context, cfg: DictConfig) -> dict:
 
 def _evaluate_matching(ctx: Context, cfg: DictConfig) -> dict:
     """Geodesic-error curves, ours vs ICP, on remeshed pairs (ICT identities or test shapes)."""
-    from .. import matching_eval
+    from spec2shape.apps import matching_eval
 
     if cfg.get("evaluate_ict"):
         pairs = matching_eval.ict_matching_set(

@@ -6,12 +6,11 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
+from spec2shape.apps import point_spectrum
+from spec2shape.apps.drivers.common import Context
+from spec2shape.apps.render import Panel, plot_spectra, render_panels
 from spec2shape.errors import InputError
-
-from ...runs.inputs import load_shape, load_spectrum
-from .. import point_spectrum
-from ..render import Panel, plot_spectra, render_panels
-from .common import Context
+from spec2shape.runs.inputs import load_shape, load_spectrum
 
 
 def run_point_spectrum(ctx: Context, cfg: DictConfig) -> dict:

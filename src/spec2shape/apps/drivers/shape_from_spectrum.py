@@ -6,15 +6,11 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
+from spec2shape.apps.drivers.common import Context, distance, input_panel, mse
+from spec2shape.apps.render import Panel, plot_spectra, render_panels
+from spec2shape.apps.shape_from_spectrum import spectral_error, super_resolve
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
-
-from ...runs.inputs import load_shape
-from ..render import Panel, plot_spectra, render_panels
-from ..shape_from_spectrum import (
-    spectral_error,
-    super_resolve,
-)
-from .common import Context, distance, input_panel, mse
+from spec2shape.runs.inputs import load_shape
 
 
 def run_shape_from_spectrum(ctx: Context, cfg: DictConfig) -> dict:

@@ -11,15 +11,14 @@ import logging
 import numpy as np
 from omegaconf import DictConfig
 
+from spec2shape.apps import style_eval, style_transfer
+from spec2shape.apps.drivers.common import Context, distance, input_panel, mse, set_if
+from spec2shape.apps.ground_truth import factor_model
+from spec2shape.apps.render import Panel, plot_curves, plot_spectra, render_panels
+from spec2shape.apps.shape_from_spectrum import spectral_error
 from spec2shape.errors import InputError
+from spec2shape.runs.inputs import load_shape, load_spectrum
 from spec2shape.spectral import mesh_spectrum
-
-from ...runs.inputs import load_shape, load_spectrum
-from .. import style_eval, style_transfer
-from ..ground_truth import factor_model
-from ..render import Panel, plot_curves, plot_spectra, render_panels
-from ..shape_from_spectrum import spectral_error
-from .common import Context, distance, input_panel, mse, set_if
 
 log = logging.getLogger(__name__)
 

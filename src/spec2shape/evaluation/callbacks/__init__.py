@@ -17,10 +17,13 @@ The first three run in ``trainer.test`` / ``trainer.validate`` with a
 (``trainer.test(model, datamodule=dm)``), and are what ``src/eval.py`` uses.
 """
 
-from .epoch_log import EpochLog
-from .reconstruction import ReconstructionMetrics
-from .shape_from_spectrum import ShapeFromSpectrumTable
-from .spectrum_curves import SpectrumEstimationCurves, plot_cumulative_curves
+from spec2shape.evaluation.callbacks.epoch_log import EpochLog
+from spec2shape.evaluation.callbacks.reconstruction import ReconstructionMetrics
+from spec2shape.evaluation.callbacks.shape_from_spectrum import ShapeFromSpectrumTable
+from spec2shape.evaluation.callbacks.spectrum_curves import (
+    SpectrumEstimationCurves,
+    plot_cumulative_curves,
+)
 
 __all__ = ["EpochLog", "ShapeFromSpectrumTable", "SpectrumEstimationCurves"]
 __all__ += ["ReconstructionMetrics"]

@@ -8,13 +8,10 @@ import pytorch_lightning as pl
 import torch
 
 from spec2shape.data.batch import batch_shapes
+from spec2shape.evaluation.callbacks.common import has_rho
 from spec2shape.evaluation.metrics import (
     ShapeFromSpectrumError,
     SpectrumError,
-)
-
-from .common import (
-    has_rho,
 )
 
 

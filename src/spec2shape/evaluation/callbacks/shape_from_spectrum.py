@@ -24,6 +24,14 @@ from spec2shape.evaluation.baselines import (
     nearest_neighbor_spectrum,
     select_ridge,
 )
+from spec2shape.evaluation.callbacks.common import (
+    FULL,
+    attached_datamodule,
+    has_rho,
+    results_dir,
+    tensorboard_writer,
+    to_3d,
+)
 from spec2shape.evaluation.metrics import (
     ChamferShapeError,
     ShapeFromSpectrumError,
@@ -37,15 +45,6 @@ from spec2shape.evaluation.tables import (
     read_results_csv,
     resolution_columns,
     write_table,
-)
-
-from .common import (
-    FULL,
-    attached_datamodule,
-    has_rho,
-    results_dir,
-    tensorboard_writer,
-    to_3d,
 )
 
 log = logging.getLogger(__name__)

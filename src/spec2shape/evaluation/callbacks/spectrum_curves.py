@@ -16,16 +16,15 @@ import torch
 
 from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import nearest_neighbor_latent
-from spec2shape.evaluation.metrics import (
-    cumulative_spectrum_error,
-)
-
-from .common import (
+from spec2shape.evaluation.callbacks.common import (
     attached_datamodule,
     has_rho,
     in_chunks,
     results_dir,
     tensorboard_writer,
+)
+from spec2shape.evaluation.metrics import (
+    cumulative_spectrum_error,
 )
 
 log = logging.getLogger(__name__)

@@ -1,9 +1,9 @@
 """Network building blocks (encoders, decoders, spectral maps)."""
 
-from .linear import LinearDecoder, LinearEncoder
-from .mlp import MeshDecoder, MeshEncoder, SpectralMLP
-from .pointnet import PointNetEncoder
-from .smal import SMALDecoder, SMALEncoder
+from spec2shape.models.components.linear import LinearDecoder, LinearEncoder
+from spec2shape.models.components.mlp import MeshDecoder, MeshEncoder, SpectralMLP
+from spec2shape.models.components.pointnet import PointNetEncoder
+from spec2shape.models.components.smal import SMALDecoder, SMALEncoder
 
 __all__ = [
     "LinearDecoder",

@@ -39,9 +39,8 @@ import torch
 from torch import nn
 
 from spec2shape.errors import InputError
+from spec2shape.models.components.fixed import FixedModel
 from spec2shape.models.hooks import InverseOfLinear
-
-from .fixed import FixedModel
 
 log = logging.getLogger(__name__)
 

@@ -19,8 +19,7 @@ import torch
 from torch import nn
 
 from spec2shape.errors import InputError
-
-from .mlp import _check_sizes, glorot_init
+from spec2shape.models.components.mlp import _check_sizes, glorot_init
 
 __all__ = ["PointNetEncoder"]
 

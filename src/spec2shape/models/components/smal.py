@@ -45,9 +45,8 @@ from torch import nn
 
 from spec2shape.errors import InputError
 from spec2shape.geometry.skinning import blend_skinning
+from spec2shape.models.components.fixed import FixedModel
 from spec2shape.models.hooks import StoredCodes
-
-from .fixed import FixedModel
 
 log = logging.getLogger(__name__)
 

@@ -34,8 +34,7 @@ from spec2shape.evaluation.summary import nn_spectrum_test_error
 from spec2shape.geometry.io import save_mesh
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.runs.inputs import write_eigenvalues
-
-from . import CONFIG, EXAMPLES, FORMAT, METRICS, REFERENCE, WEIGHTS
+from spec2shape.runs.pretrained import CONFIG, EXAMPLES, FORMAT, METRICS, REFERENCE, WEIGHTS
 
 log = logging.getLogger(__name__)
 

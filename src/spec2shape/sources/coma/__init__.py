@@ -4,7 +4,7 @@ authors' preprocessed MATLAB release with their row conventions. Both write the 
 dataset format; their public names are re-exported here.
 """
 
-from .mat import (
+from spec2shape.sources.coma.mat import (
     AUTHORS_PROTOCOL,
     authors_split,
     import_coma_mat,
@@ -14,7 +14,7 @@ from .mat import (
     read_mat_names,
     read_mat_variables,
 )
-from .raw import (
+from spec2shape.sources.coma.raw import (
     FLAME_N_VERTICES,
     FLAME_NOEYE_N_VERTICES,
     ComaFrame,

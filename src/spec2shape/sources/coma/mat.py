@@ -30,11 +30,10 @@ import h5py
 import numpy as np
 
 from spec2shape.errors import InputError, MissingFileError
-
-from ...geometry.checks import validate_mesh
-from ...geometry.io import load_mesh
-from ..common import build_or_resume
-from .raw import FLAME_NOEYE_N_VERTICES, coma_split, noeye_vertices
+from spec2shape.geometry.checks import validate_mesh
+from spec2shape.geometry.io import load_mesh
+from spec2shape.sources.coma.raw import FLAME_NOEYE_N_VERTICES, coma_split, noeye_vertices
+from spec2shape.sources.common import build_or_resume
 
 __all__ = [
     "AUTHORS_PROTOCOL",
@@ -437,7 +436,7 @@ def import_coma_mat(
     -------
     Path
     """
-    from ...data.store import write_dataset
+    from spec2shape.data.store import write_dataset
 
     mat_dir, out = Path(mat_dir), Path(out)
 

@@ -33,13 +33,12 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from spec2shape.errors import InputError, MissingFileError
-
-from ...geometry.checks import connected_components, largest_component, validate_mesh
-from ...geometry.io import load_mesh
-from ...geometry.remesh import decimate
-from ...geometry.sampling import vertex_subset
-from ..common import build_or_resume
-from ..mesh_folder import load_shared_connectivity
+from spec2shape.geometry.checks import connected_components, largest_component, validate_mesh
+from spec2shape.geometry.io import load_mesh
+from spec2shape.geometry.remesh import decimate
+from spec2shape.geometry.sampling import vertex_subset
+from spec2shape.sources.common import build_or_resume
+from spec2shape.sources.mesh_folder import load_shared_connectivity
 
 __all__ = [
     "FLAME_N_VERTICES",
@@ -334,7 +333,7 @@ def prepare_coma(
     -------
     Path
     """
-    from ...data.store import write_dataset
+    from spec2shape.data.store import write_dataset
 
     out = Path(out)
 

@@ -45,7 +45,7 @@ coefficients are ``factors/identity_weights`` and ``factors/expression_weights``
 model's coefficient space can serve as a latent space (``model=ict_basis``).
 """
 
-from .dataset import (
+from spec2shape.sources.ict_facekit.dataset import (
     PROTOCOLS,
     ICTFaceConfig,
     prepare_ict_face,
@@ -53,7 +53,7 @@ from .dataset import (
     sample_ood_factors,
     sample_sequence_factors,
 )
-from .model import REGIONS, FaceModel, find_obj, load_face_model
+from spec2shape.sources.ict_facekit.model import REGIONS, FaceModel, find_obj, load_face_model
 
 __all__ = [
     "PROTOCOLS",

@@ -12,11 +12,16 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.data.pool import WorkerPool
 from spec2shape.errors import InputError
-
-from ...data.pool import WorkerPool
-from ..common import build_or_resume
-from .model import LENGTH_UNIT, N_IDENTITY_FILES, REGIONS, UPSTREAM, load_face_model
+from spec2shape.sources.common import build_or_resume
+from spec2shape.sources.ict_facekit.model import (
+    LENGTH_UNIT,
+    N_IDENTITY_FILES,
+    REGIONS,
+    UPSTREAM,
+    load_face_model,
+)
 
 __all__ = [
     "ICTFaceConfig",

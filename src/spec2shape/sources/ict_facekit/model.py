@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from spec2shape.data.pool import WorkerPool
 from spec2shape.errors import InputError, MissingFileError
-
-from ...data.pool import WorkerPool
 
 __all__ = ["REGIONS", "FaceModel", "find_obj", "layout_help", "load_face_model"]
 

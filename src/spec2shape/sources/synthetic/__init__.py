@@ -4,8 +4,8 @@ domains, ``synthetic2d``). Their public names are re-exported here, so the Hydra
 ``spec2shape.sources.synthetic.prepare_synthetic`` / ``prepare_synthetic2d`` stay short.
 """
 
-from ..common import matches_existing, random_split
-from .contours import (
+from spec2shape.sources.common import matches_existing, random_split
+from spec2shape.sources.synthetic.contours import (
     Synthetic2DConfig,
     generate_synthetic2d,
     polygon_area,
@@ -13,7 +13,7 @@ from .contours import (
     sample_contour_factors,
     star_contour,
 )
-from .tubes import (
+from spec2shape.sources.synthetic.tubes import (
     SyntheticConfig,
     TubePose,
     TubeStyle,

@@ -16,8 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from spec2shape.errors import InputError
-
-from ..common import matches_existing, random_split
+from spec2shape.sources.common import matches_existing, random_split
 
 __all__ = [
     "Synthetic2DConfig",

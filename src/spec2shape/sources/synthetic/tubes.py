@@ -38,8 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from spec2shape.errors import InputError
-
-from ..common import build_or_resume, matches_existing, random_split
+from spec2shape.sources.common import build_or_resume, matches_existing, random_split
 
 __all__ = [
     "TubeStyle",
