@@ -33,7 +33,7 @@ import torch
 
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
-from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs import open_run
 
 
 def _free_port() -> int:
@@ -57,7 +57,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
 
-    run = load_trained(args.ckpt)
+    run = open_run(args.ckpt)
     session = ExplorerSession.from_run(run, max_shapes=4)
     with tempfile.TemporaryDirectory() as tmp:
         app = ExplorerApp(session, port=_free_port(), save_dir=tmp, environment_map=False)

@@ -48,7 +48,7 @@ from spec2shape.evaluation.spectral_refinement import (
     write_refinement_report,
 )
 from spec2shape.evaluation.tables import resolution_columns
-from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs import RunOverrides, open_run
 
 
 def layer_timing(path: str, repeats: int) -> str:
@@ -211,11 +211,12 @@ def main(argv=None) -> None:
         write_reports(args, runs, columns, header)
         return
 
-    run = load_trained(args.ckpt) if args.ckpt else None
+    moved = RunOverrides(data={"path": args.data}) if args.data else None
+    run = open_run(args.ckpt, overrides=moved) if args.ckpt else None
     if args.targets == "file":
         if run is None:
             p.error("--targets file reads the run's datamodule: pass --ckpt")
-        dm = run.datamodule("test", **({"path": args.data} if args.data else {}))
+        dm = run.datamodule("test")
         data_path = str(dm.path)
         shapes = pick_shapes(dm.split_indices("test"), args.n_shapes)
         inputs = refinement_inputs(dm, shapes)

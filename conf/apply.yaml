@@ -19,3 +19,7 @@ data:
   path: null
 data_path: null
 num_threads: 1
+
+hydra:
+  job:
+    name: apply   # the log file apply.log

@@ -22,3 +22,7 @@ data_from: auto   # auto | run | config
 data:
   k: ${model.k}
   seed: ${seed}
+
+hydra:
+  job:
+    name: eval   # the log file eval.log

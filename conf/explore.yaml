@@ -39,3 +39,7 @@ explore:
       w: 1.0
       steps: 300
       lr: 0.01
+
+hydra:
+  job:
+    name: explore   # the log file explore.log

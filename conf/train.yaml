@@ -36,6 +36,8 @@ optimized_metric: null
 # same checkpoints/, train.log and TensorBoard run (spec2shape.config.resume_dir). Otherwise
 # the default of conf/hydra/default.yaml.
 hydra:
+  job:
+    name: train   # the log file train.log (spec2shape.cli.hydra_task runs every entry script)
   run:
     dir: ${resume_dir:${ckpt_path},${paths.log_dir}/${task_name}/runs/${now:%Y-%m-%d}_${now:%H-%M-%S-%f}}
 

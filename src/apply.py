@@ -7,35 +7,23 @@ app.target=<mesh or eigenvalue file>`` needs no checkpoint. Writes PLY / PNG / J
 to ``outputs/apply/runs/<time>/`` and prints their paths. See docs/applications.md.
 """
 
-import os
-from pathlib import Path
-
-import hydra
-from omegaconf import DictConfig
-
-# Resolved by ${paths.root_dir} (conf/paths/default.yaml).
-os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
+from spec2shape.cli import hydra_task
 
 
-@hydra.main(config_path="../conf", config_name="apply", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
+def work(cfg) -> None:
+    import torch
 
-    from spec2shape.cli import user_errors
+    from spec2shape.apps.run import apply
 
-    output_dir = HydraConfig.get().runtime.output_dir
-    with user_errors("apply", output_dir=output_dir, log_dir=cfg.paths.log_dir):
-        import torch
-
-        from spec2shape.apps.run import apply
-
-        if cfg.get("num_threads"):
-            torch.set_num_threads(int(cfg.num_threads))
-        paths = apply(cfg, output_dir)
+    if cfg.get("num_threads"):
+        torch.set_num_threads(int(cfg.num_threads))
+    paths = apply(cfg, cfg.paths.output_dir)
     print(f"{cfg.app.name}: wrote {len(paths)} files")
     for path in paths:
         print(f"  {path}")
 
+
+main = hydra_task(__file__, "apply", work)
 
 if __name__ == "__main__":
     main()

@@ -6,29 +6,16 @@ evaluation callbacks (``conf/callbacks/evaluation.yaml``: Table 1, Fig. 11 curve
 everything to a fresh ``outputs/eval/runs/<time>/`` directory. See conf/eval.yaml.
 """
 
-import os
-from pathlib import Path
-
-import hydra
-from omegaconf import DictConfig
-
-# Resolved by ${paths.root_dir} (conf/paths/default.yaml).
-os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
+from spec2shape.cli import hydra_task
 
 
-@hydra.main(config_path="../conf", config_name="eval", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
+def work(cfg) -> None:
+    from spec2shape.evaluate import evaluate
 
-    from spec2shape.cli import user_errors
+    evaluate(cfg)
 
-    with user_errors(
-        "eval", output_dir=HydraConfig.get().runtime.output_dir, log_dir=cfg.paths.log_dir
-    ):
-        from spec2shape.evaluate import evaluate
 
-        evaluate(cfg)
-
+main = hydra_task(__file__, "eval", work)
 
 if __name__ == "__main__":
     main()

@@ -7,29 +7,16 @@ and per-eigenvalue sliders edit a test shape's spectrum and every move decodes D
 See conf/explore.yaml and spec2shape.explorer.
 """
 
-import os
-from pathlib import Path
-
-import hydra
-from omegaconf import DictConfig
-
-# Resolved by ${paths.root_dir} (conf/paths/default.yaml).
-os.environ.setdefault("PROJECT_ROOT", str(Path(__file__).resolve().parents[1]))
+from spec2shape.cli import hydra_task
 
 
-@hydra.main(config_path="../conf", config_name="explore", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    from hydra.core.hydra_config import HydraConfig
+def work(cfg) -> None:
+    from spec2shape.explorer.run import serve
 
-    from spec2shape.cli import user_errors
+    serve(cfg)
 
-    with user_errors(
-        "explore", output_dir=HydraConfig.get().runtime.output_dir, log_dir=cfg.paths.log_dir
-    ):
-        from spec2shape.explorer.run import serve
 
-        serve(cfg)
-
+main = hydra_task(__file__, "explore", work)
 
 if __name__ == "__main__":
     main()

@@ -25,8 +25,8 @@ from spec2shape.apps.style_transfer import style_transfer
 from spec2shape.data.store import write_dataset
 from spec2shape.geometry.io import save_mesh
 from spec2shape.models import SpectralAutoencoder
-from spec2shape.runs.checkpoints import load_trained
-from spec2shape.runs.inputs import RunData, load_shape, load_spectrum, write_eigenvalues
+from spec2shape.runs import open_run
+from spec2shape.runs.inputs import load_shape, load_spectrum, write_eigenvalues
 from spec2shape.spectral import mesh_spectrum
 
 MLP = "spec2shape.models.components.mlp."
@@ -78,8 +78,8 @@ def run(tmp_path_factory):
         opt.step()
     model.hparams.alpha = 1e-4
     save_run(root, model, "ellipsoids.h5", K)
-    trained = load_trained(root / "checkpoints" / "last.ckpt")
-    return root, RunData.of_run(trained), trained.model
+    trained = open_run(root / "checkpoints" / "last.ckpt")
+    return root, trained.data(), trained.model
 
 
 # ------------------------------------------------------------- 1. shape from spectrum

@@ -1,18 +1,20 @@
-"""load_trained: a checkpoint and its run config back to a model and its datamodule."""
+"""open_run on a checkpoint: the model, its run config and its datamodule come back."""
 
 from __future__ import annotations
 
 import pytest
 import torch
 
-from spec2shape.runs.checkpoints import load_trained, read_checkpoint
+from spec2shape.runs import RunOverrides, open_run
+from spec2shape.runs.checkpoints import read_checkpoint
 
 K = 4  # helpers.runs.write_sphere_run
 
 
 def test_model_and_data_come_back(run_dir):
     root, data, model = run_dir
-    run = load_trained(root / "checkpoints" / "last.ckpt")
+    run = open_run(root / "checkpoints" / "last.ckpt")
+    assert run.run_dir.root == root and run.epoch is not None
     assert run.k == K and run.mode == "mesh" and not run.model.training
     evals = torch.tensor([[2.0, 2.0, 2.0, 6.0]])
     with torch.no_grad():
@@ -28,11 +30,12 @@ def test_moved_checkpoint_needs_a_data_path(run_dir, tmp_path):
     root, data, _ = run_dir
     moved = tmp_path / "alone.ckpt"
     moved.write_bytes((root / "checkpoints" / "last.ckpt").read_bytes())
-    run = load_trained(moved)
-    assert run.run_config is None
+    run = open_run(moved)
+    assert run.config is None and run.run_dir is None
     with pytest.raises(ValueError, match="no .hydra/config.yaml found next to .*alone.ckpt"):
         run.datamodule()
-    assert run.datamodule("test", path=str(data)).split_sizes["train"] == 6
+    run = open_run(moved, overrides=RunOverrides(data={"path": str(data)}))
+    assert run.datamodule("test").split_sizes["train"] == 6
 
 
 def test_missing_truncated_and_foreign_files_name_the_path(run_dir, tmp_path):

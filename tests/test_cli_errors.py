@@ -448,11 +448,10 @@ def test_apply_and_the_explorer_accept_and_refuse_the_same_files(fx, tmp_path, c
     from spec2shape.apps.outputs import Outputs
     from spec2shape.errors import Spec2ShapeError
     from spec2shape.explorer.session import ExplorerSession
-    from spec2shape.runs.checkpoints import load_trained
-    from spec2shape.runs.inputs import RunData
+    from spec2shape.runs import open_run
 
-    run = load_trained(fx["ckpt"])
-    ctx = Context(run, RunData.of_run(run), Outputs(tmp_path))  # what src/apply.py uses
+    run = open_run(fx["ckpt"])
+    ctx = Context(run, run.data(), Outputs(tmp_path))  # what src/apply.py uses
     session = ExplorerSession.from_run(run)
 
     def outcome(load):

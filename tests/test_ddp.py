@@ -22,7 +22,7 @@ import torch
 
 from helpers.datasets import ROOT, read_csv_metrics, tiny_cfg, write_tiny_dataset
 from spec2shape.evaluation.metrics import per_shape_squared_error
-from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs import open_run
 from spec2shape.training import train
 
 pytestmark = [
@@ -63,7 +63,7 @@ def test_ddp_two_cpu_processes_sync_metrics_and_resume(tmp_path):
     assert int(last["epoch"]) == 1
 
     # By hand, one process: the last epoch's weights on all 4 validation shapes.
-    trained = load_trained(ckpt)
+    trained = open_run(ckpt)
     dm = trained.datamodule("fit")
     errors, rank0 = [], []
     with torch.no_grad():

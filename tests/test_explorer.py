@@ -28,7 +28,7 @@ from spec2shape.explorer import ExplorerSession
 from spec2shape.explorer.app import ExplorerApp, displacement_colors
 from spec2shape.explorer.browser import find_chromium, headless_page, slider, status_update
 from spec2shape.geometry.io import load_mesh, save_mesh
-from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs import open_run
 from spec2shape.spectral import mesh_spectrum, point_cloud_spectrum
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,7 +97,7 @@ def run_dir(tmp_path_factory):
 
 @pytest.fixture()
 def session(run_dir):
-    return ExplorerSession.from_run(load_trained(run_dir / "checkpoints" / "last.ckpt"))
+    return ExplorerSession.from_run(open_run(run_dir / "checkpoints" / "last.ckpt"))
 
 
 def test_update_is_the_models_forward_pass(session):
@@ -343,7 +343,7 @@ def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
         assert changed > 2e-3, f"the rendered scene did not change ({changed:.2%} of pixels)"
         # The server decoded D(π(μ)) for the slider's μ = 0.5 λ: check against the model.
         (ply,), (npy,) = saved.glob("*.ply"), saved.glob("*_mu.npy")
-        run = load_trained(ckpt)
+        run = open_run(ckpt)
         lam = run.datamodule("test").test_dataloader().dataset[0]["evals"].double().numpy()
         mu = np.load(npy)
         np.testing.assert_allclose(mu, 0.5 * lam)
@@ -374,8 +374,8 @@ def test_style_transfer_action_adds_the_eq8_result(session):
             want.vertices,
             pose.faces,
             k=session.k,
-            order=session.fem_order,
-            normalize=session.normalize,
+            order=session.settings.order,
+            normalize=session.settings.normalize,
         ),
         rtol=1e-8,
     )
@@ -418,16 +418,15 @@ def test_colour_scale_is_fitted_to_the_first_decoded_shape_of_each_input(session
 
 def test_synthetic_tubes_get_the_note_on_what_the_spectrum_cannot_tell(tmp_path):
     from spec2shape.explorer.app import SYNTHETIC_NOTE
-    from spec2shape.runs.pretrained import load_pretrained
 
-    tubes = ExplorerSession.from_run(load_pretrained("synthetic"))
+    tubes = ExplorerSession.from_run(open_run(pretrained="synthetic"))
     assert tubes.source == "spec2shape.sources.synthetic.prepare_synthetic"
     app = ExplorerApp(tubes, port=_free_port(), save_dir=tmp_path)
     try:
         assert app.note == SYNTHETIC_NOTE and "isometr" in SYNTHETIC_NOTE
     finally:
         app.stop()
-    faces = ExplorerSession.from_run(load_pretrained("ict_face"))
+    faces = ExplorerSession.from_run(open_run(pretrained="ict_face"))
     app = ExplorerApp(faces, port=_free_port(), save_dir=tmp_path)
     try:
         assert app.note == ""

@@ -14,7 +14,7 @@ from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.linear_model import read_linear_model, write_linear_model
 from spec2shape.data.store import write_dataset
 from spec2shape.models.spectral_ae import SpectralAutoencoder
-from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs import open_run
 from spec2shape.training import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -131,7 +131,7 @@ def test_ict_basis_config_reads_latent_size_from_the_file(tmp_path):
                     "trainer.max_epochs=2", "callbacks=model_checkpoint", "test=false")  # fmt: skip
     train(cfg)
     assert cfg.model.latent_dim == 7
-    run = load_trained(tmp_path / "run" / "checkpoints" / "last.ckpt")
+    run = open_run(tmp_path / "run" / "checkpoints" / "last.ckpt")
     # The basis travels in the checkpoint: the loaded model decodes the true coefficients.
     coef = torch.as_tensor(truth["coefficients"], dtype=torch.float32)
     torch.testing.assert_close(run.model.decode(coef), torch.as_tensor(truth["vertices"]),

@@ -25,9 +25,9 @@ from spec2shape.runs.pretrained import (
     PRETRAINED,
     REFERENCE,
     WEIGHTS,
-    load_pretrained,
     pretrained_dir,
 )
+from spec2shape.runs.run import open_run
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -36,7 +36,7 @@ ENV = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT / "src")}
 
 @pytest.fixture(scope="module", params=sorted(PRETRAINED))
 def shipped(request):
-    return request.param, load_pretrained(request.param)
+    return request.param, open_run(pretrained=request.param)
 
 
 def test_decodes_match_the_float32_checkpoint_and_the_recorded_errors(shipped):
@@ -68,7 +68,7 @@ def test_decodes_match_the_float32_checkpoint_and_the_recorded_errors(shipped):
 
 
 def test_readme_one_liner_decodes_the_example_eigenvalue_file():
-    run = load_pretrained("ict_face")
+    run = open_run(pretrained="ict_face")
     evals = read_eigenvalues(EXAMPLES / "ict_face_test0.evals.txt", run.k)
     face = decode_spectrum(run.model, evals)
     ref = np.load(pretrained_dir("ict_face") / REFERENCE)["decoded_float32"][0]
@@ -80,7 +80,7 @@ def test_readme_one_liner_decodes_the_example_eigenvalue_file():
 
 def test_unknown_name_and_size_budget():
     with pytest.raises(InputError, match="choose one of"):
-        load_pretrained("faust")
+        open_run(pretrained="faust")
     shipped = [p for name in PRETRAINED for p in pretrained_dir(name).iterdir()]
     shipped += list(EXAMPLES.iterdir())
     assert sum(p.stat().st_size for p in shipped) <= 12 * 2**20
@@ -109,5 +109,5 @@ def test_readme_apply_command_on_the_shipped_model(tmp_path):
     res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=ENV, timeout=600)
     assert res.returncode == 0, res.stderr[-2000:]
     numbers = json.loads((tmp_path / "numbers.json").read_text())
-    recorded = load_pretrained("ict_face").metrics["examples"]["sfs_error_float16"][0]
+    recorded = open_run(pretrained="ict_face").metrics["examples"]["sfs_error_float16"][0]
     assert numbers["shape_error"] == pytest.approx(recorded, rel=1e-4)

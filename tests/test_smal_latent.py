@@ -17,7 +17,7 @@ from spec2shape.data.smal_model import GROUP, has_smal_model, read_smal_model
 from spec2shape.geometry import smal as body
 from spec2shape.geometry.skinning import blend_skinning
 from spec2shape.models.components import SMALDecoder, SMALEncoder
-from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs import open_run
 from spec2shape.sources import smal
 from spec2shape.training import train
 
@@ -220,7 +220,7 @@ def test_pi_trains_on_the_smal_latent_and_the_checkpoint_is_self_contained(prepa
     assert len(pi) == 3 and np.isfinite(pi).all() and pi[-1] < pi[0]  # π learns the parameters
     # E gives the stored parameters: ℓ_X is float rounding only.
     assert max(recon) < 1e-9
-    run = load_trained(tmp_path / "run" / "checkpoints" / "last.ckpt")
+    run = open_run(tmp_path / "run" / "checkpoints" / "last.ckpt")
     # Only π and ρ have weights to train: the optimiser holds exactly theirs.
     state = torch.load(tmp_path / "run" / "checkpoints" / "last.ckpt", weights_only=False)
     n_trained = len(list(run.model.pi.parameters())) + len(list(run.model.rho.parameters()))

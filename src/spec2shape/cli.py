@@ -29,8 +29,9 @@ import logging
 import os
 import shutil
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from spec2shape.errors import Spec2ShapeError
 
@@ -38,6 +39,7 @@ __all__ = [
     "EXIT_USER_ERROR",
     "add_debug_flag",
     "debug_requested",
+    "hydra_task",
     "move_failed_run",
     "project_error",
     "run_main",
@@ -152,3 +154,47 @@ def run_main(prog: str, main, argv: list[str] | None = None) -> None:
     with user_errors(prog, argv=argv):
         status = main(argv)
     sys.exit(status or 0)
+
+
+def hydra_task(script: str, config_name: str, work: Callable[[Any], Any]) -> Callable[[], Any]:
+    """The ``main`` of a Hydra entry script ``src/<prog>.py``: the one preamble of all of them.
+
+    * ``PROJECT_ROOT`` (what ``${paths.root_dir}`` resolves, ``conf/paths/default.yaml``) is
+      the repository holding ``script``, and the project's resolvers are registered
+      (``resume_dir``), before Hydra composes ``conf/<config_name>.yaml``;
+    * ``work(cfg)`` runs inside :func:`user_errors` with the job's output directory and
+      ``paths.log_dir``: a project error is one line and exit status 2, a failed run's
+      directory is moved aside;
+    * its value is returned (``src/train.py``'s metric for a sweeper).
+
+    The job's name (its log file ``<name>.log``) is the config's ``hydra.job.name``.
+
+    Usage (the whole of an entry script)::
+
+        def work(cfg):
+            from spec2shape.evaluate import evaluate
+            evaluate(cfg)
+
+        main = hydra_task(__file__, "eval", work)
+        if __name__ == "__main__":
+            main()
+    """
+    import hydra
+
+    from spec2shape.config import register_resolvers
+
+    root = Path(script).resolve().parents[1]
+    os.environ.setdefault("PROJECT_ROOT", str(root))
+    register_resolvers()
+    prog = Path(script).stem
+
+    def task(cfg):
+        from hydra.core.hydra_config import HydraConfig
+
+        output_dir = HydraConfig.get().runtime.output_dir
+        with user_errors(prog, output_dir=output_dir, log_dir=cfg.paths.log_dir):
+            return work(cfg)
+
+    return hydra.main(config_path=str(root / "conf"), config_name=config_name, version_base="1.3")(
+        task
+    )

@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import hydra.utils
 
 from spec2shape.errors import ConfigError
+from spec2shape.run_dir import RunDir
 
 log = logging.getLogger(__name__)
 
@@ -26,16 +26,16 @@ __all__ = ["check_int", "instantiate_collection", "register_resolvers", "resume_
 def resume_dir(ckpt_path: str | None, default: str) -> str:
     """The run directory of a resumed training run, else ``default``.
 
-    ``ckpt_path=<run>/checkpoints/<x>.ckpt`` of a run written by ``src/train.py`` (it has
-    ``<run>/.hydra/``) gives ``<run>``, so resuming continues its checkpoints, log and
-    TensorBoard run; any other checkpoint (moved, foreign) starts a fresh directory.
-    Registered as the ``resume_dir`` resolver (``conf/train.yaml``, ``hydra.run.dir``).
+    ``ckpt_path=<run>/checkpoints/<x>.ckpt`` of a run written by ``src/train.py`` gives
+    ``<run>`` (:meth:`spec2shape.run_dir.RunDir.of`, the one rule), so resuming continues its
+    checkpoints, log and TensorBoard run; any other checkpoint (moved, foreign, not in a
+    run's ``checkpoints/``) starts a fresh directory. Registered as the ``resume_dir``
+    resolver (``conf/train.yaml``, ``hydra.run.dir``).
     """
     if ckpt_path:
-        path = Path(str(ckpt_path)).expanduser().absolute()
-        run = path.parent.parent
-        if path.parent.name == "checkpoints" and (run / ".hydra").is_dir():
-            return str(run)
+        run = RunDir.of(str(ckpt_path))
+        if run is not None and run.holds_checkpoint(str(ckpt_path)):
+            return str(run.root)
     return default
 
 

@@ -31,7 +31,7 @@ import torch
 
 from spec2shape.data.schema import length_unit_metres
 from spec2shape.evaluation.baselines import select_ridge
-from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs import open_run
 
 
 def _shape_error(pred: torch.Tensor, target: torch.Tensor) -> float:
@@ -40,7 +40,7 @@ def _shape_error(pred: torch.Tensor, target: torch.Tensor) -> float:
 
 @torch.no_grad()
 def latent_fit(run: Path) -> dict[str, dict[str, float]]:
-    trained = load_trained(run if run.suffix == ".ckpt" else run / "checkpoints" / "last.ckpt")
+    trained = open_run(run if run.suffix == ".ckpt" else run / "checkpoints" / "last.ckpt")
     model = trained.model.eval()
     dm = trained.datamodule("fit")
     scale = length_unit_metres(dm.length_unit) ** 2 / 1e-5  # data unit² → ×1e-5 m²

@@ -35,6 +35,7 @@ from spec2shape.geometry.remesh import (
     barycentric_coordinates,
     decimate,
 )
+from spec2shape.spectral.settings import SpectrumSettings
 
 log = logging.getLogger(__name__)
 
@@ -234,8 +235,7 @@ def evaluate_matching(
     model,
     pairs: list[MatchingPair],
     template_faces,
-    order: int = 3,
-    normalize: str = "none",
+    settings: SpectrumSettings | None = None,
     icp_iterations: int = 100,
     **options,
 ) -> dict:
@@ -243,22 +243,20 @@ def evaluate_matching(
 
     Returns a dict with per-method concatenated errors (``errors``), the cumulative curves
     on :data:`THRESHOLDS` (``curves``) and per-method percentages of matches under 0.05,
-    0.1 and 0.25 (``percent_under``).
+    0.1 and 0.25 (``percent_under``). The pairs' spectra are computed with ``settings`` (the
+    dataset's, ``Run.settings``; default the project's).
     """
     from spec2shape.apps.matching import icp_match, match_from_spectrum
-    from spec2shape.spectral import mesh_spectrum
+
+    settings = SpectrumSettings() if settings is None else settings
 
     k = int(model.hparams.k)
     errors = {"ours": [], "ours_template_nn": [], "icp": []}
     skipped = []
     for i, pair in enumerate(pairs):
         try:
-            lam_a = mesh_spectrum(
-                pair.vertices_a, pair.faces_a, k=k, order=order, normalize=normalize
-            )
-            lam_b = mesh_spectrum(
-                pair.vertices_b, pair.faces_b, k=k, order=order, normalize=normalize
-            )
+            lam_a = settings.spectrum(pair.vertices_a, pair.faces_a, k, source=f"pair {i} a")
+            lam_b = settings.spectrum(pair.vertices_b, pair.faces_b, k, source=f"pair {i} b")
         except ValueError as err:  # a remeshed input the FEM refuses (e.g. a sliver left)
             log.warning("pair %d skipped: %s", i, err)
             skipped.append(i)

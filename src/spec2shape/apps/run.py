@@ -35,10 +35,8 @@ from spec2shape.apps.drivers.shape_from_spectrum import run_shape_from_spectrum
 from spec2shape.apps.drivers.style_transfer import run_style_transfer
 from spec2shape.apps.outputs import Outputs
 from spec2shape.config import check_int
-from spec2shape.errors import ConfigError, InputError
-from spec2shape.runs.checkpoints import load_trained
-from spec2shape.runs.inputs import RunData
-from spec2shape.runs.pretrained import PRETRAINED, load_pretrained
+from spec2shape.errors import ConfigError
+from spec2shape.runs.run import RunOverrides, open_run
 
 log = logging.getLogger(__name__)
 
@@ -96,9 +94,15 @@ MODEL_FREE_APPS = {
 }
 
 
-def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
+def apply(
+    cfg: DictConfig, output_dir: str | Path, overrides: list[str] | None = None
+) -> list[Path]:
     """Run ``cfg.app.name`` over ``cfg.ckpt_path`` (or the shipped ``cfg.pretrained``; an app
-    of ``MODEL_FREE_APPS`` needs neither); returns the written files (JSON last)."""
+    of ``MODEL_FREE_APPS`` needs neither); returns the written files (JSON last).
+
+    The run is opened by :func:`spec2shape.runs.run.open_run` with the command line's data /
+    paths overrides (:class:`~spec2shape.runs.run.RunOverrides`; ``overrides`` is the list
+    ``cfg`` was composed with, default this Hydra job's)."""
     name = cfg.app.name
     check_app_options(cfg.app)
     if name in MODEL_FREE_APPS:
@@ -107,12 +111,6 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
         config = OmegaConf.to_container(cfg.app, resolve=True)
         out.json("numbers", {"app": name, "config": config, **numbers})
         return out.paths
-    ckpt = str(cfg.get("ckpt_path") or "")
-    if not ckpt and not cfg.get("pretrained"):
-        raise InputError(
-            "ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt, or "
-            f"pretrained=<name> for a shipped model ({', '.join(sorted(PRETRAINED))})"
-        )
     if name not in APPS:
         raise ConfigError(
             f"unknown app {name!r}; choose one of {sorted(APPS)} or, without a checkpoint, "
@@ -123,9 +121,10 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
             f"data_path={cfg.data_path} is spelled data.path= now (as in train.py and eval.py): "
             f"pass data.path={cfg.data_path}"
         )
-    run = load_trained(ckpt) if ckpt else load_pretrained(cfg.pretrained)
-    path = OmegaConf.select(cfg, "data.path")
-    data = RunData.of_run(run, **({"path": str(path)} if path else {}))
+    run = open_run(
+        cfg.get("ckpt_path"), cfg.get("pretrained"), overrides=RunOverrides.collect(cfg, overrides)
+    )
+    data = run.data()
     ctx = Context(run, data, Outputs(output_dir))
     numbers = APPS[name](ctx, cfg.app)
     numbers = {

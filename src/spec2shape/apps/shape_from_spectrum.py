@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from spec2shape.errors import InputError
-from spec2shape.spectral import mesh_spectrum
+from spec2shape.spectral.settings import SpectrumSettings
 
 log = logging.getLogger(__name__)
 
@@ -69,12 +69,12 @@ def encode_shape(model, shapes) -> tuple[np.ndarray, np.ndarray | None]:
     return z, rho
 
 
-def recomputed_spectrum(vertices, faces, k: int, order: int = 3, normalize: str = "none"):
-    """Cubic-FEM λ1..λk of a decoded mesh, or None when the mesh is degenerate (logged)."""
+def recomputed_spectrum(vertices, faces, k: int, settings: SpectrumSettings | None = None):
+    """FEM λ1..λk of a decoded mesh with the dataset's ``settings`` (default: the project's,
+    cubic), or None when the mesh is degenerate (logged)."""
+    settings = SpectrumSettings() if settings is None else settings
     try:
-        return mesh_spectrum(
-            vertices, faces, k=k, order=order, normalize=normalize, component="largest"
-        )
+        return settings.spectrum(vertices, faces, k, component="largest", source="decoded mesh")
     except (ValueError, RuntimeError) as err:
         log.warning("spectrum of the decoded mesh failed: %s", err)
         return None
@@ -86,7 +86,7 @@ def spectral_error(estimate, reference) -> float:
     return float(np.sum(np.abs(est - ref) / ref))
 
 
-def super_resolve(model, evals, faces, order: int = 3, normalize: str = "none") -> dict:
+def super_resolve(model, evals, faces, settings: SpectrumSettings | None = None) -> dict:
     """Decode a spectrum and check how well the result honours it.
 
     Parameters
@@ -97,8 +97,8 @@ def super_resolve(model, evals, faces, order: int = 3, normalize: str = "none") 
     faces : (m, 3) int or None
         The training connectivity (the decoder's output order); None for point-cloud
         models (no FEM spectrum then).
-    order, normalize
-        Discretisation of the recomputed spectrum (as the training spectra).
+    settings : SpectrumSettings, optional
+        How the recomputed spectrum is computed (the training spectra's: ``Run.settings``).
 
     Returns
     -------
@@ -108,9 +108,7 @@ def super_resolve(model, evals, faces, order: int = 3, normalize: str = "none") 
     lam = check_spectrum(model, evals)[0]
     vertices = decode_spectrum(model, lam)
     _, rho = encode_shape(model, vertices) if model.rho is not None else (None, None)
-    fem = (
-        None if faces is None else recomputed_spectrum(vertices, faces, lam.size, order, normalize)
-    )
+    fem = None if faces is None else recomputed_spectrum(vertices, faces, lam.size, settings)
     return {
         "vertices": vertices,
         "rho": rho,

@@ -30,6 +30,7 @@ from spec2shape.data.reader import describe_rows, invalid_evals
 from spec2shape.data.store import ShapeGroup, open_dataset, read_failures, spec2shape_version
 from spec2shape.errors import InputError
 from spec2shape.geometry.checks import check_manifold
+from spec2shape.spectral.settings import SpectrumSettings
 
 log = logging.getLogger(__name__)
 
@@ -185,9 +186,8 @@ def _prepare_evals(
             ds.attrs.update(
                 {
                     "discretisation": "fem",
-                    "order": order,
-                    "boundary": boundary,
-                    "normalize": normalize,
+                    # the settings a user mesh's spectrum must be computed with (runs.Run)
+                    **SpectrumSettings(order, normalize, boundary).to_attrs(),
                     "K": k,
                     "spec2shape_version": spec2shape_version(),
                 }

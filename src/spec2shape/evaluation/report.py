@@ -56,6 +56,7 @@ from spec2shape.evaluation.tables import (
     resolution_columns,
     resolution_of,
 )
+from spec2shape.run_dir import RunDir
 
 __all__ = [
     "RunResult",
@@ -110,13 +111,12 @@ class RunResult:
         return (self.k, self.use_rho, self.encoder, self.epochs, self.variant, self.alpha)
 
 
-def _hydra_cfg(run_dir: Path) -> dict:
-    """The nearest ``.hydra/config.yaml`` at or above ``run_dir`` (unresolved), or {}."""
-    for d in (run_dir, *run_dir.parents):
-        cfg_path = d / ".hydra" / "config.yaml"
-        if cfg_path.is_file():
-            return OmegaConf.to_container(OmegaConf.load(cfg_path), resolve=False)
-    return {}
+def _hydra_cfg(path: Path) -> dict:
+    """The config (unresolved) of the run that ``path`` belongs to (:meth:`RunDir.of`), or {}."""
+    run = RunDir.of(path)
+    if run is None:
+        return {}
+    return OmegaConf.to_container(OmegaConf.load(run.config_path), resolve=False)
 
 
 def load_run(run_dir: str | os.PathLike, length_unit_m: float | None = None) -> RunResult:

@@ -161,7 +161,7 @@ class DistributionShiftTable(pl.Callback):
         meta = {
             "sets": {s: int(len(rows[s])) for s in results},
             "length_unit": unit,  # the errors are in length_unit²
-            "k": int(hp.get("k", dm.k)),
+            "k": int(hp.k),
             "latent": _latent_name(hp),
             "latent_dim": int(hp.get("latent_dim", 0)),
         }

@@ -118,7 +118,7 @@ def refinement_inputs(dm, shapes: Sequence[int]) -> dict:
     Parameters
     ----------
     dm : SpectralDataModule
-        Mesh mode, set up (``TrainedRun.datamodule("test")``).
+        Mesh mode, set up (``Run.datamodule("test")``).
     shapes : sequence of int
         Dataset rows of test shapes (see ``dm.split_indices("test")``).
 

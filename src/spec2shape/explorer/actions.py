@@ -17,7 +17,6 @@ import logging
 from spec2shape.apps import style_transfer as _eq8
 from spec2shape.errors import InputError
 from spec2shape.explorer.session import ExplorerSession, Shape
-from spec2shape.spectral import mesh_spectrum
 
 log = logging.getLogger(__name__)
 
@@ -48,13 +47,7 @@ def style_transfer(
             "connectivity (a test shape or a style-transfer result); pick one under Input."
         )
     result = _eq8.style_transfer(session.model, style.evals, pose.vertices, w=w, steps=steps, lr=lr)
-    evals = mesh_spectrum(
-        result.vertices,
-        pose.faces,
-        k=session.k,
-        order=session.fem_order,
-        normalize=session.normalize,
-    )
+    evals = session.settings.spectrum(result.vertices, pose.faces, session.k, source=pose.name)
     log.info("style transfer: pose %s, style %s (w=%g, %d steps)", pose.name, style.name, w, steps)
     shape = Shape(
         name=f"{pose.name} + style of {style.name}",

@@ -1,7 +1,7 @@
 """``python src/explore.py [ckpt_path=…]``: load a trained run and serve its explorer page.
 
-The run comes from :func:`spec2shape.runs.checkpoints.load_trained` (errors name a missing or
-foreign checkpoint); without ``ckpt_path`` it is the shipped model ``pretrained=<name>``
+The run comes from :func:`spec2shape.runs.run.open_run` (errors name a missing or foreign
+checkpoint); without ``ckpt_path`` it is the shipped model ``pretrained=<name>``
 (:mod:`spec2shape.runs.pretrained`, the ICT-FaceKit face model by default), whose shapes come
 with it. The dataset comes from the run's saved config (``data.<key>=…`` overrides,
 e.g. ``data.path=<file>.h5`` when the file moved; a missing file fails with the command
@@ -18,22 +18,26 @@ import threading
 from pathlib import Path
 
 import hydra.utils
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from spec2shape.config import check_int
 from spec2shape.errors import ConfigError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
-from spec2shape.runs.checkpoints import load_trained
-from spec2shape.runs.pretrained import DEFAULT, load_pretrained
+from spec2shape.runs.pretrained import DEFAULT
+from spec2shape.runs.run import RunOverrides, open_run
 
 log = logging.getLogger(__name__)
 
 __all__ = ["build_app", "serve"]
 
 
-def build_app(cfg: DictConfig) -> ExplorerApp:
-    """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking."""
+def build_app(cfg: DictConfig, overrides: list[str] | None = None) -> ExplorerApp:
+    """The explorer of ``cfg`` (``conf/explore.yaml``), serving but not blocking.
+
+    The run is opened by :func:`spec2shape.runs.run.open_run` with the command line's data /
+    paths overrides (:class:`~spec2shape.runs.run.RunOverrides`; ``overrides``: the list
+    ``cfg`` was composed with, default this Hydra job's), as apply and eval open it."""
     ex = cfg.explore
     # Checked before the (slow) checkpoint load and before any server starts.
     check_int(ex.port, "explore.port", minimum=1, maximum=65535, fix="e.g. explore.port=8080.")
@@ -43,13 +47,11 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
             f"explore.save_dir is spelled explore.out now: pass explore.out={ex.save_dir}"
         )
     ckpt = str(cfg.get("ckpt_path") or "")
-    run = load_trained(ckpt) if ckpt else load_pretrained(cfg.get("pretrained") or DEFAULT)
-    data = cfg.get("data")
-    # data.<key>: null (conf/explore.yaml lists data.path) means "the training run's value".
-    overrides = OmegaConf.to_container(data, resolve=True) if data else {}
-    overrides = {key: value for key, value in overrides.items() if value is not None}
+    # conf/explore.yaml's pretrained: ict_face is the default without a checkpoint.
+    pretrained = None if ckpt else (cfg.get("pretrained") or DEFAULT)
+    run = open_run(ckpt or None, pretrained, overrides=RunOverrides.collect(cfg, overrides))
     session = ExplorerSession.from_run(
-        run, split=ex.split, max_shapes=int(ex.max_shapes), order=ex.order, data=overrides
+        run, split=ex.split, max_shapes=int(ex.max_shapes), order=ex.order
     )
     actions = {
         name: hydra.utils.instantiate(spec) for name, spec in (ex.get("actions") or {}).items()

@@ -14,11 +14,12 @@ The displacement is per vertex only when the input is in the decoder's vertex co
 and faces); otherwise (point clouds, other meshes) it is the distance from each decoded
 vertex to the nearest input vertex.
 
-Inputs: the run's dataset split (``TrainedRun.datamodule``) or a file, read by the one
+Inputs: the run's dataset split (``Run.datamodule``, the run opened by
+:func:`spec2shape.runs.run.open_run` as apply and eval open it) or a file, read by the one
 input loader of the applications (:func:`spec2shape.runs.inputs.load_spectrum`: same file
 types, same component policy, same messages as ``src/apply.py``). A loaded mesh gets its
-spectrum exactly as the dataset's were computed (the FEM order and normalisation of the
-dataset's ``evals`` attributes, :func:`~spec2shape.runs.inputs.fem_settings`); a loaded
+spectrum exactly as the dataset's were computed (``Run.settings``, the
+:class:`~spec2shape.spectral.settings.SpectrumSettings` recorded in the dataset file); a loaded
 point cloud gets ρ(E(P)) from a point-cloud model (the paper's spectrum from a point cloud)
 or the Belkin et al. point-cloud Laplacian for a mesh model; an eigenvalue file has no
 shape of its own, so its input shape is D(π(λ)) (displacements then show what the edit
@@ -45,7 +46,8 @@ from spec2shape.apps.editing import Band, BandCheck, band_pass, check_edit, edit
 from spec2shape.data.batch import batch_shapes
 from spec2shape.errors import InputError
 from spec2shape.geometry.io import save_mesh
-from spec2shape.runs.inputs import fem_settings, load_spectrum
+from spec2shape.runs.inputs import load_spectrum
+from spec2shape.spectral.settings import SpectrumSettings
 
 log = logging.getLogger(__name__)
 
@@ -149,8 +151,9 @@ class ExplorerSession:
         The decoder's template faces (mesh models), None for point-cloud models.
     order : {"sort", "keep", "error"}
         What ``edit_spectrum`` does with an edit that breaks the ordering of μ.
-    fem_order, normalize :
-        How the dataset's spectra were computed (used for loaded meshes).
+    settings : SpectrumSettings
+        How the dataset's spectra were computed (used for loaded meshes); default the
+        project's.
     train_evals : (N, k) float, optional
         The training spectra, for the out-of-range warning of loaded files.
     source : str
@@ -164,13 +167,12 @@ class ExplorerSession:
         faces: np.ndarray | None,
         *,
         order: str = "sort",
-        fem_order: int = 3,
-        normalize: str = "none",
+        settings: SpectrumSettings | None = None,
         train_evals: np.ndarray | None = None,
         source: str = "",
     ):
         self.model = model
-        self.k = int(model.hparams.k)
+        self.k = int(model.hparams.k)  # the run's k (Run.k is model.hparams.k)
         self.faces = None if faces is None else np.asarray(faces, dtype=np.int64)
         self.shapes = {s.name: s for s in shapes}
         if not self.shapes:
@@ -178,21 +180,17 @@ class ExplorerSession:
         for s in self.shapes.values():
             self._check_spectrum(s)
         self.order = order
-        self.fem_order = fem_order
-        self.normalize = normalize
+        self.settings = SpectrumSettings() if settings is None else settings
         self.train_evals = train_evals
         self.source = source
         self.current = next(iter(self.shapes.values()))
         self.edit = Edit(self.k)
 
     @classmethod
-    def from_run(
-        cls, run, split: str = "test", max_shapes: int = 100, data: dict | None = None, **kwargs
-    ):
-        """The explorer over ``split`` of a trained run's dataset (``load_trained`` result).
-
-        ``data`` overrides the run's data config (e.g. ``{"path": …}``); ``kwargs`` go to the
-        constructor (``order``).
+    def from_run(cls, run, split: str = "test", max_shapes: int = 100, **kwargs):
+        """The explorer over ``split`` of a trained run's dataset (an ``open_run`` result,
+        whose overrides say where the data is); ``kwargs`` go to the constructor
+        (``order``).
 
         Raises
         ------
@@ -200,9 +198,7 @@ class ExplorerSession:
             From the datamodule: a missing dataset file (with the command that creates it),
             a malformed one, or a missing split.
         """
-        from spec2shape.data.store import open_dataset
-
-        dm = run.datamodule(split, **(data or {}))
+        dm = run.datamodule(split)
         rows = dm.split_indices(split)[:max_shapes]
         loaders = {"train": dm.train_dataloader, "val": dm.val_dataloader}
         dataset = loaders.get(split, dm.test_dataloader)().dataset
@@ -219,17 +215,13 @@ class ExplorerSession:
                     in_template=kind == "mesh",
                 )
             )
-        with open_dataset(dm.path) as ds:
-            fem_order, normalize = fem_settings(ds.evals_attrs)
-            generator = str(ds.attrs.get("generator", ""))
         return cls(
             run.model,
             shapes,
             dm.faces if run.mode == "mesh" else None,
-            fem_order=fem_order,
-            normalize=normalize,
+            settings=run.settings,
             train_evals=dm.train_evals(),
-            source=generator,
+            source=run.generator,
             **kwargs,
         )
 
@@ -270,8 +262,7 @@ class ExplorerSession:
         s = load_spectrum(
             path,
             self.k,
-            order=self.fem_order,
-            normalize=self.normalize,
+            settings=self.settings,
             model=self.model,
             train_evals=self.train_evals,
         )

@@ -1,22 +1,23 @@
 """Write a shipped pretrained model folder from a training run (``spec2shape.runs.pretrained``).
 
-    python -m spec2shape.runs.pretrained.export <run>/checkpoints/last.ckpt ict_face \\
+    python -m spec2shape.runs.export <run>/checkpoints/last.ckpt ict_face \\
         --command "python src/train.py experiment=ict_mesh …" --machine "2-core VM"
 
-Steps: load the run (``load_trained``), test it on its full test split with Lightning's
-``trainer.test`` as ``src/train.py`` does (``test/sfs_error``, ``test/spectrum_error``) and
-compute the NN baseline beside it (``nn_spectrum_test_error``); cast the parameters to
-float16, reload them as float32 and test again — the error change is what ``metrics.json``
-reports under ``precision``; then write ``model.pt``, ``config.yaml``, ``examples.h5``
-(``n_test`` test shapes in file order, so ``test:<i>`` is the i-th test shape of the
-dataset too, and ``n_train`` training shapes: those with the smallest and largest λ1 and
-evenly spaced others), ``reference.npz`` and ``metrics.json``. The wall time is read from the
-first and last timestamps of the run's Hydra log (``<run>/train.log``).
+Steps: open the run (``open_run``, the checkpoint read once), test it on its full test split
+with Lightning's ``trainer.test`` as ``src/train.py`` does (``test/sfs_error``,
+``test/spectrum_error``) and compute the NN baseline beside it (``nn_spectrum_test_error``);
+cast the parameters to float16, load them as float32 into a copy and test again — the error
+change is what ``metrics.json`` reports under ``precision``; then write ``model.pt``,
+``config.yaml``, ``examples.h5`` (``n_test`` test shapes in file order, so ``test:<i>`` is the
+i-th test shape of the dataset too, and ``n_train`` training shapes: those with the smallest
+and largest λ1 and evenly spaced others), ``reference.npz`` and ``metrics.json``. The wall time
+is read from the first and last timestamps of the run's Hydra log (``<run>/train.log``).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import datetime as dt
 import json
 import logging
@@ -30,11 +31,12 @@ import torch
 from omegaconf import OmegaConf
 
 from spec2shape.data.store import open_dataset, write_dataset
+from spec2shape.errors import InputError
 from spec2shape.evaluation.summary import nn_spectrum_test_error
 from spec2shape.geometry.io import save_mesh
-from spec2shape.runs.checkpoints import load_trained
 from spec2shape.runs.inputs import write_eigenvalues
 from spec2shape.runs.pretrained import CONFIG, EXAMPLES, FORMAT, METRICS, REFERENCE, WEIGHTS
+from spec2shape.runs.run import open_run
 
 log = logging.getLogger(__name__)
 
@@ -83,14 +85,19 @@ def export_pretrained(
 ) -> dict:
     """Write the pretrained folder ``out_dir`` from a run; returns its ``metrics.json``."""
     ckpt_path, out_dir = Path(ckpt_path), Path(out_dir)
-    run = load_trained(ckpt_path)
+    run = open_run(ckpt_path)
+    if run.run_dir is None:
+        raise InputError(
+            f"{ckpt_path}: not inside a training run directory (no .hydra/config.yaml above "
+            "it); export from <run>/checkpoints/<name>.ckpt written by src/train.py."
+        )
     model = run.model
     dm = run.datamodule(None)
     full = _test(model, dm)
     nn = nn_spectrum_test_error(dm, model)
 
     state16 = shipped_state_dict(model)
-    model16 = load_trained(ckpt_path).model
+    model16 = copy.deepcopy(model)
     model16.load_state_dict(
         {k: v.float() if v.is_floating_point() else v for k, v in state16.items()}
     )
@@ -140,23 +147,23 @@ def export_pretrained(
         {"format": FORMAT, "dtype": "float16", "hyper_parameters": hparams, "state_dict": state16},
         out_dir / WEIGHTS,
     )
-    config = run.run_config.copy()
+    config = run.config.copy()
     for key in ("n_vertices", "dim"):  # ??? in the saved config: training fills them in
         config.model[key] = model.hparams[key]
-    config.paths.output_dir = str(find_run_dir(ckpt_path))  # was ${hydra:runtime.output_dir}
+    config.paths.output_dir = str(run.run_dir.root)  # was ${hydra:runtime.output_dir}
     config = OmegaConf.to_container(config, resolve=True)
     (out_dir / CONFIG).write_text(OmegaConf.to_yaml(config))
 
     unit = dm.length_unit
     squared = model.hparams.recon == "mse" or model.hparams.get("chamfer_squared", False)
     metric_unit = f"{unit}²" if squared else unit
-    epochs = int(torch.load(ckpt_path, map_location="cpu", weights_only=False)["epoch"]) + 1
+    epochs = int(run.epoch) + 1
     metrics = {
         "trained": {
             "command": command,
             "dataset": f"{dm.path.name} ({dm.split_sizes})",
             "epochs": epochs,
-            "wall_time_s": _wall_time_s(find_run_dir(ckpt_path)),
+            "wall_time_s": _wall_time_s(run.run_dir.root),
             "machine": machine,
             "checkpoint": ckpt_path.name,
         },
@@ -191,7 +198,7 @@ def write_example_inputs(ckpt_path: str | Path, name: str, out_dir: str | Path) 
     ``<name>_test0.obj`` (the shape in the training connectivity), ``<name>_test0.evals.txt``
     (its stored λ1..λk) and, when the dataset has re-meshed variants, ``<name>_test0_<n>v.obj``
     (the coarsest variant of that shape: another connectivity, for super-resolution)."""
-    run = load_trained(ckpt_path)
+    run = open_run(ckpt_path)
     dm = run.datamodule(None)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -211,11 +218,6 @@ def write_example_inputs(ckpt_path: str | Path, name: str, out_dir: str | Path) 
             save_mesh(out_dir / f"{name}_test0_{len(v)}v.obj", v, f)
             paths.append(out_dir / f"{name}_test0_{len(v)}v.obj")
     return paths
-
-
-def find_run_dir(ckpt_path: Path) -> Path:
-    """``<run>`` of ``<run>/checkpoints/<name>.ckpt``."""
-    return ckpt_path.resolve().parent.parent
 
 
 def main(argv=None) -> None:

@@ -6,14 +6,15 @@ both call :func:`load_spectrum`, so they accept and refuse the same files with t
 messages (each names the input and the fix). One list of file types
 (:data:`EIGENVALUE_FORMATS` here, ``MESH_FORMATS``/``POINT_FORMATS`` of
 :mod:`spec2shape.geometry.io`), one component policy (:data:`COMPONENT_POLICY`), one
-reading of the run's FEM settings (:func:`fem_settings`), one eigenvalue check
+reading of the run's spectrum settings (:attr:`RunData.settings`, a
+:class:`~spec2shape.spectral.settings.SpectrumSettings` read from the file), one eigenvalue check
 (:func:`check_eigenvalues`) and one out-of-training-range warning (:func:`range_warning`).
 
 * A **spectrum** (``λ1..λk``, the model's k) comes from
 
   - a mesh file of any resolution and connectivity (``.obj/.ply/.off/.stl``, optionally
-    ``.gz``): its cubic-FEM spectrum (:func:`spec2shape.spectral.mesh_spectrum`, the
-    training data's order and normalisation), the super-resolution input. A mesh of several
+    ``.gz``): its FEM spectrum computed with the training data's recorded settings
+    (:meth:`SpectrumSettings.spectrum`), the super-resolution input. A mesh of several
     connected components keeps its largest (:data:`COMPONENT_POLICY` ``"largest"``) with a
     warning that says how much was dropped and, when vertices coincide, that a seam was
     split and how to weld it;
@@ -36,7 +37,9 @@ reading of the run's FEM settings (:func:`fem_settings`), one eigenvalue check
 
 :class:`RunData` reads the run's dataset file once (shapes, faces, spectra, splits, labels,
 factors) through the validated reader; the applications use it for baselines, ground
-truth and test-set inputs.
+truth and test-set inputs. ``Run.data()`` (:mod:`spec2shape.runs.run`) opens it from the run's
+restored data config — the config ``Run.datamodule()`` builds the batches from — so the arrays
+and the batches come from one file and one config.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from omegaconf import DictConfig
 
 from spec2shape.data.reader import invalid_evals
 from spec2shape.data.store import open_dataset
@@ -59,7 +63,7 @@ from spec2shape.geometry.io import (
     load_mesh,
     load_points,
 )
-from spec2shape.spectral import mesh_spectrum
+from spec2shape.spectral.settings import SpectrumSettings
 
 log = logging.getLogger(__name__)
 
@@ -71,7 +75,6 @@ __all__ = [
     "RunData",
     "Spectrum",
     "check_eigenvalues",
-    "fem_settings",
     "load_shape",
     "load_spectrum",
     "parse_test_index",
@@ -89,19 +92,6 @@ COMPONENT_POLICY = "largest"
 # A spectrum input is out of the training range when some λ_i is below min_i / RANGE_FACTOR
 # or above max_i · RANGE_FACTOR (min/max over the training spectra).
 RANGE_FACTOR = 2.0
-
-
-def fem_settings(evals_attrs) -> tuple[int, str]:
-    """FEM ``(order, normalize)`` of a dataset's stored spectra, from its ``evals`` attributes.
-
-    ``order`` is 3 unless the file names another valid order; ``normalize`` ``"none"``
-    unless the file says otherwise. Loaded meshes get their spectrum computed the same way.
-    """
-    order = int(evals_attrs.get("order", 3))
-    value = evals_attrs.get("normalize", "none")
-    return (order if order in (1, 2, 3) else 3), (
-        "none" if value in (None, "", False) else str(value)
-    )
 
 
 def check_eigenvalues(values, k: int, source: str) -> np.ndarray:
@@ -217,7 +207,8 @@ class RunData:
     labels, factors : name -> (N,) arrays (empty when the file has none)
     points : (N, p, d) float64 or None, the stored point subsets
     attrs : the file's provenance attributes
-    evals_attrs : attributes of the spectra (order, normalisation)
+    evals_attrs : attributes of the spectra (their :class:`SpectrumSettings`, K)
+    config : the resolved data config it was opened from (``Run.data()``), or None
     """
 
     path: Path
@@ -230,10 +221,12 @@ class RunData:
     points: np.ndarray | None = None
     attrs: dict = field(default_factory=dict)
     evals_attrs: dict = field(default_factory=dict)
+    config: DictConfig | None = field(default=None, repr=False)
 
     @classmethod
-    def open(cls, path: str | os.PathLike, k: int) -> RunData:
-        """Read ``path`` (HDF5, shapes in correspondence) with the first k eigenvalues."""
+    def open(cls, path: str | os.PathLike, k: int, config: DictConfig | None = None) -> RunData:
+        """Read ``path`` (HDF5, shapes in correspondence) with the first k eigenvalues;
+        ``config`` is the data config it comes from (kept for :meth:`datamodule`)."""
         with open_dataset(path) as ds:
             if not ds.shared_faces:
                 raise InputError(
@@ -251,30 +244,17 @@ class RunData:
                 points=None if ds.points is None else np.asarray(ds.points, dtype=np.float64),
                 attrs=dict(ds.attrs),
                 evals_attrs=dict(ds.evals_attrs),
+                config=config,
             )
-
-    @classmethod
-    def of_run(cls, run, **overrides) -> RunData:
-        """The dataset a :class:`~spec2shape.runs.checkpoints.TrainedRun` was trained on.
-
-        Its path comes from :meth:`TrainedRun.data_config` (``overrides``: data keys, e.g.
-        ``path=`` for a moved dataset).
-        """
-        return cls.open(run.data_config(**overrides).path, run.k)
 
     @property
     def k(self) -> int:
         return int(self.evals.shape[1])
 
     @property
-    def order(self) -> int:
-        """FEM order of the stored spectra (:func:`fem_settings`)."""
-        return fem_settings(self.evals_attrs)[0]
-
-    @property
-    def normalize(self) -> str:
-        """Normalisation of the stored spectra (:func:`fem_settings`)."""
-        return fem_settings(self.evals_attrs)[1]
+    def settings(self) -> SpectrumSettings:
+        """How the stored spectra were computed (and a loaded mesh's must be)."""
+        return SpectrumSettings.from_attrs(self.evals_attrs, source=str(self.path))
 
     def rows(self, split: str) -> np.ndarray:
         if split not in self.splits:
@@ -368,8 +348,7 @@ def load_spectrum(
     k: int,
     data: RunData | None = None,
     *,
-    order: int | None = None,
-    normalize: str | None = None,
+    settings: SpectrumSettings | None = None,
     model=None,
     train_evals: np.ndarray | None = None,
 ) -> Spectrum:
@@ -381,10 +360,10 @@ def load_spectrum(
     k : int
         The model's k.
     data : RunData, optional
-        The run's dataset: ``test:<i>`` inputs, FEM settings and training range.
-    order, normalize :
-        FEM settings of mesh inputs; default the run data's (:func:`fem_settings`), else 3 /
-        "none", so a mesh's spectrum is computed as the training spectra were.
+        The run's dataset: ``test:<i>`` inputs, spectrum settings and training range.
+    settings : SpectrumSettings, optional
+        How a mesh input's spectrum is computed; default the run data's
+        (:attr:`RunData.settings`), so it is computed as the training spectra were.
     model : SpectralAutoencoder, optional
         A point-cloud model with ρ gives the spectrum of a point-cloud input as ρ(E(P)).
     train_evals : (N, k) array, optional
@@ -419,20 +398,17 @@ def load_spectrum(
             f"({'/'.join(EIGENVALUE_FORMATS)})."
         )
     if data is not None:
-        order = data.order if order is None else order
-        normalize = data.normalize if normalize is None else normalize
+        settings = data.settings if settings is None else settings
         train_evals = data.train_evals() if train_evals is None else train_evals
-    order = 3 if order is None else order
-    normalize = "none" if normalize is None else normalize
+    settings = SpectrumSettings() if settings is None else settings
     if ext in ("txt", "csv") or (ext == "npy" and _is_1d_npy(path)):
         s = Spectrum(read_eigenvalues(path, k), path.name)
     elif ext in MESH_FORMATS and not _ply_without_faces(path, ext):
         vertices, faces = load_mesh(path)
-        evals = mesh_spectrum(
-            vertices, faces, k=k, order=order, normalize=normalize, component=COMPONENT_POLICY,
-            source=str(path),
-        )  # fmt: skip
-        log.info("%s: %d vertices, λ1..λ%d computed (order %d)", path, len(vertices), k, order)
+        evals = settings.spectrum(vertices, faces, k, component=COMPONENT_POLICY, source=str(path))
+        log.info(
+            "%s: %d vertices, λ1..λ%d computed (%s)", path, len(vertices), k, settings.describe()
+        )
         s = Spectrum(evals, path.name, vertices, faces)
     else:
         points = load_points(path)
@@ -486,7 +462,7 @@ def load_shape(spec, mode: str, n_vertices: int | None, data: RunData | None = N
     spec : str or int
         Mesh file, point-cloud file, or ``test:<i>``.
     mode : {"mesh", "points"}
-        The model's input representation (``TrainedRun.mode``).
+        The model's input representation (``Run.mode``).
     n_vertices : int or None
         Vertices of the training connectivity (mesh models).
     data : RunData, optional

@@ -6,6 +6,7 @@ from spec2shape.spectral.eigs import smallest_eigenpairs
 from spec2shape.spectral.fem import fem_matrices, lagrange_nodes
 from spec2shape.spectral.planar import contour_spectrum, planar_spectrum
 from spec2shape.spectral.pointcloud import point_cloud_spectrum
+from spec2shape.spectral.settings import SpectrumSettings
 
 __all__ = [
     "BOUNDARY_CONDITIONS",
@@ -16,4 +17,5 @@ __all__ = [
     "planar_spectrum",
     "point_cloud_spectrum",
     "smallest_eigenpairs",
+    "SpectrumSettings",
 ]

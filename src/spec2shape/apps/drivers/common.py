@@ -14,9 +14,8 @@ from spec2shape.apps.render import Panel
 from spec2shape.apps.shape_from_spectrum import recomputed_spectrum
 from spec2shape.errors import InputError
 from spec2shape.geometry.remesh import decimate
-from spec2shape.runs.checkpoints import TrainedRun
 from spec2shape.runs.inputs import COMPONENT_POLICY, RunData, Spectrum, load_spectrum
-from spec2shape.spectral import mesh_spectrum
+from spec2shape.runs.run import Run
 
 # Datasets whose shapes have a known up direction (ICT-FaceKit faces are +y up).
 UP = {"spec2shape.sources.ict_facekit.prepare_ict_face": (0.0, 1.0, 0.0)}
@@ -26,7 +25,7 @@ UP = {"spec2shape.sources.ict_facekit.prepare_ict_face": (0.0, 1.0, 0.0)}
 class Context:
     """What every driver needs: the run, its data, the output writer."""
 
-    run: TrainedRun
+    run: Run
     data: RunData
     out: Outputs
 
@@ -55,24 +54,17 @@ class Context:
             if s.vertices is None:
                 raise InputError(f"{name}={spec!r}: decimate needs a mesh input, not eigenvalues.")
             v, f = decimate(s.vertices, s.faces, int(decimate_to), source=str(spec))
-            evals = mesh_spectrum(
-                v,
-                f,
-                k=self.k,
-                order=self.data.order,
-                normalize=self.data.normalize,
-                component=COMPONENT_POLICY,
+            evals = self.data.settings.spectrum(
+                v, f, self.k, component=COMPONENT_POLICY,
                 source=f"{spec} decimated to {len(v)} vertices",
-            )
+            )  # fmt: skip
             s = Spectrum(evals, f"{s.name} decimated to {len(v)} vertices", v, f, s.row)
         return s
 
     def fem(self, vertices) -> np.ndarray | None:
         if self.faces is None:
             return None
-        return recomputed_spectrum(
-            vertices, self.faces, self.k, self.data.order, self.data.normalize
-        )
+        return recomputed_spectrum(vertices, self.faces, self.k, self.data.settings)
 
 
 def distance(pred, truth, mode: str) -> np.ndarray:

@@ -13,7 +13,6 @@ from spec2shape.apps.render import Panel, plot_curves, render_panels
 from spec2shape.apps.shape_from_spectrum import encode_shape
 from spec2shape.errors import InputError
 from spec2shape.runs.inputs import Spectrum, load_shape
-from spec2shape.spectral import mesh_spectrum
 
 
 def run_matching(ctx: Context, cfg: DictConfig) -> dict:
@@ -85,8 +84,7 @@ def _evaluate_matching(ctx: Context, cfg: DictConfig) -> dict:
         ctx.model,
         pairs,
         ctx.data.faces,
-        ctx.data.order,
-        ctx.data.normalize,
+        ctx.data.settings,
         int(cfg.icp_iterations),
         **opts,
     )
@@ -105,7 +103,7 @@ def _evaluate_matching(ctx: Context, cfg: DictConfig) -> dict:
         )
     p = kept[0]
     lam = [
-        mesh_spectrum(v, f, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize)
+        ctx.run.spectrum(v, f, source="matching pair")
         for v, f in ((p.vertices_b, p.faces_b), (p.vertices_a, p.faces_a))
     ]
     res = matching.match_from_spectrum(

@@ -27,7 +27,7 @@ def run_point_spectrum(ctx: Context, cfg: DictConfig) -> dict:
     if cfg.get("reference"):
         reference = load_spectrum(cfg.reference, ctx.k, ctx.data).evals
     res = point_spectrum.estimate_point_spectrum(
-        ctx.model, pts, tuple(cfg.methods), reference, ctx.data.normalize
+        ctx.model, pts, tuple(cfg.methods), reference, ctx.data.settings.normalize
     )
     ctx.out.mesh("points", pts)
     for method, ev in res["spectra"].items():

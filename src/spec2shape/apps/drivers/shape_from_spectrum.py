@@ -16,7 +16,7 @@ from spec2shape.runs.inputs import load_shape
 def run_shape_from_spectrum(ctx: Context, cfg: DictConfig) -> dict:
     """Application 1: D(π(λ)) of a mesh / eigenvalues / test shape (super-resolution)."""
     s = ctx.spectrum(cfg.input, cfg.get("decimate"))
-    res = super_resolve(ctx.model, s.evals, ctx.faces, ctx.data.order, ctx.data.normalize)
+    res = super_resolve(ctx.model, s.evals, ctx.faces, ctx.data.settings)
     mode = ctx.run.mode
     truth = ctx.data.vertices[s.row] if s.row is not None else None
     if cfg.get("truth"):

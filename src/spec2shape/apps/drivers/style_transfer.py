@@ -18,7 +18,6 @@ from spec2shape.apps.render import Panel, plot_curves, plot_spectra, render_pane
 from spec2shape.apps.shape_from_spectrum import spectral_error
 from spec2shape.errors import InputError
 from spec2shape.runs.inputs import load_shape, load_spectrum
-from spec2shape.spectral import mesh_spectrum
 
 log = logging.getLogger(__name__)
 
@@ -44,13 +43,7 @@ def _one_pair(ctx: Context, cfg: DictConfig, options: dict) -> dict:
     )
     res = style_transfer.style_transfer(ctx.model, style.evals, pose, **options)
     fem = ctx.fem(res.vertices)
-    pose_fem = (
-        None
-        if pose_faces is None
-        else mesh_spectrum(
-            pose, pose_faces, k=ctx.k, order=ctx.data.order, normalize=ctx.data.normalize
-        )
-    )
+    pose_fem = None if pose_faces is None else ctx.run.spectrum(pose, pose_faces, source=pose_name)
     pose_spec = pose_fem if pose_fem is not None else res.pose_rho
     numbers = {
         "style": style.name,

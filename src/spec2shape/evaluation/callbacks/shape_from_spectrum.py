@@ -296,7 +296,7 @@ class ShapeFromSpectrumTable(pl.Callback):
     def _write(self, trainer, pl_module, results, counts, examples) -> None:
         out = results_dir(trainer, self.output_dir, "evaluation")
         hp = pl_module.hparams
-        k = int(hp.get("k", self._dm.k))
+        k = int(hp.k)  # the model's k, as Run.k
         use_rho = bool(hp.get("use_rho", has_rho(pl_module)))
         labels = {
             "model": f"Ours{'' if use_rho else ' without ρ'} (k={k})",

@@ -1,16 +1,19 @@
 """Small pretrained models shipped with the package: a first look without training.
 
-``load_pretrained(name)`` returns a :class:`PretrainedRun` — a
-:class:`~spec2shape.runs.checkpoints.TrainedRun` like the one ``load_trained`` gives for a
-checkpoint — so everything that works over a trained run (``src/explore.py``,
-``src/apply.py``, ``decode_spectrum``) works over a shipped one::
+``spec2shape.runs.open_run(pretrained=name)`` opens one as a :class:`~spec2shape.runs.run.Run`,
+exactly as ``open_run(ckpt_path=…)`` opens a checkpoint, so everything that works over a
+trained run (``src/explore.py``, ``src/apply.py``, ``decode_spectrum``) works over a shipped
+one::
 
     from spec2shape.apps.shape_from_spectrum import decode_spectrum
+    from spec2shape.runs import open_run
     from spec2shape.runs.inputs import read_eigenvalues
-    from spec2shape.runs.pretrained import load_pretrained
 
-    run = load_pretrained("ict_face")
+    run = open_run(pretrained="ict_face")
     face = decode_spectrum(run.model, read_eigenvalues("examples/ict_face_test0.evals.txt", 30))
+
+This module reads a shipped folder (:func:`read_pretrained`); the run around it is
+``open_run``'s.
 
 Each model is a folder ``<name>/`` beside this module (package data, so it travels with
 ``pip install`` as with ``pip install -e .``):
@@ -34,8 +37,8 @@ Each model is a folder ``<name>/`` beside this module (package data, so it trave
 * ``reference.npz`` — D(π(λ)) of the example test shapes by the float32 checkpoint before
   the cast (``decoded_float32``), what ``tests/test_pretrained.py`` compares against.
 
-The folders are written by :func:`spec2shape.runs.pretrained.export.export_pretrained`
-(``python -m spec2shape.runs.pretrained.export``) from a training run.
+The folders are written by :func:`spec2shape.runs.export.export_pretrained`
+(``python -m spec2shape.runs.export``) from a training run.
 """
 
 from __future__ import annotations
@@ -49,9 +52,9 @@ import torch
 from omegaconf import OmegaConf
 
 from spec2shape.errors import InputError, MissingFileError
-from spec2shape.runs.checkpoints import TrainedRun, build_model
+from spec2shape.runs.checkpoints import build_model
 
-__all__ = ["DEFAULT", "PRETRAINED", "PretrainedRun", "load_pretrained", "pretrained_dir"]
+__all__ = ["DEFAULT", "PRETRAINED", "Shipped", "pretrained_dir", "read_pretrained"]
 
 #: name -> what it is (the folder ``<name>/`` beside this module)
 PRETRAINED = {
@@ -85,31 +88,29 @@ def pretrained_dir(name: str) -> Path:
     return path
 
 
-@dataclass
-class PretrainedRun(TrainedRun):
-    """A shipped model as a trained run; its data config points at ``examples.h5``.
+@dataclass(frozen=True)
+class Shipped:
+    """A shipped model's folder, read: the model (float32, eval mode), its files' contents.
 
     Attributes
     ----------
-    name : str
+    model : SpectralAutoencoder
+    path : Path
+        Its ``model.pt``.
+    config : DictConfig
+        ``config.yaml``, the resolved training config; its data path is replaced by
+        ``examples.h5`` when the run is opened.
     metrics : dict
         ``metrics.json`` (training, test errors with the NN baseline, precision).
     """
 
-    name: str = ""
+    model: Any
+    path: Path
+    config: Any = field(repr=False)
     metrics: dict[str, Any] = field(default_factory=dict, repr=False)
 
-    @property
-    def directory(self) -> Path:
-        return self.ckpt_path.parent
 
-    def data_config(self, **kwargs: Any):
-        """:meth:`TrainedRun.data_config` on the shipped ``examples.h5`` (``path=`` overrides)."""
-        kwargs.setdefault("path", str(self.directory / EXAMPLES))
-        return super().data_config(**kwargs)
-
-
-def load_pretrained(name: str = DEFAULT) -> PretrainedRun:
+def read_pretrained(name: str = DEFAULT) -> Shipped:
     """The shipped model ``name`` (float16 weights cast back to float32, eval mode, CPU).
 
     Raises
@@ -134,4 +135,4 @@ def load_pretrained(name: str = DEFAULT) -> PretrainedRun:
     config = OmegaConf.load(directory / CONFIG)
     model = build_model(saved["hyper_parameters"], state, config.model.get("_target_"), path)
     metrics = json.loads((directory / METRICS).read_text())
-    return PretrainedRun(model=model, ckpt_path=path, run_config=config, name=name, metrics=metrics)
+    return Shipped(model=model, path=path, config=config, metrics=metrics)
