@@ -124,5 +124,7 @@ def test_apply_reads_a_moved_dataset_from_data_path(run_dir, tmp_path):
     root, data, _ = run_dir
     moved = tmp_path / "elsewhere.h5"
     moved.write_bytes(data.read_bytes())
-    run = open_run(root / "checkpoints" / "last.ckpt", overrides=RunOverrides(data={"path": str(moved)}))
+    run = open_run(
+        root / "checkpoints" / "last.ckpt", overrides=RunOverrides(data={"path": str(moved)})
+    )
     assert run.data().path == moved

@@ -115,12 +115,13 @@ def _seen(run) -> tuple:
 
 
 def test_eval_apply_explore_and_export_open_the_same_run(p2_run, tmp_path, monkeypatch):
+    from hydra import compose, initialize_config_dir
+
     import spec2shape.apps.run as apps_run
     import spec2shape.evaluate as evaluate
     import spec2shape.explorer.run as explorer_run
     import spec2shape.runs.export as export
     from helpers.datasets import CONF
-    from hydra import compose, initialize_config_dir
 
     ckpt, data, _ = p2_run
     opened = {}
@@ -153,10 +154,11 @@ def test_eval_apply_explore_and_export_open_the_same_run(p2_run, tmp_path, monke
 
 
 def test_a_shipped_model_opens_the_same_way_in_apply_and_explore(tmp_path, monkeypatch):
+    from hydra import compose, initialize_config_dir
+
     import spec2shape.apps.run as apps_run
     import spec2shape.explorer.run as explorer_run
     from helpers.datasets import CONF
-    from hydra import compose, initialize_config_dir
 
     opened = {"apply": _spy(monkeypatch, apps_run)}
     app = OmegaConf.create(
