@@ -10,9 +10,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from spec2shape.apps.outputs import Outputs
-from spec2shape.apps.render import Panel
 from spec2shape.apps.shape_from_spectrum import recomputed_spectrum
 from spec2shape.errors import InputError
+from spec2shape.evaluation.render import Panel
 from spec2shape.geometry.remesh import decimate
 from spec2shape.runs.checkpoints import TrainedRun
 from spec2shape.runs.inputs import COMPONENT_POLICY, RunData, Spectrum, load_spectrum

@@ -13,9 +13,9 @@ from omegaconf import DictConfig
 
 from spec2shape.apps import editing
 from spec2shape.apps.drivers.common import Context, set_if
-from spec2shape.apps.render import Panel, plot_curves, plot_spectra, render_panels
 from spec2shape.apps.shape_from_spectrum import spectral_error
 from spec2shape.errors import ConfigError, InputError
+from spec2shape.evaluation.render import Panel, plot_curves, plot_spectra, render_panels
 
 log = logging.getLogger(__name__)
 

@@ -9,9 +9,9 @@ from omegaconf import DictConfig
 
 from spec2shape.apps import exploration
 from spec2shape.apps.drivers.common import Context, input_panel
-from spec2shape.apps.render import Panel, plot_spectra, render_panels
 from spec2shape.apps.shape_from_spectrum import decode_spectrum
 from spec2shape.errors import InputError
+from spec2shape.evaluation.render import Panel, plot_spectra, render_panels
 
 
 def run_exploration(ctx: Context, cfg: DictConfig) -> dict:

@@ -20,7 +20,6 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
 from spec2shape.apps.outputs import Outputs
-from spec2shape.apps.render import plot_spectra
 from spec2shape.baselines import (
     IsospectralizationConfig,
     PlanarIsospectralizationConfig,
@@ -28,6 +27,7 @@ from spec2shape.baselines import (
 )
 from spec2shape.baselines.isospectral_common import mean_relative_error
 from spec2shape.errors import ConfigError, InputError
+from spec2shape.evaluation.render import plot_spectra
 from spec2shape.geometry.io import load_mesh
 from spec2shape.runs.inputs import EIGENVALUE_FORMATS, read_eigenvalues
 from spec2shape.spectral.autograd import fem_eigenvalues

@@ -9,9 +9,9 @@ from omegaconf import DictConfig
 
 from spec2shape.apps import matching
 from spec2shape.apps.drivers.common import Context
-from spec2shape.apps.render import Panel, plot_curves, render_panels
 from spec2shape.apps.shape_from_spectrum import encode_shape
 from spec2shape.errors import InputError
+from spec2shape.evaluation.render import Panel, plot_curves, render_panels
 from spec2shape.runs.inputs import Spectrum, load_shape
 from spec2shape.spectral import mesh_spectrum
 

@@ -8,8 +8,8 @@ from omegaconf import DictConfig
 
 from spec2shape.apps import point_spectrum
 from spec2shape.apps.drivers.common import Context
-from spec2shape.apps.render import Panel, plot_spectra, render_panels
 from spec2shape.errors import InputError
+from spec2shape.evaluation.render import Panel, plot_spectra, render_panels
 from spec2shape.runs.inputs import load_shape, load_spectrum
 
 

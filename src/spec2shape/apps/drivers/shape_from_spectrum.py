@@ -7,9 +7,9 @@ from __future__ import annotations
 from omegaconf import DictConfig
 
 from spec2shape.apps.drivers.common import Context, distance, input_panel, mse
-from spec2shape.apps.render import Panel, plot_spectra, render_panels
 from spec2shape.apps.shape_from_spectrum import spectral_error, super_resolve
 from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
+from spec2shape.evaluation.render import Panel, plot_spectra, render_panels
 from spec2shape.runs.inputs import load_shape
 
 

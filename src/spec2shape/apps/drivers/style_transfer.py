@@ -14,9 +14,9 @@ from omegaconf import DictConfig
 from spec2shape.apps import style_eval, style_transfer
 from spec2shape.apps.drivers.common import Context, distance, input_panel, mse, set_if
 from spec2shape.apps.ground_truth import factor_model
-from spec2shape.apps.render import Panel, plot_curves, plot_spectra, render_panels
 from spec2shape.apps.shape_from_spectrum import spectral_error
 from spec2shape.errors import InputError
+from spec2shape.evaluation.render import Panel, plot_curves, plot_spectra, render_panels
 from spec2shape.runs.inputs import load_shape, load_spectrum
 from spec2shape.spectral import mesh_spectrum
 

@@ -1,4 +1,8 @@
-"""Headless figures of the applications: shape panels with per-vertex error, spectrum plots.
+"""Headless figures of shapes and spectra: shape panels with per-vertex error, spectrum plots.
+
+The one renderer of the applications (``src/apply.py``) and of the evaluation's TensorBoard
+figures (:class:`~spec2shape.evaluation.callbacks.HeadlineBaselines`); it lives in
+``evaluation`` so that both layers can use it.
 
 Rendering is matplotlib's Agg backend (no display, no GPU, already a dependency; see
 docs/dependencies.md). A mesh is drawn as an orthographic projection with the painter's
@@ -35,7 +39,7 @@ from matplotlib.collections import PolyCollection  # noqa: E402
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Panel", "camera_frame", "plot_curves", "plot_spectra", "render_panels"]
+__all__ = ["Panel", "camera_frame", "panel_figure", "plot_curves", "plot_spectra", "render_panels"]
 
 _GREY = np.array([0.75, 0.76, 0.78])
 _LIGHT = np.array([0.3, 0.4, 1.0]) / np.linalg.norm([0.3, 0.4, 1.0])
@@ -112,8 +116,7 @@ def _draw(ax, panel: Panel, frame: np.ndarray, cmap, vmax: float) -> None:
     ax.set_title(textwrap.fill(panel.title, 30), fontsize=7)
 
 
-def render_panels(
-    path: str | Path,
+def panel_figure(
     panels: list[Panel],
     ncols: int | None = None,
     title: str | None = None,
@@ -122,16 +125,17 @@ def render_panels(
     vmax: float | None = None,
     panel_size: float = 2.4,
     up=None,
-) -> Path:
-    """Draw shapes side by side (or in a grid of ``ncols``) into a PNG.
+):
+    """Shapes side by side (or in a grid of ``ncols``) as a matplotlib ``Figure``.
 
     All panels share one camera (:func:`camera_frame` of the first, ``up`` its screen-up
     world direction) and, where values are
     given, one colour scale ``[0, vmax]`` (default: the largest value), shown as a colour bar.
+    The caller owns the figure (``plt.close(fig)``, or TensorBoard's ``add_figure``, which
+    closes it); :func:`render_panels` writes it to a PNG.
     """
     if not panels:
         raise InputError("render_panels: no panels to draw.")
-    path = Path(path)
     ncols = ncols or len(panels)
     nrows = -(-len(panels) // ncols)
     frame = camera_frame(panels[0].vertices, panels[0].faces, up)
@@ -150,6 +154,13 @@ def render_panels(
         fig.colorbar(mappable, ax=axes.ravel().tolist(), shrink=0.6, label=value_label)
     if title:  # wrapped to the figure's width (about 11 characters per inch at 9 pt)
         fig.suptitle(textwrap.fill(title, int(11 * panel_size * ncols)), fontsize=9)
+    return fig
+
+
+def render_panels(path: str | Path, panels: list[Panel], **options) -> Path:
+    """:func:`panel_figure` of ``panels`` (``options``: its keywords) written to a PNG."""
+    path = Path(path)
+    fig = panel_figure(panels, **options)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
