@@ -13,6 +13,11 @@ Both are exact brute-force searches (``torch.cdist`` in float64, in query chunks
   vertices as an affine function of the standardised eigenvalues, ridge weight chosen on the
   validation split (:func:`select_ridge`).
 * **Mean shape**: the training mean shape for every query (the constant predictor).
+
+:class:`ShapeFromSpectrumBaselines` fits the three shape-from-spectrum baselines (mean shape,
+NN, ridge) on a datamodule's splits; Table 1 (``ShapeFromSpectrumTable``), the closing lines
+of training and ``src/eval.py`` (``evaluation.summary``) and the validation curves' baselines
+(``HeadlineBaselines``) all answer with it.
 """
 
 from __future__ import annotations
@@ -33,6 +38,10 @@ __all__ = [
     "RIDGE_WEIGHTS",
     "fit_ridge",
     "select_ridge",
+    "BASELINE_LABELS",
+    "INDEPENDENT_CLOUD_SEED",
+    "ShapeFromSpectrumBaselines",
+    "independent_cloud_subset",
 ]
 
 log = logging.getLogger(__name__)
@@ -256,3 +265,119 @@ def select_ridge(
         log.warning("ridge: the validation choice %g·N is at the end of the grid", best)
     coef = _ridge_coef(uty, sv, vt, n_train * best)
     return RidgeShapeFromSpectrum(mean, std, shape_mean, coef, n_train * best, errors)
+
+
+# Seed (with the datamodule's) of the baselines' independent vertex clouds in points mode.
+INDEPENDENT_CLOUD_SEED = 20
+
+# Row → label of the shape-from-spectrum baselines, in the order they are printed.
+BASELINE_LABELS = {
+    "mean_shape": "training mean shape",
+    "nn_spectrum": "NN by spectrum",
+    "ridge": "ridge λ → X",
+}
+
+
+def independent_cloud_subset(datamodule) -> np.ndarray | None:
+    """Points mode: the vertex indices of the baselines' clouds, drawn independently of the
+    model's clouds (same size, seed ``(INDEPENDENT_CLOUD_SEED, datamodule.seed)``), or None
+    in mesh mode or when the file's shapes share no vertex order.
+
+    Answering a test cloud with a training cloud on the *same* vertex subset would score the
+    baselines below the sampling floor that a decoder's points cannot escape (the Chamfer
+    distance of two clouds of one shape on different subsets)."""
+    if getattr(datamodule, "mode", "mesh") != "points":
+        return None
+    probe = datamodule.file_vertices([0]) if hasattr(datamodule, "file_vertices") else None
+    n_points = datamodule.n_points
+    if probe is None or n_points is None or n_points > probe.shape[1]:
+        return None
+    rng = np.random.default_rng((INDEPENDENT_CLOUD_SEED, int(getattr(datamodule, "seed", 0))))
+    return np.sort(rng.choice(probe.shape[1], int(n_points), replace=False))
+
+
+@dataclass
+class ShapeFromSpectrumBaselines:
+    """Shape from spectrum without learning: Table 1's baselines in one place.
+
+    Rows (:attr:`rows`): ``mean_shape`` (the training mean shape for every query),
+    ``nn_spectrum`` (the training shape whose spectrum is nearest,
+    :func:`nearest_neighbor_spectrum`) and ``ridge`` (:func:`select_ridge`, fitted on the
+    training split with the weight chosen on the validation split; None without one).
+
+    Attributes
+    ----------
+    train_evals : ndarray, float64, shape (N, k)
+    train_shapes : Tensor, shape (N, n, d)
+        The shapes the baselines answer with.
+    mean_shape : Tensor, float64, shape (n, d)
+    ridge : RidgeShapeFromSpectrum or None
+    cloud_index : ndarray or None
+        Points mode: the independent vertex subset the answers are drawn on
+        (:func:`independent_cloud_subset`); None when they are the model's own shapes.
+    """
+
+    train_evals: np.ndarray
+    train_shapes: torch.Tensor
+    mean_shape: torch.Tensor
+    ridge: RidgeShapeFromSpectrum | None = None
+    cloud_index: np.ndarray | None = None
+
+    @classmethod
+    def fit(
+        cls, train_evals, train_shapes, val_evals=None, val_shapes=None, cloud_index=None
+    ) -> ShapeFromSpectrumBaselines:
+        """Fit on the training split (ridge only with a non-empty validation split)."""
+        lam = _as_matrix(train_evals, "baselines: training spectra").numpy()
+        shapes = torch.as_tensor(np.asarray(train_shapes))
+        if shapes.ndim != 3 or len(shapes) != len(lam) or len(lam) == 0:
+            raise InputError(
+                f"baselines: need (N >= 1, k) spectra and (N, n, d) shapes of the same N, got "
+                f"{lam.shape} and {tuple(shapes.shape)}."
+            )
+        ridge = None
+        if val_evals is not None and len(val_evals) and len(lam) >= 2:
+            ridge = select_ridge(lam, shapes.numpy(), val_evals, val_shapes)
+        return cls(lam, shapes, shapes.double().mean(dim=0), ridge, cloud_index)
+
+    @classmethod
+    def from_datamodule(cls, datamodule) -> ShapeFromSpectrumBaselines:
+        """Fit on a :class:`~spec2shape.data.datamodules.SpectralDataModule`'s training split,
+        answering with its shapes as the model sees them (mesh mode) or with the independent
+        clouds of :func:`independent_cloud_subset` (points mode, vertex order shared)."""
+        cloud_index = independent_cloud_subset(datamodule)
+
+        def shapes_of(split: str) -> np.ndarray:
+            if cloud_index is None:
+                return datamodule.split_shapes(split)
+            rows = datamodule.split_indices(split)
+            return datamodule.file_vertices(rows)[:, cloud_index]
+
+        try:
+            val_evals, val_shapes = datamodule.split_evals("val"), shapes_of("val")
+        except (AttributeError, ValueError):
+            val_evals = val_shapes = None
+        if val_evals is None or len(val_evals) == 0:
+            log.warning("no validation split: no ridge λ → X baseline (its weight is chosen there)")
+        return cls.fit(
+            datamodule.train_evals(), shapes_of("train"), val_evals, val_shapes, cloud_index
+        )
+
+    @property
+    def rows(self) -> tuple[str, ...]:
+        """The baselines available, in :data:`BASELINE_LABELS` order."""
+        return tuple(r for r in BASELINE_LABELS if r != "ridge" or self.ridge is not None)
+
+    def predict(self, evals) -> dict[str, torch.Tensor]:
+        """Row → answers ``(Q, n, d)`` (CPU; ``mean_shape`` an expanded view) for spectra
+        ``(Q, k)``."""
+        if isinstance(evals, torch.Tensor):
+            evals = evals.detach().cpu()
+        q = _as_matrix(evals, "baselines: query spectra")
+        out = {
+            "mean_shape": self.mean_shape.expand(len(q), *self.mean_shape.shape),
+            "nn_spectrum": self.train_shapes[nearest_neighbor_spectrum(self.train_evals, q)],
+        }
+        if self.ridge is not None:
+            out["ridge"] = torch.as_tensor(self.ridge.predict(q))
+        return out

@@ -21,8 +21,8 @@ import torch
 from spec2shape.data.batch import batch_shapes
 from spec2shape.errors import InputError
 from spec2shape.evaluation.baselines import (
-    nearest_neighbor_spectrum,
-    select_ridge,
+    INDEPENDENT_CLOUD_SEED,
+    ShapeFromSpectrumBaselines,
 )
 from spec2shape.evaluation.callbacks.common import (
     FULL,
@@ -51,8 +51,7 @@ log = logging.getLogger(__name__)
 
 # Rows of ShapeFromSpectrumTable: the model and its baselines (sampling_floor: points mode).
 BASELINE_ROWS = ("model", "nn_spectrum", "ridge", "mean_shape", "sampling_floor")
-# Seed (with the datamodule's) of the baselines' independent vertex clouds in points mode.
-INDEPENDENT_CLOUD_SEED = 20
+__all__ = ["BASELINE_ROWS", "INDEPENDENT_CLOUD_SEED", "ShapeFromSpectrumTable"]
 
 
 class ShapeFromSpectrumTable(pl.Callback):
@@ -64,8 +63,9 @@ class ShapeFromSpectrumTable(pl.Callback):
     :func:`~spec2shape.evaluation.baselines.select_ridge`; absent without a val split),
     ``mean_shape`` (the training mean shape), in points mode ``sampling_floor`` (each test
     shape answered by itself, seen through another vertex cloud: the Chamfer error of a
-    perfect shape) and one row per entry of ``extra_results``. In points mode with meshes
-    in vertex correspondence the baselines answer with clouds drawn independently of the
+    perfect shape) and one row per entry of ``extra_results``. The baselines are
+    :class:`~spec2shape.evaluation.baselines.ShapeFromSpectrumBaselines`: in points mode with
+    meshes in vertex correspondence they answer with clouds drawn independently of the
     test clouds (one fixed vertex subset of the same size, seed ``INDEPENDENT_CLOUD_SEED``
     and the datamodule's): answering with the test clouds' own subset would score them
     below the sampling floor the decoder cannot escape. Columns:
@@ -132,11 +132,10 @@ class ShapeFromSpectrumTable(pl.Callback):
         self._metric_class = ChamferShapeError if self._points else ShapeFromSpectrumError
         self._columns = resolution_columns(self._variants)
         device = pl_module.device
-        self._train_evals = torch.as_tensor(dm.train_evals(), dtype=torch.float64)
-        self._cloud_index = self._independent_subset(dm) if self._points else None
-        self._train_shapes = torch.as_tensor(self._shapes_of(dm, "train"))
-        self._mean_shape = self._train_shapes.double().mean(dim=0)
-        self._ridge = self._fit_ridge(dm, self._shapes_of)
+        self._baselines = ShapeFromSpectrumBaselines.from_datamodule(dm)
+        self._cloud_index = self._baselines.cloud_index
+        self._ridge = self._baselines.ridge
+        self._n_train = len(self._baselines.train_evals)
         self._rows = tuple(
             r
             for r in BASELINE_ROWS
@@ -155,57 +154,18 @@ class ShapeFromSpectrumTable(pl.Callback):
         self._targets: dict[int, torch.Tensor] = {}
         self._examples: list[tuple[int, np.ndarray, np.ndarray, np.ndarray]] = []
 
-    @staticmethod
-    def _independent_subset(dm) -> np.ndarray | None:
-        """Points mode: vertex indices of the baselines' clouds, drawn independently of the
-        test clouds (same size), or None when the file's shapes share no vertex order."""
-        probe = dm.file_vertices([0]) if hasattr(dm, "file_vertices") else None
-        if probe is None or dm.n_points is None or dm.n_points > probe.shape[1]:
-            return None
-        rng = np.random.default_rng((INDEPENDENT_CLOUD_SEED, int(getattr(dm, "seed", 0))))
-        return np.sort(rng.choice(probe.shape[1], int(dm.n_points), replace=False))
-
-    def _shapes_of(self, dm, split: str) -> np.ndarray:
-        """A split's shapes as the baselines answer with them: the model's inputs (mesh
-        mode), or each mesh's independently drawn vertex cloud (points mode)."""
-        if self._cloud_index is None:
-            return dm.split_shapes(split)
-        return dm.file_vertices(dm.split_indices(split))[:, self._cloud_index]
-
     def _floor(self, rows) -> torch.Tensor:
         """The sampling floor's "prediction" of file ``rows``: the test shape itself, seen
         through the independent vertex cloud."""
         return torch.as_tensor(self._dm.file_vertices(rows)[:, self._cloud_index])
-
-    @staticmethod
-    def _fit_ridge(dm, shapes_of):
-        """Ridge λ → X on the training split, weight chosen on the validation split (None
-        without a non-empty validation split)."""
-        try:
-            val_evals, val_shapes = dm.split_evals("val"), shapes_of(dm, "val")
-        except (AttributeError, ValueError):
-            val_evals = val_shapes = None
-        if val_evals is None or len(val_evals) == 0:
-            log.warning("ShapeFromSpectrumTable: no validation split, so no ridge baseline row.")
-            return None
-        return select_ridge(dm.train_evals(), shapes_of(dm, "train"), val_evals, val_shapes)
 
     def _predict(self, pl_module, evals: torch.Tensor) -> dict[str, torch.Tensor]:
         """Row → predictions for a block of spectra, on the module's device."""
         with torch.no_grad():
             ours = pl_module.shape_from_spectrum(evals)
         like = {"device": ours.device, "dtype": ours.dtype}
-        q = evals.detach().cpu()
-        out = {
-            "model": ours,
-            "nn_spectrum": self._train_shapes[nearest_neighbor_spectrum(self._train_evals, q)].to(
-                **like
-            ),
-            "mean_shape": self._mean_shape.to(**like).expand(len(q), *self._mean_shape.shape),
-        }
-        if self._ridge is not None:
-            out["ridge"] = torch.as_tensor(self._ridge.predict(q.double())).to(**like)
-        return out
+        answers = self._baselines.predict(evals)
+        return {"model": ours, **{row: x.to(**like) for row, x in answers.items()}}
 
     def on_test_batch_end(self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0):
         x = batch_shapes(batch)[0]
@@ -290,7 +250,7 @@ class ShapeFromSpectrumTable(pl.Callback):
                     )
         if trainer.is_global_zero:
             self._write(trainer, pl_module, results, counts, examples)
-        del self._targets, self._train_shapes, self._mean_shape
+        del self._targets, self._baselines
 
     # -- output -------------------------------------------------------------------------------
     def _write(self, trainer, pl_module, results, counts, examples) -> None:
@@ -341,7 +301,7 @@ class ShapeFromSpectrumTable(pl.Callback):
             if self._ridge is None
             else {
                 "weight": self._ridge.weight,
-                "n_train": len(self._train_evals),
+                "n_train": self._n_train,
                 "val_error_by_relative_weight": {
                     repr(w): e for w, e in self._ridge.val_errors.items()
                 },
