@@ -10,6 +10,8 @@ vertices have |v| = 1 on the unit icosphere), and the relative eigenvalue error 
 
 import csv
 import json
+import logging
+import re
 from pathlib import Path
 
 import numpy as np
@@ -305,7 +307,7 @@ COMMON = [
 
 
 @pytest.mark.slow
-def test_eval_reproduces_training_test_metric(tiny_spheres, tmp_path):
+def test_eval_reproduces_training_test_metric(tiny_spheres, tmp_path, caplog):
     train_dir = tmp_path / "train"
     cfg = _compose(
         "train",
@@ -343,7 +345,15 @@ def test_eval_reproduces_training_test_metric(tiny_spheres, tmp_path):
             *COMMON,
         ],
     )
+    caplog.set_level(logging.INFO)
     emetrics = evaluate(ecfg)
+    # The closing lines' baselines (HeadlineBaselines, evaluation.summary) are Table 1's
+    # rows: one implementation, scored with the same metric on the same test split.
+    for row in ("mean_shape", "nn_spectrum", "ridge"):
+        assert emetrics[f"test/baseline/{row}"] == pytest.approx(
+            emetrics[f"test/sfs_table/full/{row}"], rel=1e-5
+        )
+    assert re.search(rf"ridge λ → X\s+{emetrics['test/baseline/ridge']:.4g}", caplog.text)
     assert ecfg.data.path == str(tiny_spheres)  # restored from the training run
     assert emetrics["test/sfs_error"] == pytest.approx(metrics["test/sfs_error"], rel=1e-6)
     assert emetrics["test/sfs_table/full/model"] == pytest.approx(

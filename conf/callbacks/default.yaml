@@ -3,4 +3,5 @@ defaults:
   - lr_monitor
   - mesh_logger
   - epoch_log
+  - headline
   - _self_

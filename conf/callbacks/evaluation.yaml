@@ -3,6 +3,7 @@
 # Outputs land in <run dir>/evaluation/.
 defaults:
   - distribution_shift
+  - headline
   - _self_
 
 shape_from_spectrum_table:

@@ -9,6 +9,9 @@
   axiomatic point-cloud Laplacians (Belkin et al. 2009; local triangulation).
 * :class:`ReconstructionMetrics` — both errors accumulated with torchmetrics during
   validation and logged once per epoch.
+* :class:`HeadlineBaselines` — the baselines D(π(λ)) has to beat (mean shape, NN, ridge) as
+  ``val/baseline/*`` scalars beside ``val/sfs_error`` and ``test/baseline/*``, and a rendered
+  figure of test shapes (ground truth / D(π(λ)) / NN) in TensorBoard.
 * :class:`EpochLog` — one ``logging`` line per training epoch with its metrics (file logs
   keep the epochs whichever progress bar is installed).
 
@@ -18,6 +21,7 @@ The first three run in ``trainer.test`` / ``trainer.validate`` with a
 """
 
 from spec2shape.evaluation.callbacks.epoch_log import EpochLog
+from spec2shape.evaluation.callbacks.headline import HeadlineBaselines
 from spec2shape.evaluation.callbacks.reconstruction import ReconstructionMetrics
 from spec2shape.evaluation.callbacks.shape_from_spectrum import ShapeFromSpectrumTable
 from spec2shape.evaluation.callbacks.spectrum_curves import (
@@ -26,5 +30,5 @@ from spec2shape.evaluation.callbacks.spectrum_curves import (
 )
 
 __all__ = ["EpochLog", "ShapeFromSpectrumTable", "SpectrumEstimationCurves"]
-__all__ += ["ReconstructionMetrics"]
+__all__ += ["HeadlineBaselines", "ReconstructionMetrics"]
 __all__ += ["plot_cumulative_curves"]

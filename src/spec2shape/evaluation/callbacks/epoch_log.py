@@ -8,9 +8,11 @@ epochs. :class:`EpochLog` logs through :mod:`logging` instead, so the Hydra run'
 
     epoch 12/100: train/loss 0.0132, val/sfs_error 0.0458, val/rho 0.0121 (2.1 s)
 
-The metrics are the trainer's ``callback_metrics`` (epoch-level values; ``*_step`` entries
-and the ``hp/`` copies for TensorBoard's hparams tab are skipped, ``*_epoch`` ones shown
-under their plain name), sorted by name; only the rank-0 process logs.
+The metrics are the trainer's ``callback_metrics`` (epoch-level values; ``*_step`` entries,
+the ``hp/`` copies for TensorBoard's hparams tab and the constant ``val/baseline/*`` lines of
+:class:`~spec2shape.evaluation.callbacks.HeadlineBaselines`, logged once when computed, are
+skipped, ``*_epoch`` ones shown under their plain name), sorted by name; only the rank-0
+process logs.
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ class EpochLog(pl.Callback):
             base = name.removesuffix("_epoch")  # on_step + on_epoch: name, name_step, name_epoch
             if (
                 name.endswith("_step")
-                or name.startswith("hp/")
+                or name.startswith(("hp/", "val/baseline/"))
                 or (base != name and base in metrics)
             ):
                 continue
