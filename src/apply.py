@@ -4,7 +4,8 @@
 ``<name>`` one of shape_from_spectrum, style_transfer, exploration, editing, point_spectrum,
 matching (conf/app/); ``python src/apply.py app=isospectralize app.source=<mesh>
 app.target=<mesh or eigenvalue file>`` needs no checkpoint. Writes PLY / PNG / JSON files
-to ``outputs/apply/runs/<time>/`` and prints their paths. See docs/applications.md.
+to ``outputs/apply/runs/<time>/`` and prints the headline numbers with their units
+(``numbers.json``) and the files' paths. See docs/applications.md.
 """
 
 import os
@@ -28,13 +29,12 @@ def main(cfg: DictConfig) -> None:
         import torch
 
         from spec2shape.apps.run import apply
+        from spec2shape.apps.summary import apply_summary
 
         if cfg.get("num_threads"):
             torch.set_num_threads(int(cfg.num_threads))
         paths = apply(cfg, output_dir)
-    print(f"{cfg.app.name}: wrote {len(paths)} files")
-    for path in paths:
-        print(f"  {path}")
+    print(apply_summary(cfg.app.name, paths))  # headline numbers with units, then the files
 
 
 if __name__ == "__main__":

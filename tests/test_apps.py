@@ -8,6 +8,7 @@ The fixture trains a small mesh model for a few hundred steps on ellipsoids (ico
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -22,6 +23,7 @@ from spec2shape.apps.point_spectrum import estimate_point_spectrum
 from spec2shape.apps.run import apply
 from spec2shape.apps.shape_from_spectrum import decode_spectrum, encode_shape, super_resolve
 from spec2shape.apps.style_transfer import style_transfer
+from spec2shape.apps.summary import apply_summary
 from spec2shape.data.store import write_dataset
 from spec2shape.geometry.io import save_mesh
 from spec2shape.models import SpectralAutoencoder
@@ -61,8 +63,9 @@ def run(tmp_path_factory):
     evals = np.stack([mesh_spectrum(v, ico.faces, k=K) for v in vertices])
     split = ["train"] * 30 + ["test"] * 6
     write_dataset(
-        root / "ellipsoids.h5", vertices=vertices, faces=ico.faces, K=K, split=split, evals=evals
-    )
+        root / "ellipsoids.h5", vertices=vertices, faces=ico.faces, K=K, split=split, evals=evals,
+        attrs={"length_unit": "cm"},
+    )  # fmt: skip
     torch.manual_seed(0)
     model = _model(len(ico.vertices))
     train = torch.as_tensor(vertices[:30], dtype=torch.float32)
@@ -296,7 +299,38 @@ def test_apply_writes_meshes_figures_and_numbers(run, tmp_path, app, options):
     assert {".ply", ".png", ".json"} <= suffixes and all(p.is_file() for p in paths)
     numbers = json.loads(paths[-1].read_text())
     assert numbers["app"] == app
+    # numbers.json records the units: the dataset's length unit and one per result.
+    assert numbers["length_unit"] == "cm"
+    units = numbers["units"]
+    leaves = dict(_scalar_leaves({k: v for k, v in numbers.items() if k != "config"}))
+    assert set(units) <= set(leaves)
+    dimensioned = {p for p in leaves if re.search(r"error|distance|displacement|deviation", p)}
+    assert dimensioned and dimensioned <= set(units), sorted(dimensioned - set(units))
+    for path, unit in units.items():
+        leaf = path.split(".")[-1]
+        if leaf.startswith("shape_error") or path.endswith("max_displacement"):
+            assert unit == ("cm²" if "shape_error" in path else "cm")
+    text = apply_summary(app, paths)  # what src/apply.py prints
+    assert "lengths in cm" in text and str(paths[-1]) in text
+    shown = list(units)[:14]
+    for path in shown:
+        value = leaves[path]
+        if value is not None:
+            assert re.search(rf"{re.escape(path)}\s+{value:.4g} {re.escape(units[path])}", text)
+    if app == "shape_from_spectrum":
+        assert units["shape_error"] == "cm²"
+        assert units["spectral_error_rho"] == "unit-free (Σ|Δλ|/λ)"
     if app == "exploration":
         assert numbers["corner_max_deviation_latent"] < 1e-5
     if app == "style_transfer":  # the driver forwards app.init to Eq. 8
         assert numbers["options"]["init"] == "spectrum"
+
+
+def _scalar_leaves(tree, prefix=""):
+    """Dotted path → value of every number (or null) in a JSON tree (no lists)."""
+    for key, value in tree.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, dict):
+            yield from _scalar_leaves(value, path + ".")
+        elif value is None or (isinstance(value, int | float) and not isinstance(value, bool)):
+            yield path, value

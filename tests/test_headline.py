@@ -266,3 +266,55 @@ def test_no_headline_callback_still_prints_the_baselines(tiny, tmp_path, caplog)
     expected = _mean_shape_error(_datamodule(tiny), "test")
     assert re.search(rf"training mean shape\s+{expected:.4g}", caplog.text)
     assert re.search(r"ridge λ → X\s+\d", caplog.text)
+
+
+def test_apply_numbers_get_units_from_their_names():
+    from spec2shape.apps.summary import number_units, with_units
+
+    numbers = {
+        "config": {"steps": 3, "shape_error": 1.0},  # settings: no units
+        "shape_error": 0.19,
+        "spectral_error_rho": 0.8,
+        "output_vertices": 1022,  # a count: no unit
+        "seconds_optimisation": 2.5,
+        "evaluation": {
+            "shape_error/result": {"mean": 0.1, "std": 0.02},
+            "mean_error": {"ours": 0.013},
+            "wins": {"pose_input": 3},
+        },
+    }
+    units = number_units(numbers, "cm")
+    assert units == {
+        "shape_error": "cm²",
+        "spectral_error_rho": "unit-free (Σ|Δλ|/λ)",
+        "seconds_optimisation": "s",
+        "evaluation.shape_error/result.mean": "cm²",
+        "evaluation.shape_error/result.std": "cm²",
+        "evaluation.mean_error.ours": "unit-free (geodesic / √area)",
+    }
+    assert number_units({"max_displacement": 0.3}, None) == {"max_displacement": "length unit"}
+    recorded = with_units(numbers, "cm")
+    assert recorded["length_unit"] == "cm" and recorded["units"] == units
+    assert recorded["shape_error"] == 0.19  # the numbers themselves unchanged
+
+
+def test_apply_summary_prints_numbers_with_units(tmp_path):
+    import json
+
+    from spec2shape.apps.summary import apply_summary, with_units
+
+    mesh = tmp_path / "result.ply"
+    mesh.write_text("ply")
+    numbers = tmp_path / "numbers.json"
+    numbers.write_text(json.dumps(with_units({"shape_error": 0.1911, "shape_error_nn": 0.1458},
+                                             "cm")))  # fmt: skip
+    text = apply_summary("shape_from_spectrum", [mesh, numbers])
+    assert text.splitlines() == [
+        "shape_from_spectrum: wrote 2 files",
+        "numbers (numbers.json, lengths in cm):",
+        "  shape_error     0.1911 cm²",
+        "  shape_error_nn  0.1458 cm²",
+        "files:",
+        f"  {mesh}",
+        f"  {numbers}",
+    ]

@@ -6,7 +6,8 @@ application) reads its inputs (:mod:`spec2shape.runs.inputs`), calls the applica
 function and writes, into the Hydra run directory: PLY meshes / point clouds, a PNG panel
 (inputs, result and, where known, ground truth and the NN baseline, coloured by per-vertex
 distance to the ground truth), the eigenvalue plot (input spectrum, ρ of the result, the
-cubic-FEM spectrum recomputed on the decoded mesh) and a JSON of the numbers. It returns the
+cubic-FEM spectrum recomputed on the decoded mesh) and a JSON of the numbers with the
+dataset's ``length_unit`` and a ``units`` map (:mod:`spec2shape.apps.summary`). It returns the
 written paths.
 
 The integer options of every application (:data:`INT_OPTIONS`: ``steps``, ``n``,
@@ -34,6 +35,7 @@ from spec2shape.apps.drivers.point_spectrum import run_point_spectrum
 from spec2shape.apps.drivers.shape_from_spectrum import run_shape_from_spectrum
 from spec2shape.apps.drivers.style_transfer import run_style_transfer
 from spec2shape.apps.outputs import Outputs
+from spec2shape.apps.summary import length_unit_of, with_units
 from spec2shape.config import check_int
 from spec2shape.errors import ConfigError, InputError
 from spec2shape.runs.checkpoints import load_trained
@@ -105,7 +107,8 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
         out = Outputs(output_dir)
         numbers = MODEL_FREE_APPS[name](cfg.app, out)
         config = OmegaConf.to_container(cfg.app, resolve=True)
-        out.json("numbers", {"app": name, "config": config, **numbers})
+        # Mesh files declare no length unit: lengths are in the input meshes' own units.
+        out.json("numbers", with_units({"app": name, "config": config, **numbers}, None))
         return out.paths
     ckpt = str(cfg.get("ckpt_path") or "")
     if not ckpt and not cfg.get("pretrained"):
@@ -135,5 +138,5 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
         "config": OmegaConf.to_container(cfg.app, resolve=True),
         **numbers,
     }
-    ctx.out.json("numbers", numbers)
+    ctx.out.json("numbers", with_units(numbers, length_unit_of(data)))
     return ctx.out.paths
