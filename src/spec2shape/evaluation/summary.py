@@ -1,17 +1,21 @@
 """The headline of a tested model: D(π(λ)) beside the baselines it has to beat, with units.
 
 Used by both drivers that test a model (``training.train`` after fitting and ``src/eval.py``),
-so a user reads the same closing lines, in the same units, whichever produced them::
+so a user reads the same closing lines, in the same units, whichever produced them. E.g. a
+20-epoch run on the tests' 24 spheres (README, "What a run ends with")::
 
-    shape from spectrum, test split (200 shapes), mean squared vertex error in m²:
-      ours D(π(λ))           0.3296
-      training mean shape    0.3476
-      NN by spectrum         0.5558
-      ridge λ → X            0.3231   ← best
-    ours does not beat ridge λ → X (0.3231 m² < 0.3296 m²): a linear map of the eigenvalues
-    (ridge regression, closed form, weight chosen on the validation split) reconstructs the
-    test shapes better than the network.
-    spectrum from shape ρ(E(X)): Σ_i |λ̂_i − λ_i| / λ_i = 0.0123 (unit-free)
+    test metrics:
+      shape from spectrum, test split (4 shapes), mean squared vertex error in m²:
+        ours D(π(λ))         0.03751
+        training mean shape  0.03803
+        NN by spectrum       0.0003514   ← best
+        ridge λ → X          0.0007419
+      ours does not beat NN by spectrum (0.0003514 m² < 0.03751 m²): answering with the
+      training shape of the nearest spectrum does better; ridge λ → X (0.0007419 m²) beats
+      it too.
+      spectrum from shape ρ(E(X)): Σ_i |λ̂_i − λ_i| / λ_i = 3.57 (unit-free)
+
+(the sentence is one line in the log).
 
 The baselines are :class:`~spec2shape.evaluation.baselines.ShapeFromSpectrumBaselines`
 (Table 1's rows: the training mean shape, the training shape of the nearest spectrum, ridge
@@ -48,7 +52,7 @@ _WHY = {
     "decoder has learnt nothing usable from λ",
     "nn_spectrum": "answering with the training shape of the nearest spectrum does {how}",
     "ridge": "a linear map of the eigenvalues (ridge regression, closed form, weight chosen "
-    "on the validation split) does {how}, so the network adds nothing over it yet",
+    "on the validation split) does {how}, so the network adds nothing over a linear map",
 }
 
 
