@@ -121,11 +121,11 @@ class HeadlineBaselines(pl.Callback):
         }
         mesh = kind == "mesh"
         faces = getattr(dm, "faces", None) if mesh else None
-        _, unit = metric_unit(dm, pl_module)
+        what, unit = metric_unit(dm, pl_module)
         panels = []
         for j, row in enumerate(batch["index"][: self.n_shapes].tolist()):
             target = to_3d(x[j].numpy())
-            panels.append(Panel(f"test row {row}: ground truth", target, faces))
+            panels.append(Panel(f"ground truth (file row {row})", target, faces))
             for tag, title, shape in (("ours", "D(π(λ))", ours), ("nn", "NN by spectrum", nn)):
                 v = to_3d(shape[j].numpy())
                 dist = np.linalg.norm(v - target, axis=1) if mesh else None
@@ -134,6 +134,6 @@ class HeadlineBaselines(pl.Callback):
         return panel_figure(
             panels,
             ncols=3,
-            title="test shapes: ground truth, D(π(λ)), NN by spectrum (error: the model's metric)",
+            title=f"test shapes: ground truth, D(π(λ)), NN by spectrum ({what} in {unit})",
             value_label=f"distance to ground truth ({getattr(dm, 'length_unit', '')})",
         )
