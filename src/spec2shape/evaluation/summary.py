@@ -29,12 +29,15 @@ that scores them; the closing lines (:func:`test_summary`) and the TensorBoard b
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable, Mapping
 
 import torch
 
 from spec2shape.data.batch import batch_shapes
 from spec2shape.evaluation.baselines import BASELINE_LABELS, ShapeFromSpectrumBaselines
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "baseline_errors",
@@ -102,7 +105,8 @@ def baseline_errors(
         loader = getattr(datamodule, f"{split}_dataloader")()
         if baselines is None:
             baselines = ShapeFromSpectrumBaselines.from_datamodule(datamodule)
-    except (AttributeError, RuntimeError, ValueError):
+    except (AttributeError, RuntimeError, ValueError) as err:
+        log.warning("no shape-from-spectrum baselines on the %s split: %s", split, err)
         return {}
     mse = model.hparams.get("recon", "mse") == "mse"
     sums: dict[str, float] = {}
@@ -113,6 +117,13 @@ def baseline_errors(
             answers = baselines.predict(batch["evals"])
             for row, answer in answers.items():
                 if answer.shape[-1] != x.shape[-1] or (mse and answer.shape != x.shape):
+                    log.warning(
+                        "no shape-from-spectrum baselines on the %s split: its shapes %s are "
+                        "not those of the training split %s",
+                        split,
+                        tuple(x.shape[1:]),
+                        tuple(answer.shape[1:]),
+                    )
                     return {}
                 error = model.reconstruction_error(answer.to(x), x)
                 sums[row] = sums.get(row, 0.0) + float(error.double().sum())
