@@ -76,7 +76,8 @@ def test_entry_scripts_are_thin(script):
     assert modules, f"{script.name} imports nothing of spec2shape"
     others = {m for m in modules if not _under(m, PLUMBING)}
     assert all(_under(m, DRIVERS) for m in others), f"{script.name} imports {sorted(others)}"
-    assert len(others) <= 1, f"{script.name} calls several drivers: {sorted(others)}"
+    drivers = {d for d in DRIVERS if any(_under(m, (d,)) for m in others)}
+    assert len(drivers) <= 1, f"{script.name} calls several drivers: {sorted(others)}"
 
 
 @pytest.mark.parametrize("script", sorted((ROOT / "data_prep").glob("*.py")), ids=lambda p: p.name)
