@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             import_coma_mat(args.mat_dir, args.out, faces_from=args.faces_from, **common)
 
-    return run_prep("coma", prepare)
+    return run_prep("coma", prepare, out=args.out)
 
 
 if __name__ == "__main__":

@@ -241,6 +241,7 @@ def main(argv: list[str] | None = None) -> int:
             **prep_kwargs(args),
         ),
         timed=True,
+        out=args.out,
     )
 
 

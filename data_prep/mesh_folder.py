@@ -25,7 +25,13 @@ import sys
 
 from spec2shape.cli import add_debug_flag
 from spec2shape.data.schema import LENGTH_UNITS
-from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.cli import (
+    HelpFormatter,
+    add_prep_arguments,
+    prep_kwargs,
+    run_prep,
+    split_fractions,
+)
 from spec2shape.sources.mesh_folder import prepare_mesh_folder
 
 
@@ -91,13 +97,14 @@ def main(argv: list[str] | None = None) -> int:
             args.out,
             pattern=args.pattern,
             labels=dict(args.label),
-            fractions=[float(x) for x in args.split.split(",")],
+            fractions=split_fractions(args.split),
             split_label=args.split_by,
             test_values=args.test_values,
             val_values=args.val_values,
             length_unit=args.length_unit,
             **prep_kwargs(args),
         ),
+        out=args.out,
     )
 
 

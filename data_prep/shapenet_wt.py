@@ -100,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
             **prep_kwargs(args),
         )
 
-    return run_prep("shapenet_wt", prepare)
+    return run_prep("shapenet_wt", prepare, out=args.out)
 
 
 if __name__ == "__main__":

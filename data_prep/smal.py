@@ -22,7 +22,13 @@ import argparse
 import sys
 
 from spec2shape.cli import add_debug_flag
-from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.cli import (
+    HelpFormatter,
+    add_prep_arguments,
+    prep_kwargs,
+    run_prep,
+    split_fractions,
+)
 from spec2shape.sources.smal import SMAL_N_SHAPES, prepare_smal
 
 
@@ -70,12 +76,13 @@ def main(argv: list[str] | None = None) -> int:
             args.data,
             args.out,
             n_shapes=args.n_shapes,
-            fractions=[float(x) for x in args.split.split(",")],
+            fractions=split_fractions(args.split),
             test_cov_scale=args.test_cov_scale,
             max_angle=args.max_angle,
             point_fraction=args.point_fraction,
             **prep_kwargs(args),
         ),
+        out=args.out,
     )
 
 

@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         check_size(args)
         return prepare()
 
-    return run_prep("synthetic", checked_prepare, timed=True)
+    return run_prep("synthetic", checked_prepare, timed=True, out=args.out)
 
 
 if __name__ == "__main__":

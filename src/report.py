@@ -22,7 +22,7 @@ import time
 from omegaconf import OmegaConf
 
 from spec2shape.cli import DEBUG_FLAG, run_main
-from spec2shape.config import check_int
+from spec2shape.config import check_float, check_int, check_output_dir
 from spec2shape.errors import ConfigError
 from spec2shape.evaluation.report import write_report
 
@@ -49,7 +49,14 @@ def main(argv: list[str]) -> int:
     runs = [cfg.runs] if isinstance(cfg.runs, str) else list(cfg.runs)
     out_dir = cfg.out or time.strftime("outputs/report/%Y-%m-%d_%H-%M-%S")
     table1_k = check_int(cfg.table1_k, "table1_k")
-    written = write_report(runs, out_dir, table1_k=table1_k, length_unit_m=cfg.length_unit_m)
+    length_unit_m = cfg.length_unit_m
+    if length_unit_m is not None:
+        length_unit_m = check_float(
+            length_unit_m, "length_unit_m", minimum=0, exclusive_minimum=True,
+            fix="pass the metres per data unit, e.g. length_unit_m=0.01 for centimetres.",
+        )  # fmt: skip
+    check_output_dir(out_dir, "out")
+    written = write_report(runs, out_dir, table1_k=table1_k, length_unit_m=length_unit_m)
     print(written["report_md"].read_text())
     print(f"written: {', '.join(str(p) for p in written.values())}")
     return 0

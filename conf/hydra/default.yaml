@@ -6,3 +6,8 @@ sweep:
   subdir: ${hydra.job.num}
 job:
   chdir: false
+# Refuse a run directory that cannot be created (paths.log_dir a file, read-only) before
+# Hydra tries: one line and exit status 2 (spec2shape.config.OutputDirCheck).
+callbacks:
+  output_dir_check:
+    _target_: spec2shape.config.OutputDirCheck

@@ -3,13 +3,21 @@
 Objects are built from ``_target_`` configs with :func:`hydra.utils.instantiate`, as in the
 lightning-hydra-template; this module holds what every driver needs around that, so no
 driver imports another for it: :func:`instantiate_collection`, and the one home of the
-checks of config values (:func:`check_int`: integers in a range, refused before any work
-starts with the key, the value found and the fix).
+checks of config values, refused before any work starts with the key, the value found and
+the fix: :func:`check_int` (integers in a range), :func:`check_float`, :func:`check_bool`,
+:func:`check_interval` (a ``[min, max]`` pair) and the output locations
+(:func:`check_output_dir`, :func:`check_output_file`: not a file where a folder is meant or
+the reverse, and writable); :class:`OutputDirCheck` runs the latter on a Hydra run's
+directory before Hydra creates it.
 """
 
 from __future__ import annotations
 
 import logging
+import math
+import os
+import sys
+import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,7 +28,18 @@ from spec2shape.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["check_int", "instantiate_collection", "register_resolvers", "resume_dir"]
+__all__ = [
+    "OutputDirCheck",
+    "check_bool",
+    "check_float",
+    "check_int",
+    "check_interval",
+    "check_output_dir",
+    "check_output_file",
+    "instantiate_collection",
+    "register_resolvers",
+    "resume_dir",
+]
 
 
 def resume_dir(ckpt_path: str | None, default: str) -> str:
@@ -97,6 +116,188 @@ def _range(minimum: int | None, maximum: int | None) -> str:
     if minimum is not None:
         return f" >= {minimum}"
     return f" <= {maximum}" if maximum is not None else ""
+
+
+def check_float(
+    value: Any,
+    key: str,
+    *,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    exclusive_minimum: bool = False,
+    fix: str = "",
+) -> float:
+    """``value`` as a finite float in ``[minimum, maximum]`` (``(minimum, …`` with
+    ``exclusive_minimum``), else a :class:`ConfigError` naming ``key``; refuses booleans
+    and text (``"abc"``)."""
+    fix = fix[:1].upper() + fix[1:]
+    low = (
+        "" if minimum is None else (f" > {minimum:g}" if exclusive_minimum else f" >= {minimum:g}")
+    )
+    high = "" if maximum is None else f" <= {maximum:g}"
+    expected = f"a number{low}{' and' if low and high else ''}{high}"
+    number = None
+    if not isinstance(value, bool):
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            number = None
+    if number is None or not math.isfinite(number):
+        raise ConfigError(f"{key}={value!r}: expected {expected}. {fix}".rstrip())
+    too_low = minimum is not None and (number <= minimum if exclusive_minimum else number < minimum)
+    if too_low or (maximum is not None and number > maximum):
+        raise ConfigError(f"{key}={value!r} is out of range: expected {expected}. {fix}".rstrip())
+    return number
+
+
+_TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
+
+
+def check_bool(value: Any, key: str, *, fix: str = "") -> bool:
+    """``value`` as a bool, else a :class:`ConfigError` naming ``key``.
+
+    Accepts booleans and, for values that reach a script as text, ``true/false``,
+    ``yes/no``, ``on/off``, ``1/0`` (any case); refuses anything else (``maybe``, ``2``).
+    """
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower() if isinstance(value, (str, int)) else None
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    fix = fix or f"pass {key}=true or {key}=false."
+    raise ConfigError(
+        f"{key}={value!r}: expected a boolean (true or false). {fix[:1].upper()}{fix[1:]}"
+    )
+
+
+def check_interval(value: Any, key: str, *, minimum: float | None = None) -> tuple[float, float]:
+    """``value`` as a ``(low, high)`` pair of numbers with ``low <= high`` (and
+    ``low >= minimum``), else a :class:`ConfigError` naming ``key``."""
+    try:
+        pair = list(value) if not isinstance(value, str) else None
+    except TypeError:
+        pair = None
+    if pair is None or len(pair) != 2:
+        raise ConfigError(f"{key}={value!r}: expected a pair [min,max], e.g. {key}=[0.5,1.5].")
+    low, high = (check_float(v, key, minimum=minimum) for v in pair)
+    if low > high:
+        raise ConfigError(
+            f"{key}=[{pair[0]},{pair[1]}]: the minimum {low:g} is above the maximum {high:g}; "
+            f"pass them in order, {key}=[{high:g},{low:g}]."
+        )
+    return low, high
+
+
+def _writable_ancestor(path: Path, key: str, what: str) -> None:
+    """Refuse ``path`` (to be created as ``what``) when a parent is a file or unwritable."""
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(
+            f"{key}={path}: {parent} is a file, so {what} cannot be created below it; "
+            f"pass a path in a folder."
+        )
+    try:
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+    except OSError as err:
+        raise ConfigError(
+            f"{key}={path}: cannot write in {parent} ({err.strerror or err}); pass a "
+            f"writable location for {what}."
+        ) from None
+
+
+def check_output_dir(path: Any, key: str) -> Path:
+    """``path`` as the :class:`~pathlib.Path` of an output folder that can be written.
+
+    Refused (a :class:`ConfigError` naming ``key``) before any work: an existing file, a
+    parent that is a file, a location where nothing can be written (read-only, ``/proc``).
+    Nothing is created.
+    """
+    out = Path(str(path)).expanduser()
+    if out.exists() and not out.is_dir():
+        raise ConfigError(
+            f"{key}={out} is a file, not a folder; pass a folder to write into (it is created "
+            "if missing)."
+        )
+    if out.is_dir():
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise ConfigError(f"{key}={out}: the folder is not writable; pass a writable folder.")
+        try:
+            with tempfile.TemporaryFile(dir=out):
+                pass
+        except OSError as err:
+            raise ConfigError(
+                f"{key}={out}: cannot write in this folder ({err.strerror or err}); pass a "
+                "writable folder."
+            ) from None
+        return out
+    _writable_ancestor(out.absolute(), key, "the folder")
+    return out
+
+
+def check_output_file(path: Any, key: str) -> Path:
+    """``path`` as the :class:`~pathlib.Path` of an output file that can be written.
+
+    Refused (a :class:`ConfigError` naming ``key``) before any work: an existing folder
+    (not reported as missing), a parent that is a file, an unwritable location. Nothing is
+    created.
+    """
+    out = Path(str(path)).expanduser()
+    if out.is_dir():
+        raise ConfigError(
+            f"{key}={out} is a folder, not a file; pass a file path such as {out / 'data.h5'}."
+        )
+    parent = out.absolute().parent
+    if parent.is_dir():
+        try:
+            with tempfile.TemporaryFile(dir=parent):
+                pass
+        except OSError as err:
+            raise ConfigError(
+                f"{key}={out}: cannot write in {parent} ({err.strerror or err}); pass a "
+                "writable location."
+            ) from None
+    else:
+        _writable_ancestor(out.absolute(), key, "the file")
+    return out
+
+
+class OutputDirCheck:
+    """Hydra callback (``conf/hydra/default.yaml``): refuse a run directory that cannot be
+    created before Hydra tries (``paths.log_dir`` a file, read-only, under ``/proc``), as one
+    line ``<script>: error: …`` and exit status 2 like every project error (a traceback with
+    ``HYDRA_FULL_ERROR=1`` / ``SPEC2SHAPE_DEBUG=1``)."""
+
+    def on_run_start(self, config, **kwargs) -> None:
+        self._check(config, "run")
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        self._check(config, "sweep")
+
+    @staticmethod
+    def _check(config, mode: str) -> None:
+        from omegaconf import OmegaConf
+
+        try:
+            log_dir = OmegaConf.select(config, "paths.log_dir")
+            run_dir = OmegaConf.select(config, f"hydra.{mode}.dir")
+            if log_dir is not None and Path(str(run_dir)).absolute().is_relative_to(
+                Path(str(log_dir)).absolute()
+            ):
+                check_output_dir(log_dir, "paths.log_dir")
+            check_output_dir(run_dir, f"hydra.{mode}.dir")
+        except ConfigError as err:
+            if (
+                os.environ.get("HYDRA_FULL_ERROR") == "1"
+                or os.environ.get("SPEC2SHAPE_DEBUG") == "1"
+            ):
+                raise
+            print(f"{Path(sys.argv[0]).stem}: error: {err}", file=sys.stderr, flush=True)
+            raise SystemExit(2) from None
 
 
 def instantiate_collection(cfg: Mapping | None, what: str) -> list[Any]:

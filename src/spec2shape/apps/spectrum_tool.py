@@ -17,7 +17,7 @@ import logging
 from pathlib import Path
 
 from spec2shape.cli import add_debug_flag
-from spec2shape.config import check_int
+from spec2shape.config import check_int, check_output_dir
 from spec2shape.errors import InputError
 from spec2shape.geometry.checks import DisconnectedMeshError
 from spec2shape.geometry.io import clean_mesh, load_mesh
@@ -106,6 +106,8 @@ def main(argv=None) -> list[Path]:
     if args.out_dir is not None:
         parser.error(f"--out-dir is spelled --out now: pass --out {args.out_dir}")
     check_int(args.k, "--k", fix="pass the number of eigenvalues λ1..λk, e.g. --k 30.")
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
     written = []
     for mesh in args.meshes:
         written += compute_file_spectrum(

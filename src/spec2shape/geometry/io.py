@@ -67,12 +67,21 @@ def _split_name(path: str | os.PathLike) -> tuple[str, bool]:
 
 
 def check_readable(path, what: str = "file") -> None:
-    """Refuse a path that does not exist, or is a directory, naming it (before any parsing)."""
+    """Refuse a path that does not exist, is a directory, cannot be read or is empty, naming
+    it (before any parsing)."""
     src = os.fspath(path)
     if os.path.isdir(src):
         raise InputError(f"{src} is a directory; pass a {what} file.")
     if not os.path.isfile(src):
         raise MissingFileError(f"{src} does not exist; pass an existing {what} file.")
+    try:
+        with open(src, "rb") as fh:
+            fh.read(1)
+    except OSError as err:
+        raise InputError(
+            f"{src} cannot be read ({err.strerror or err}); check its permissions "
+            f"(chmod u+r {src}) or pass a readable {what} file."
+        ) from None
     if os.path.getsize(src) == 0:
         raise InputError(f"{src} is empty (0 bytes); pass a {what} file with content.")
 

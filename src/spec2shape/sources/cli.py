@@ -6,18 +6,23 @@ option's default;
 :func:`prep_kwargs` turns them into the keyword arguments of the ``prepare_*`` functions, and
 :func:`run_prep` runs a preparation with logging set up inside the entry scripts' error
 surface (:func:`spec2shape.cli.user_errors`: a bad input or option is one message and exit
-status 2, a bug keeps its traceback); shapes whose spectra failed give exit status 1.
+status 2, a bug keeps its traceback); shapes whose spectra failed give exit status 1; an
+``--out`` that cannot be written is refused before any work (``out=``); Ctrl-C is one line
+and exit status 130 (128 + SIGINT).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import sys
 import time
 from collections.abc import Callable
 
-from spec2shape.cli import user_errors
+from spec2shape.cli import debug_requested, user_errors
+from spec2shape.config import check_float, check_output_file
 from spec2shape.data.spectra import SpectraFailedError
+from spec2shape.errors import ConfigError
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
@@ -66,6 +71,28 @@ def add_prep_arguments(
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+SPLIT_TOLERANCE = 1e-3  # |train + val + test - 1| accepted (0.333,0.333,0.333 is a third each)
+
+
+def split_fractions(text: str, flag: str = "--split") -> list[float]:
+    """``"train,val,test"`` as three non-negative fractions summing to 1, else a
+    :class:`~spec2shape.errors.ConfigError` naming ``flag`` (never silently renormalised)."""
+    parts = [part.strip() for part in str(text).split(",")]
+    example = f"e.g. {flag} 0.8,0.1,0.1"
+    if len(parts) != 3:
+        raise ConfigError(
+            f"{flag} {text}: expected three fractions train,val,test, got {len(parts)}; {example}."
+        )
+    values = [check_float(part, f"{flag} fraction", minimum=0, fix=example) for part in parts]
+    total = sum(values)
+    if abs(total - 1) > SPLIT_TOLERANCE:
+        raise ConfigError(
+            f"{flag} {text}: the fractions sum to {total:g}, not 1; pass train,val,test "
+            f"fractions that add up to 1, {example}."
+        )
+    return values
+
+
 def prep_kwargs(args: argparse.Namespace) -> dict:
     """Keyword arguments of a ``prepare_*`` function from the :func:`add_prep_arguments` options.
 
@@ -88,7 +115,12 @@ def prep_kwargs(args: argparse.Namespace) -> dict:
     return kwargs
 
 
-def run_prep(name: str, prepare: Callable[[], object], *, timed: bool = False) -> int:
+EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's status of a command stopped by Ctrl-C
+
+
+def run_prep(
+    name: str, prepare: Callable[[], object], *, timed: bool = False, out: str | None = None
+) -> int:
     """Set up logging and run ``prepare``; the exit status of a ``data_prep`` script.
 
     Parameters
@@ -99,12 +131,16 @@ def run_prep(name: str, prepare: Callable[[], object], *, timed: bool = False) -
         Runs the preparation.
     timed : bool
         Log ``wrote <result> in <seconds> s`` afterwards (``prepare`` returns the file).
+    out : str, optional
+        The script's ``--out`` file, refused before ``prepare`` runs when it is a folder or
+        cannot be written (:func:`spec2shape.config.check_output_file`).
 
     Returns
     -------
     int
         0 on success; 1 if ``prepare`` raised
-        :class:`~spec2shape.data.spectra.SpectraFailedError` (the message is logged).
+        :class:`~spec2shape.data.spectra.SpectraFailedError` (the message is logged); 130
+        on Ctrl-C (one line on stderr, no traceback unless ``--debug``).
 
     Raises
     ------
@@ -115,12 +151,25 @@ def run_prep(name: str, prepare: Callable[[], object], *, timed: bool = False) -
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     log = logging.getLogger(name)
     t0 = time.perf_counter()
-    with user_errors(name):
-        try:
-            result = prepare()
-        except SpectraFailedError as exc:
-            log.error("%s", exc)
-            return 1
+    try:
+        with user_errors(name):
+            if out is not None:
+                check_output_file(out, "--out")
+            try:
+                result = prepare()
+            except SpectraFailedError as exc:
+                log.error("%s", exc)
+                return 1
+    except KeyboardInterrupt:
+        if debug_requested():
+            raise
+        print(
+            f"{name}: interrupted (Ctrl-C); what was completely written is kept, run the same "
+            "command again to continue.",
+            file=sys.stderr,
+            flush=True,
+        )
+        return EXIT_INTERRUPTED
     if timed:
         log.info("wrote %s in %.1f s", result, time.perf_counter() - t0)
     return 0
