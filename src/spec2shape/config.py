@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import hydra.utils
+from hydra.experimental.callback import Callback
 
 from spec2shape.errors import ConfigError
 
@@ -30,7 +31,9 @@ log = logging.getLogger(__name__)
 
 __all__ = [
     "OutputDirCheck",
+    "check_accelerator",
     "check_bool",
+    "check_bool_options",
     "check_float",
     "check_int",
     "check_interval",
@@ -150,26 +153,70 @@ def check_float(
     return number
 
 
-_TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
-
-
 def check_bool(value: Any, key: str, *, fix: str = "") -> bool:
-    """``value`` as a bool, else a :class:`ConfigError` naming ``key``.
+    """``value`` if it is a bool, else a :class:`ConfigError` naming ``key``.
 
-    Accepts booleans and, for values that reach a script as text, ``true/false``,
-    ``yes/no``, ``on/off``, ``1/0`` (any case); refuses anything else (``maybe``, ``2``).
+    Hydra parses ``true``/``false`` into booleans; anything else that reaches a boolean
+    option (``maybe``, ``yes``, ``1``) is refused rather than taken for its truthiness.
     """
     if isinstance(value, bool):
         return value
-    text = str(value).strip().lower() if isinstance(value, (str, int)) else None
-    if text in _TRUE:
-        return True
-    if text in _FALSE:
-        return False
     fix = fix or f"pass {key}=true or {key}=false."
     raise ConfigError(
         f"{key}={value!r}: expected a boolean (true or false). {fix[:1].upper()}{fix[1:]}"
     )
+
+
+_BOOL_ANNOTATIONS = {
+    "bool",
+    "Optional[bool]",
+    "bool | None",
+    "None | bool",
+    "typing.Optional[bool]",
+}
+
+
+def check_bool_options(node: Any, key: str) -> None:
+    """Refuse a non-boolean value of every option of ``node`` (a ``_target_`` config) whose
+    parameter in the target's signature is annotated ``bool`` (or ``bool | None``), naming
+    ``<key>.<option>`` (:func:`check_bool`); ``None`` passes."""
+    import inspect
+
+    target = node.get("_target_") if isinstance(node, Mapping) else None
+    if not target:
+        return
+    try:
+        params = inspect.signature(hydra.utils.get_class(str(target))).parameters
+    except Exception:  # not importable / not a class: the instantiation reports it
+        return
+    for name, param in params.items():
+        annotation = param.annotation
+        text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", "")
+        if annotation is not inspect.Parameter.empty and not isinstance(annotation, (str, type)):
+            text = str(annotation).replace("typing.", "")
+        if text.replace("typing.", "") not in _BOOL_ANNOTATIONS or name not in node:
+            continue
+        try:
+            value = node.get(name)
+        except Exception:  # an interpolation that does not resolve: reported elsewhere
+            continue
+        if value is not None:
+            check_bool(value, f"{key}.{name}")
+
+
+def check_accelerator(trainer: Any, key: str = "trainer.accelerator") -> None:
+    """Refuse ``trainer.accelerator=gpu|cuda`` on a machine without a CUDA GPU, with the fix."""
+    accelerator = str(trainer.get("accelerator", "")).lower() if trainer else ""
+    if accelerator not in ("gpu", "cuda"):
+        return
+    import torch
+
+    if not torch.cuda.is_available():
+        raise ConfigError(
+            f"{key}={accelerator} but this machine has no usable CUDA GPU "
+            "(torch.cuda.is_available() is False); run on the CPU with trainer=cpu (or "
+            f"{key}=cpu)."
+        )
 
 
 def check_interval(value: Any, key: str, *, minimum: float | None = None) -> tuple[float, float]:
@@ -266,7 +313,7 @@ def check_output_file(path: Any, key: str) -> Path:
     return out
 
 
-class OutputDirCheck:
+class OutputDirCheck(Callback):
     """Hydra callback (``conf/hydra/default.yaml``): refuse a run directory that cannot be
     created before Hydra tries (``paths.log_dir`` a file, read-only, under ``/proc``), as one
     line ``<script>: error: …`` and exit status 2 like every project error (a traceback with

@@ -40,7 +40,14 @@ import torch
 from omegaconf import DictConfig, OmegaConf, open_dict
 from pytorch_lightning.loggers import TensorBoardLogger
 
-from spec2shape.config import check_int, instantiate_collection
+from spec2shape.config import (
+    check_accelerator,
+    check_bool,
+    check_bool_options,
+    check_float,
+    check_int,
+    instantiate_collection,
+)
 from spec2shape.errors import ConfigError, InputError
 from spec2shape.evaluation.summary import test_summary
 from spec2shape.models.hooks import LatentSizedByData
@@ -48,7 +55,14 @@ from spec2shape.runs.checkpoints import read_checkpoint
 
 log = logging.getLogger(__name__)
 
-__all__ = ["InterruptCheckpoint", "check_train_config", "optimized_metric", "train"]
+__all__ = [
+    "InterruptCheckpoint",
+    "check_resume",
+    "check_resume_model",
+    "check_train_config",
+    "optimized_metric",
+    "train",
+]
 
 
 class InterruptCheckpoint(pl.Callback):
@@ -112,6 +126,85 @@ def check_train_config(cfg: DictConfig) -> None:
             fix="Lightning's -1 (train forever) is refused; give the number of epochs, e.g. "
             "trainer.max_epochs=100.",
         )
+    if cfg.get("seed") is not None:
+        check_int(cfg.seed, "seed", minimum=0, maximum=2**32 - 1, fix="or seed=null (no seeding).")
+    if cfg.get("num_threads") is not None:
+        check_int(
+            cfg.num_threads, "num_threads",
+            fix="the torch CPU threads, e.g. num_threads=1, or num_threads=null (torch's default).",
+        )  # fmt: skip
+    optimizer = cfg.model.get("optimizer")
+    if isinstance(optimizer, DictConfig) and optimizer.get("lr") is not None:
+        check_float(
+            optimizer.lr, "model.optimizer.lr", minimum=0, exclusive_minimum=True,
+            fix="the learning rate, e.g. model.optimizer.lr=1e-4.",
+        )  # fmt: skip
+    for key in ("train", "test"):
+        if cfg.get(key) is not None:
+            check_bool(cfg[key], key)
+    for key in ("model", "data", "trainer"):
+        check_bool_options(cfg.get(key), key)
+    check_accelerator(trainer)
+
+
+def check_resume(cfg: DictConfig, ckpt: dict, ckpt_path) -> None:
+    """Refuse resuming a checkpoint that this config cannot continue, before any work: another
+    ``k`` or sub-network, or a ``trainer.max_epochs`` below the epochs it already trained."""
+    hp = ckpt.get("hyper_parameters") or {}
+    fix = (
+        "resume with the run's own overrides (its .hydra/overrides.yaml), or drop ckpt_path= "
+        "to start a new run"
+    )
+    if "k" in hp and int(hp["k"]) != int(cfg.model.k):
+        raise ConfigError(
+            f"ckpt_path={ckpt_path} was trained with model.k={hp['k']}, but this run has "
+            f"model.k={cfg.model.k}; pass model.k={hp['k']} to resume it, or drop ckpt_path= "
+            "to start a new run."
+        )
+    for part in ("encoder", "decoder", "pi", "rho"):
+        stored = hp.get(part)
+        wanted = cfg.model.get(part)
+        if isinstance(stored, dict) and isinstance(wanted, DictConfig):
+            a, b = stored.get("_target_"), wanted.get("_target_")
+            if a and b and a != b:
+                raise ConfigError(
+                    f"ckpt_path={ckpt_path} holds another model: its {part} is {a}, this run's "
+                    f"model.{part} is {b}; {fix}."
+                )
+    max_epochs = cfg.trainer.get("max_epochs")
+    progress = (ckpt.get("loops") or {}).get("fit_loop", {}).get("epoch_progress", {})
+    done = int(progress.get("current", {}).get("processed", ckpt.get("epoch", 0)))
+    if max_epochs is not None and int(max_epochs) < done:
+        raise ConfigError(
+            f"ckpt_path={ckpt_path} has already trained {done} epochs, more than "
+            f"trainer.max_epochs={max_epochs}, so resuming would train nothing; pass "
+            f"trainer.max_epochs=<more than {done}> to continue it."
+        )
+
+
+def check_resume_model(model: torch.nn.Module, ckpt: dict, ckpt_path) -> None:
+    """Refuse a checkpoint whose weights do not fit ``model`` (other sizes), naming the first
+    tensor that differs, before fitting starts."""
+    state = ckpt.get("state_dict") or {}
+    own = model.state_dict()
+    missing = sorted(set(own) - set(state))
+    extra = sorted(set(state) - set(own))
+    if missing or extra:
+        name = (missing or extra)[0]
+        where = "this run's model has" if missing else "the checkpoint has"
+        raise ConfigError(
+            f"ckpt_path={ckpt_path} holds another model: {where} a tensor {name!r} the other "
+            "lacks; resume with the run's own overrides (its .hydra/overrides.yaml), or drop "
+            "ckpt_path= to start a new run."
+        )
+    for name, tensor in own.items():
+        if tuple(state[name].shape) != tuple(tensor.shape):
+            raise ConfigError(
+                f"ckpt_path={ckpt_path} holds another model: {name} has shape "
+                f"{tuple(state[name].shape)} there and {tuple(tensor.shape)} in this run's "
+                "model; resume with the run's own overrides (its .hydra/overrides.yaml), or "
+                "drop ckpt_path= to start a new run."
+            )
 
 
 @contextlib.contextmanager
@@ -223,7 +316,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
     ckpt_path = cfg.get("ckpt_path") if cfg.get("train", True) else None
     if ckpt_path:
         # Fail before any work, naming the file and the fix (missing, truncated, foreign).
-        read_checkpoint(ckpt_path)
+        resumed = read_checkpoint(ckpt_path)
+        check_resume(cfg, resumed, ckpt_path)
     if cfg.get("seed") is not None:
         pl.seed_everything(int(cfg.seed), workers=True)
     if cfg.get("num_threads") is not None:
@@ -238,6 +332,9 @@ def train(cfg: DictConfig) -> dict[str, float]:
 
     log.info("Instantiating model <%s>", cfg.model._target_)
     model = hydra.utils.instantiate(cfg.model)
+    if ckpt_path:
+        check_resume_model(model, resumed, ckpt_path)
+        del resumed
     callbacks = instantiate_collection(cfg.get("callbacks"), "callbacks")
     ckpt_dir = Path(cfg.paths.output_dir) / "checkpoints"
     interrupt = InterruptCheckpoint(ckpt_dir)
