@@ -12,10 +12,10 @@ import numpy as np
 import pytorch_lightning as pl
 from torch.utils.data import DataLoader
 
-from spec2shape.config import check_int
+from spec2shape.config import check_int, check_output_file
 from spec2shape.data.datasets import EpochSampler, MeshSpectrumDataset, PointSpectrumDataset
 from spec2shape.data.store import default_prepare_hint, open_dataset
-from spec2shape.errors import InputError, MissingFileError
+from spec2shape.errors import ConfigError, InputError, MissingFileError
 from spec2shape.spectral.boundary import check_boundary
 
 log = logging.getLogger(__name__)
@@ -162,10 +162,23 @@ class SpectralDataModule(pl.LightningDataModule):
                 "mistyped?)"
             )
         else:
+            self._check_writable()
             log.info("%s missing: preparing it with %r", self.path, self.prepare)
         self.prepare(self.path)
         if not self.path.is_file():
             raise RuntimeError(f"prepare={self.prepare!r} returned without creating {self.path}")
+
+    def _check_writable(self) -> None:
+        """Refuse to generate the default dataset where it cannot be written, before any work
+        (``paths.data_dir``, i.e. ``SPEC2SHAPE_DATA_DIR``, a file or read-only)."""
+        try:
+            check_output_file(self.path, "data.path")
+        except ConfigError as err:
+            raise ConfigError(
+                f"{err} The dataset is generated at paths.data_dir (the SPEC2SHAPE_DATA_DIR "
+                f"environment variable, {os.environ.get('SPEC2SHAPE_DATA_DIR', 'unset')}): "
+                "point it at a writable folder."
+            ) from None
 
     def setup(self, stage: str | None = None) -> None:
         """Load the shapes, the first k eigenvalues and the splits into memory (once)."""

@@ -140,6 +140,41 @@ def _init_worker(shared_faces: np.ndarray | None) -> None:
     threadpoolctl.threadpool_limits(limits=1)
 
 
+def _n_dofs(n_vertices: int, faces: np.ndarray, order: int) -> int:
+    """Degrees of freedom of the P``order`` Lagrange space on a triangle mesh (an upper
+    bound when some vertices are unreferenced)."""
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    n_edges = len(np.unique(edges, axis=0)) if len(edges) else 0
+    return int(n_vertices + (order - 1) * n_edges + (order - 1) * (order - 2) // 2 * len(faces))
+
+
+def _check_k(path: Path, groups: list[ShapeGroup], k: int, order: int) -> None:
+    """Refuse a ``k`` above what the smallest shape's discretisation can give (k + 1 <= its
+    degrees of freedom: λ0 = 0 and λ1..λk), before anything in the file is changed."""
+    with h5py.File(path, "r") as f:
+        for group in groups:
+            g = f[group.name]
+            if group.shared:
+                sizes = [(int(g["vertices"].shape[1]), g["faces"][()])]
+            else:
+                voff, foff = g["vertex_offsets"][()], g["face_offsets"][()]
+                counts = np.diff(voff)
+                # Every node count is >= the vertex count: only shapes with fewer vertices
+                # than k + 1 need their edges counted.
+                small = np.nonzero(counts < k + 1)[0]
+                sizes = [(int(counts[i]), g["faces"][foff[i] : foff[i + 1]]) for i in small]
+            for n_vertices, faces in sizes:
+                n = _n_dofs(n_vertices, faces, order)
+                if k + 1 > n:
+                    where = "" if group.name == "/" else f" ({group.name})"
+                    raise InputError(
+                        f"{path}{where}: --k {k} is too large: a shape of {n_vertices} vertices "
+                        f"has {n} degrees of freedom at order {order}, so at most k={n - 1} "
+                        f"non-zero eigenvalues; lower --k (the stored spectra are unchanged)."
+                    )
+
+
 def _prepare_evals(
     path: Path,
     groups: list[ShapeGroup],
@@ -341,6 +376,7 @@ def compute_spectra(
     if shared_faces is not None:
         # One check for all shapes (mesh_spectrum checks ragged shapes one by one).
         check_manifold(shared_faces, source=f"{path}: field 'faces' (shared by every shape)")
+    _check_k(path, groups, k, order)  # before _prepare_evals can discard stored spectra
     _prepare_evals(path, groups, k, order, normalize, boundary, overwrite_evals)
     if recompute_invalid:
         _reset_invalid(path, groups)
