@@ -2,7 +2,8 @@
 # The model comes from the checkpoint, the dataset from the training run's .hydra/config.yaml;
 # data.<key>=... overrides it (e.g. data.path=<file>.h5). Saved shapes go to the run directory.
 # Without ckpt_path: the shipped model `pretrained` (spec2shape.runs.pretrained: ict_face |
-# synthetic), with its example shapes; no dataset or training needed.
+# synthetic; null = ict_face), with its example shapes; no dataset or training needed. Giving
+# both ckpt_path and pretrained is refused (spec2shape.config.check_model_choice).
 defaults:
   - paths: default
   - hydra: default
@@ -10,7 +11,7 @@ defaults:
 
 task_name: explore
 ckpt_path: null
-pretrained: ict_face
+pretrained: null  # = ict_face (spec2shape.runs.pretrained.DEFAULT) without ckpt_path
 # Overrides of the run's data config; null = the run's own value. data.path=<file>.h5 works
 # as written; other keys need a leading + (+data.batch_size=4).
 data:

@@ -7,5 +7,5 @@ name: isospectralize
 source: null
 target: null
 k: 20
-boundary: dirichlet    # planar only: dirichlet | neumann
+boundary: null         # null: follows the mesh (planar: dirichlet; surface: neumann) | dirichlet | neumann
 config: {}             # overrides of (Planar)IsospectralizationConfig, e.g. {steps: 300}

@@ -34,9 +34,13 @@ __all__ = [
     "check_accelerator",
     "check_bool",
     "check_bool_options",
+    "check_exclusive",
     "check_float",
+    "check_host",
     "check_int",
     "check_interval",
+    "check_model_choice",
+    "check_no_empty",
     "check_output_dir",
     "check_output_file",
     "instantiate_collection",
@@ -220,12 +224,9 @@ def check_accelerator(trainer: Any, key: str = "trainer.accelerator") -> None:
 
 
 def check_interval(value: Any, key: str, *, minimum: float | None = None) -> tuple[float, float]:
-    """``value`` as a ``(low, high)`` pair of numbers with ``low <= high`` (and
+    """``value`` as a ``(low, high)`` pair of numbers with ``low < high`` (and
     ``low >= minimum``), else a :class:`ConfigError` naming ``key``."""
-    try:
-        pair = list(value) if not isinstance(value, str) else None
-    except TypeError:
-        pair = None
+    pair = None if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") else list(value)
     if pair is None or len(pair) != 2:
         raise ConfigError(f"{key}={value!r}: expected a pair [min,max], e.g. {key}=[0.5,1.5].")
     low, high = (check_float(v, key, minimum=minimum) for v in pair)
@@ -234,7 +235,77 @@ def check_interval(value: Any, key: str, *, minimum: float | None = None) -> tup
             f"{key}=[{pair[0]},{pair[1]}]: the minimum {low:g} is above the maximum {high:g}; "
             f"pass them in order, {key}=[{high:g},{low:g}]."
         )
+    if low == high:
+        raise ConfigError(
+            f"{key}=[{pair[0]},{pair[1]}]: the minimum equals the maximum (an empty range); "
+            f"pass [min,max] with min < max, e.g. {key}=[0.5,1.5]."
+        )
     return low, high
+
+
+def check_exclusive(cfg: Any, first: str, second: str, *, fix: str) -> None:
+    """Refuse a config that sets both ``first`` and ``second`` (keys that each choose the same
+    thing, e.g. ``ckpt_path`` and ``pretrained``: the model), naming both and the fix."""
+    a, b = cfg.get(first), cfg.get(second)
+    if a not in (None, "") and b not in (None, ""):
+        raise ConfigError(f"{first}={a} and {second}={b} both choose the model: {fix}")
+
+
+def check_model_choice(cfg: Any) -> None:
+    """Refuse ``ckpt_path=`` together with ``pretrained=`` (apply, explore): name both."""
+    check_exclusive(
+        cfg, "ckpt_path", "pretrained",
+        fix="pass only one, ckpt_path=<run>/checkpoints/<x>.ckpt for a trained run or "
+        "pretrained=<name> for a shipped model, and drop the other.",
+    )  # fmt: skip
+
+
+def check_no_empty(node: Any, key: str) -> None:
+    """Refuse options of ``node`` given as the empty string (``app.input=`` on the command
+    line), naming ``<key>.<option>``, before anything reads them as a path (``.``)."""
+    for name in list(node.keys()) if isinstance(node, Mapping) else []:
+        try:
+            value = node.get(name)
+        except Exception:  # an interpolation that does not resolve: reported elsewhere
+            continue
+        if isinstance(value, str) and not value.strip():
+            raise ConfigError(
+                f"{key}.{name} is empty; pass a value (an input is a mesh, point-cloud or "
+                f"eigenvalue file, or test:<i> for the i-th test shape, e.g. {key}.{name}=test:0), "
+                f"or leave {key}.{name}= out for its default."
+            )
+
+
+def check_host(host: Any, key: str = "explore.host") -> str:
+    """``host`` if it resolves to an address to serve on, else a :class:`ConfigError` (an
+    unresolvable name or an address like ``999.1.1.1`` would make the server hang silently)."""
+    import socket
+
+    text = str(host or "").strip()
+    if not text:
+        raise ConfigError(f"{key} is empty; pass {key}=localhost (this machine only) or 0.0.0.0.")
+    fix = (
+        f"pass {key}=localhost (this machine only), {key}=0.0.0.0 (every interface) or one of "
+        "this machine's addresses."
+    )
+    try:
+        infos = socket.getaddrinfo(text, None, type=socket.SOCK_STREAM)
+    except (OSError, UnicodeError) as err:
+        raise ConfigError(
+            f"{key}={text}: not an address or host name this machine can resolve ({err}); {fix}"
+        ) from None
+    errors = []
+    for family, kind, proto, _, address in infos:  # can a server listen there?
+        try:
+            with socket.socket(family, kind, proto) as probe:
+                probe.bind((address[0], 0, *address[2:]))
+            return text
+        except OSError as err:
+            errors.append(err.strerror or str(err))
+    raise ConfigError(
+        f"{key}={text} resolves to {infos[0][4][0]}, which is not an address of this machine "
+        f"({errors[0] if errors else 'no address'}); {fix}"
+    )
 
 
 def _writable_ancestor(path: Path, key: str, what: str) -> None:

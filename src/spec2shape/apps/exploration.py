@@ -15,11 +15,13 @@ every grid point is again a valid spectrum). A two-shape path is the grid's firs
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import torch
 
 from spec2shape.apps.shape_from_spectrum import check_spectrum
-from spec2shape.errors import InputError
+from spec2shape.errors import ConfigError, InputError
 
 __all__ = ["SPACES", "bilinear", "explore_grid", "explore_path"]
 
@@ -48,6 +50,43 @@ def bilinear(corners, n: int) -> np.ndarray:
     t = s[:, None, None]
     s = s[None, :, None]
     return (1 - s) * (1 - t) * c[0] + s * (1 - t) * c[1] + (1 - s) * t * c[2] + s * t * c[3]
+
+
+def grid_bytes(n: int, n_vertices: int, dim: int, code_size: int) -> int:
+    """Peak memory of :func:`explore_grid` for an ``n × n`` grid, estimated: the bilinear
+    codes (float64, with their broadcast temporaries) and the decoded shapes (float32 from
+    the decoder, then float64)."""
+    return int(n) ** 2 * (int(n_vertices) * int(dim) * (4 + 8) + 4 * int(code_size) * 8)
+
+
+def available_bytes() -> int | None:
+    """Memory available to this process (Linux ``MemAvailable``), or None if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_grid_memory(n: int, n_vertices: int, dim: int, code_size: int, key: str = "app.n"):
+    """Refuse an ``n × n`` grid whose estimated memory (:func:`grid_bytes`) exceeds the
+    memory available (:func:`available_bytes`), before anything is allocated."""
+    need = grid_bytes(n, n_vertices, dim, code_size)
+    have = available_bytes()
+    if have is not None and need > have:
+        largest = max(2, int((have / grid_bytes(1, n_vertices, dim, code_size)) ** 0.5))
+        raise ConfigError(
+            f"{key}={n}: an {n} × {n} grid of {n_vertices}-vertex shapes needs about "
+            f"{need / 2**30:,.1f} GiB, more than the {have / 2**30:,.1f} GiB of memory available; "
+            f"lower {key} (at most about {largest} here; the default is 5)."
+        )
+    return need
 
 
 @torch.no_grad()

@@ -34,7 +34,7 @@ from spec2shape.apps.drivers.point_spectrum import run_point_spectrum
 from spec2shape.apps.drivers.shape_from_spectrum import run_shape_from_spectrum
 from spec2shape.apps.drivers.style_transfer import run_style_transfer
 from spec2shape.apps.outputs import Outputs
-from spec2shape.config import check_int
+from spec2shape.config import check_int, check_model_choice, check_no_empty
 from spec2shape.errors import ConfigError, InputError
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.runs.inputs import RunData
@@ -61,6 +61,7 @@ MIN_DECIMATE = 4  # vertices of the smallest closed mesh
 
 def check_app_options(app: DictConfig) -> None:
     """Refuse integer options out of range (:data:`INT_OPTIONS`, ``decimate``) before work."""
+    check_no_empty(app, "app")
     for key, minimum in INT_OPTIONS.items():
         if app.get(key) is not None:
             check_int(app[key], f"app.{key}", minimum=minimum)
@@ -107,6 +108,7 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
         config = OmegaConf.to_container(cfg.app, resolve=True)
         out.json("numbers", {"app": name, "config": config, **numbers})
         return out.paths
+    check_model_choice(cfg)
     ckpt = str(cfg.get("ckpt_path") or "")
     if not ckpt and not cfg.get("pretrained"):
         raise InputError(

@@ -20,7 +20,7 @@ from pathlib import Path
 import hydra.utils
 from omegaconf import DictConfig, OmegaConf
 
-from spec2shape.config import check_int
+from spec2shape.config import check_host, check_int, check_interval, check_model_choice
 from spec2shape.errors import ConfigError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
@@ -38,6 +38,9 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
     # Checked before the (slow) checkpoint load and before any server starts.
     check_int(ex.port, "explore.port", minimum=1, maximum=65535, fix="e.g. explore.port=8080.")
     check_int(ex.max_shapes, "explore.max_shapes", fix="e.g. explore.max_shapes=100.")
+    check_model_choice(cfg)
+    check_host(ex.host)
+    gain_range = check_interval(ex.gain_range, "explore.gain_range", minimum=0)
     if ex.get("save_dir"):
         raise ConfigError(
             f"explore.save_dir is spelled explore.out now: pass explore.out={ex.save_dir}"
@@ -59,7 +62,7 @@ def build_app(cfg: DictConfig) -> ExplorerApp:
         host=ex.host,
         port=int(ex.port),
         save_dir=Path(ex.out),
-        gain_range=tuple(ex.gain_range),
+        gain_range=gain_range,
         color_scale=None if ex.get("color_scale") is None else float(ex.color_scale),
         up=ex.up,
         environment_map=bool(ex.environment_map),

@@ -20,6 +20,11 @@ def run_exploration(ctx: Context, cfg: DictConfig) -> dict:
         raise InputError(
             f"app.inputs needs 4 shapes/spectra (the grid corners), got {len(cfg.inputs)}."
         )
+    hp = getattr(ctx.model, "hparams", {})
+    n_vertices = hp.get("n_vertices") or (int(ctx.faces.max()) + 1 if ctx.faces is not None else 0)
+    exploration.check_grid_memory(
+        int(cfg.n), n_vertices, hp.get("dim") or 3, max(hp.get("latent_dim") or 0, ctx.k)
+    )  # before any input is read or any grid allocated
     dec = list(cfg.get("decimate") or [None] * 4)
     spectra = [ctx.spectrum(spec, d, "app.inputs") for spec, d in zip(cfg.inputs, dec, strict=True)]
     lam = np.stack([s.evals for s in spectra])

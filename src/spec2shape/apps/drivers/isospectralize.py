@@ -46,10 +46,31 @@ def _planar(vertices: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def _config(app: DictConfig, planar: bool):
+def _has_boundary(faces: np.ndarray) -> bool:
+    """Whether a triangle mesh has boundary edges (edges of one face)."""
+    f = np.asarray(faces, dtype=np.int64)
+    edges = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return bool((counts == 1).any())
+
+
+def _boundary(app: DictConfig, planar: bool, faces: np.ndarray) -> str:
+    """``app.boundary``, or when it is null the condition that follows the mesh: Dirichlet
+    (the clamped drum) for a planar mesh, Neumann for a surface (a closed surface has no
+    boundary, and the surface method matches Neumann spectra)."""
+    boundary = app.get("boundary")
+    if boundary is not None:
+        return str(boundary)
+    return "dirichlet" if planar and _has_boundary(faces) else "neumann"
+
+
+def _config(app: DictConfig, planar: bool, boundary: str | None = None):
     """The method's config from ``app.k`` / ``app.boundary`` / ``app.config`` overrides."""
     cls = PlanarIsospectralizationConfig if planar else IsospectralizationConfig
-    overrides = OmegaConf.to_container(app.get("config") or {}, resolve=True)
+    boundary = str(app.boundary) if boundary is None else boundary
+    config = app.get("config")
+    # `config: {}` (the default) is an empty DictConfig: falsy, but not an error.
+    overrides = OmegaConf.to_container(config, resolve=True) if config else {}
     allowed = {f.name for f in fields(cls)}
     unknown = sorted(set(overrides) - allowed)
     if unknown:
@@ -59,12 +80,13 @@ def _config(app: DictConfig, planar: bool):
         )
     if planar:
         overrides.setdefault("k", int(app.k))
-        overrides.setdefault("boundary", str(app.boundary))
+        overrides.setdefault("boundary", boundary)
     else:
-        if str(app.boundary) != "neumann":
+        if boundary != "neumann":
             raise ConfigError(
-                f"app.boundary={app.boundary!r}: the surface method matches Neumann spectra "
-                "(closed surfaces have no boundary); use app.boundary=neumann."
+                f"app.boundary={boundary!r}: the surface method matches Neumann spectra "
+                "(closed surfaces have no boundary); use app.boundary=neumann, or leave "
+                "app.boundary=null (it follows the mesh)."
             )
         overrides.setdefault("evals", [int(app.k)])
         overrides["evals"] = tuple(overrides["evals"])
@@ -103,7 +125,7 @@ def run_isospectralize(app: DictConfig, out: Outputs) -> dict:
     v, f = load_mesh(app.source)
     v2 = _planar(v)
     planar = v2 is not None
-    cfg = _config(app, planar)
+    cfg = _config(app, planar, _boundary(app, planar, f))
     k = cfg.k if planar else max(cfg.evals)
     t0 = time.perf_counter()
     mu = _target(str(app.target), cfg, planar, k)
