@@ -414,6 +414,30 @@ def coincident_vertices(vertices) -> int:
     return int(v.shape[0] - np.unique(v, axis=0).shape[0]) if v.size else 0
 
 
+def pinch_note(vertices, source: str = "mesh") -> str:
+    """The warning for vertices of one connected surface that lie exactly on one another
+    ('' if none): the surface touches itself there (a vertex moved onto another, two sheets
+    glued at a point), so its spectrum is the pinched surface's, lower than intended."""
+    v = np.asarray(vertices)
+    if not v.size:
+        return ""
+    _, first, inverse, counts = np.unique(
+        v, axis=0, return_index=True, return_inverse=True, return_counts=True
+    )
+    dup = np.flatnonzero(counts[inverse.ravel()] > 1)
+    if not dup.size:
+        return ""
+    n = int(v.shape[0] - counts.size)
+    a = int(first[inverse.ravel()[dup[0]]])
+    b = int(next(i for i in dup if i != a))
+    return (
+        f"{source}: {n} vertices of one connected surface lie exactly on another vertex "
+        f"(first: vertex {b} at the position of vertex {a}): the surface touches itself "
+        "there, and its spectrum is that of the pinched surface, not of the intended one; "
+        "check the mesh (move the vertex back, or rebuild the faces around it)."
+    )
+
+
 WELD_FIX = (
     "weld the duplicates first (geometry.io.clean_mesh(vertices, faces), or "
     "`python src/spectrum.py <mesh> --weld`, whose .evals.npy is a valid input)"

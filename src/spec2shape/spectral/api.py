@@ -13,6 +13,7 @@ from spec2shape.geometry.checks import (
     coincident_vertices,
     connected_components,
     largest_component,
+    pinch_note,
     seam_note,
     validate_mesh,
 )
@@ -149,6 +150,9 @@ def mesh_spectrum(
             )
         kept = None
 
+    pinched = pinch_note(v, source)  # within one surface (a split seam is refused above)
+    if pinched:
+        logger.warning("%s", pinched)
     K, M = fem_matrices(v, f, order=order)
     evals, evecs = pencil_eigenpairs(K, M, k, f, v.shape[0], order, boundary, where=source)
     evals = np.maximum(evals, 0.0)
