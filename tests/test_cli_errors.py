@@ -113,6 +113,58 @@ def _write_files(d: Path, sphere_v: np.ndarray, sphere_f: np.ndarray) -> None:
     (d / "bad.txt").write_text("a b c\n")
     (d / "text.h5").write_text("hello\n")
     (d / "random.ckpt").write_bytes(rng.bytes(1000))
+    (d / "afile.txt").write_text("a file where a folder is expected\n")
+    pinched = sphere_v.copy()
+    pinched[1] = pinched[0]  # vertex 1 moved onto vertex 0: one surface touching itself
+    save_mesh(d / "pinched.obj", pinched, sphere_f)
+    (d / "meshes").mkdir()
+    for name in ("a.obj", "b.obj"):
+        save_mesh(d / "meshes" / name, sphere_v, sphere_f)
+
+
+def _read_only_dir(d: Path) -> Path:
+    """A folder this process cannot write in: chmod 555, or /sys for root (who ignores it)."""
+    ro = d / "read_only"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        (ro / "probe").write_text("")
+    except OSError:
+        return ro
+    (ro / "probe").unlink()
+    return Path("/sys")  # root: not writable even so (EACCES)
+
+
+def _unreadable_file(d: Path) -> Path | None:
+    """A mesh file this process cannot read: chmod 000, or for root a symlink to a
+    write-only sysfs file; None where neither exists."""
+    path = d / "unreadable.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    path.chmod(0)
+    try:
+        path.read_bytes()
+    except OSError:
+        return path
+    path.unlink()
+    rescan = Path("/sys/bus/pci/rescan")
+    try:
+        rescan.read_bytes()
+    except OSError:
+        path.symlink_to(rescan)
+        return path
+    return None
+
+
+def _trained_epochs(src: Path, dst: Path, epochs: int) -> Path:
+    """``src`` as if it had trained ``epochs`` epochs (the fit loop's progress edited)."""
+    import torch
+
+    ckpt = torch.load(src, map_location="cpu", weights_only=False)
+    ckpt["epoch"] = epochs - 1
+    for key in ("total", "current"):
+        ckpt["loops"]["fit_loop"]["epoch_progress"][key]["processed"] = epochs
+    torch.save(ckpt, dst)
+    return dst
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +190,10 @@ def fx(tmp_path_factory):
     ckpt = run / "checkpoints" / "last.ckpt"
     data = (ckpt.read_bytes(), ckpt.stat().st_size)
     (d / "trunc.ckpt").write_bytes(data[0][: data[1] // 2])
-    return {"d": d, "tiny": tiny, "ckpt": ckpt, "logs": d / "logs"}
+    _trained_epochs(ckpt, d / "epoch3.ckpt", 3)
+    (d / "spectra_copy.h5").write_bytes(tiny.read_bytes())  # compute-spectra-k-huge
+    return {"d": d, "tiny": tiny, "ckpt": ckpt, "logs": d / "logs", "ro": _read_only_dir(d),
+            "unreadable": _unreadable_file(d)}  # fmt: skip
 
 
 # -- the table ----------------------------------------------------------------------------------
@@ -169,6 +224,9 @@ CASES = [
     ("spectrum-two", SPECTRUM, "{d}/two.obj", 2, "2 connected components"),
     ("spectrum-order", SPECTRUM, "{d}/sphere.obj --order 5", 2, "error: argument --order"),
     ("spectrum-k-text", SPECTRUM, "{d}/sphere.obj --k abc", 2, "error: argument --k"),
+    ("spectrum-out-file", SPECTRUM, "{d}/sphere.obj --out {d}/afile.txt", 2, "--out={d}/afile.txt is a file, not a folder"),
+    ("spectrum-out-read-only", SPECTRUM, "{d}/sphere.obj --out {ro}/evals", 2, "cannot write in {ro}"),
+    ("spectrum-unreadable", SPECTRUM, "{unreadable}", 2, "unreadable.obj cannot be read"),
     # apply.py
     ("apply-missing", APPLY, "ckpt_path={ckpt} app.input={d}/missing.obj", 2, "missing.obj' does not exist"),
     ("apply-test-range", APPLY, "ckpt_path={ckpt} app.input=test:99999", 2, "test:99999 is out of range"),
@@ -199,6 +257,11 @@ CASES = [
     ("apply-data-path", APPLY, "ckpt_path={ckpt} data.path={d}/missing.h5", 2, "missing.h5 does not exist"),
     ("apply-old-spelling", APPLY, "ckpt_path={ckpt} data_path={d}/tiny.h5", 2, "data_path=" ),
     ("apply-unknown-app", APPLY, "ckpt_path={ckpt} app=nope", 1, "Could not find 'app/nope'"),
+    ("apply-log-dir-file", APPLY, "ckpt_path={ckpt} paths.log_dir={d}/afile.txt", 2, "paths.log_dir={d}/afile.txt is a file, not a folder"),
+    ("apply-log-dir-read-only", APPLY, "ckpt_path={ckpt} paths.log_dir={ro}/logs", 2, "cannot write in {ro}"),
+    ("apply-empty-input", APPLY, "ckpt_path={ckpt} app.input=", 2, "app.input is empty; pass a value"),
+    ("apply-ckpt-and-pretrained", APPLY, "ckpt_path={ckpt} pretrained=synthetic", 2, "and pretrained=synthetic both choose the model: pass only one"),
+    ("apply-grid-memory", APPLY, "ckpt_path={ckpt} app=exploration app.n=100000", 2, "app.n=100000: an 100000 × 100000 grid of 42-vertex shapes needs about"),
     # train.py
     ("train-k-text", TRAIN, "data.path={tiny} model.k=abc", 2, "model.k='abc': expected an integer"),
     ("train-k0", TRAIN, "data.path={tiny} model.k=0", 2, "model.k=0 is out of range"),
@@ -219,6 +282,20 @@ CASES = [
     ("train-resume-random", TRAIN, "data.path={tiny} model.k=4 ckpt_path={d}/random.ckpt", 2, "random.ckpt is not a PyTorch checkpoint"),
     ("train-unknown-key", TRAIN, "foo.bar=1", 1, "Could not override 'foo.bar'"),
     ("train-unknown-group", TRAIN, "data=nope", 1, "Could not find 'data/nope'"),
+    ("train-log-dir-file", TRAIN, "data.path={tiny} model.k=4 paths.log_dir={d}/afile.txt", 2, "paths.log_dir={d}/afile.txt is a file, not a folder"),
+    ("train-log-dir-below-file", TRAIN, "data.path={tiny} model.k=4 paths.log_dir={d}/afile.txt/logs", 2, "{d}/afile.txt is a file, so the folder cannot be created"),
+    ("train-log-dir-read-only", TRAIN, "data.path={tiny} model.k=4 paths.log_dir={ro}/logs", 2, "cannot write in {ro}"),
+    ("train-lr-negative", TRAIN, "data.path={tiny} model.k=4 model.optimizer.lr=-1", 2, "model.optimizer.lr=-1 is out of range: expected a number > 0"),
+    ("train-seed-text", TRAIN, "data.path={tiny} model.k=4 seed=abc", 2, "seed='abc': expected an integer"),
+    ("train-threads-0", TRAIN, "data.path={tiny} model.k=4 num_threads=0", 2, "num_threads=0 is out of range"),
+    ("train-threads-neg", TRAIN, "data.path={tiny} model.k=4 num_threads=-1", 2, "num_threads=-1 is out of range"),
+    ("train-bool-text", TRAIN, "data.path={tiny} model.k=4 model.use_rho=maybe", 2, "model.use_rho='maybe': expected a boolean"),
+    ("train-data-dir-file", TRAIN, "", 2, "{d}/afile.txt is a file, so the file cannot be created below it"),
+    ("train-resume-other-k", TRAIN, "data.path={tiny} model.k=3 ckpt_path={ckpt}", 2, "was trained with model.k=4, but this run has model.k=3; pass model.k=4"),
+    ("train-resume-other-model", TRAIN, "data.path={tiny} model.k=4 model=pointnet ckpt_path={ckpt}", 2, "holds another model: its encoder is"),
+    ("train-resume-other-size", TRAIN, "data.path={tiny} model.k=4 model.latent_dim=8 ckpt_path={ckpt}", 2, "holds another model: encoder."),
+    ("train-resume-epochs", TRAIN, "data.path={tiny} model.k=4 trainer.max_epochs=2 ckpt_path={d}/epoch3.ckpt", 2, "has already trained 3 epochs, more than trainer.max_epochs=2"),
+    ("train-gpu-without-gpu", TRAIN, "data.path={tiny} model.k=4 trainer.accelerator=gpu", 2, "no usable CUDA GPU (torch.cuda.is_available() is False); run on the CPU with trainer=cpu"),
     # eval.py
     ("eval-other-dataset", EVAL, "ckpt_path={ckpt} data.path={d}/big.h5", 2, "big.h5: shapes with n_vertices=162, but"),
     ("eval-missing-ckpt", EVAL, "ckpt_path={d}/nope.ckpt", 2, "nope.ckpt' does not exist"),
@@ -233,11 +310,16 @@ CASES = [
     ("apply-unknown-pretrained", APPLY, "pretrained=nope", 2, "pretrained='nope' is not a shipped model"),
     ("explore-missing-data", EXPLORE, "ckpt_path={ckpt} data.path={d}/moved.h5", 2, "moved.h5 does not exist"),
     ("explore-other-dataset", EXPLORE, "ckpt_path={ckpt} data.path={d}/big.h5", 2, "big.h5: shapes with n_vertices=162"),
+    ("explore-ckpt-and-pretrained", EXPLORE, "ckpt_path={ckpt} pretrained=synthetic", 2, "and pretrained=synthetic both choose the model: pass only one"),
+    ("explore-bad-host", EXPLORE, "ckpt_path={ckpt} explore.host=999.1.1.1", 2, "explore.host=999.1.1.1: not an address or host name"),
+    ("explore-gain-order", EXPLORE, "ckpt_path={ckpt} explore.gain_range=[1.5,0.5]", 2, "the minimum 1.5 is above the maximum 0.5"),
     # report.py, shift_report.py
     ("report-no-results", REPORT, "runs=[{d}/adir]", 2, "adir: no shape_from_spectrum.csv found"),
     ("report-no-runs", REPORT, "", 2, "runs=[dir_or_glob,...] is required"),
     ("report-unknown-key", REPORT, "runs=[{d}/adir] foo=1", 2, "unknown keys ['foo']"),
     ("report-k-text", REPORT, "runs=[{d}/adir] table1_k=abc", 2, "table1_k='abc'"),
+    ("report-out-file", REPORT, "runs=[{d}/adir] out={d}/afile.txt", 2, "out={d}/afile.txt is a file, not a folder"),
+    ("report-length-unit-text", REPORT, "runs=[{d}/adir] length_unit_m=abc", 2, "length_unit_m='abc': expected a number > 0"),
     ("shift-no-groups", SHIFT, "", 2, "groups={label:[dir_or_glob,...],...} is required"),
     ("shift-no-results", SHIFT, "groups={{a:[{d}/adir]}}", 2, "adir"),
     # data_prep
@@ -246,6 +328,13 @@ CASES = [
     ("synthetic-no-out", "data_prep/synthetic.py", "", 2, "error: the following arguments are required: --out"),
     ("spectra-missing", "data_prep/compute_spectra.py", "{d}/missing.h5", 2, "missing.h5"),
     ("spectra-text", "data_prep/compute_spectra.py", "{d}/text.h5", 2, "text.h5 (6 bytes) cannot be read"),
+    ("spectra-k-huge", "data_prep/compute_spectra.py", "{d}/spectra_copy.h5 --overwrite-evals --k 100000", 2, "--k 100000 is too large: a shape of 42 vertices has 362 degrees of freedom"),
+    ("synthetic-out-proc", "data_prep/synthetic.py", "--out /proc/spec2shape/s.h5 --n-shapes 2", 2, "cannot write in /proc"),
+    ("synthetic-out-read-only", "data_prep/synthetic.py", "--out {ro}/s.h5 --n-shapes 2", 2, "cannot write in {ro}"),
+    ("synthetic-out-folder", "data_prep/synthetic.py", "--out {d}/adir --n-shapes 2", 2, "--out={d}/adir is a folder, not a file"),
+    ("mesh-folder-split-text", "data_prep/mesh_folder.py", "{d}/meshes --pattern *.obj --out {d}/mf.h5 --length-unit m --split abc", 2, "--split abc: expected three fractions"),
+    ("mesh-folder-split-sum", "data_prep/mesh_folder.py", "{d}/meshes --pattern *.obj --out {d}/mf.h5 --length-unit m --split 0.5,0.6,0.1", 2, "the fractions sum to 1.2, not 1"),
+    ("mesh-folder-out-proc", "data_prep/mesh_folder.py", "{d}/meshes --pattern *.obj --out /proc/mf.h5 --length-unit m", 2, "cannot write in /proc"),
     ("mesh-folder-missing", "data_prep/mesh_folder.py", "{d}/nowhere --out {d}/mf.h5 --length-unit m", 2, "nowhere"),
     ("ict-missing", "data_prep/ict_facekit.py", "--raw-dir {d}/nowhere --out {d}/ict.h5", 2, "nowhere"),
     ("smal-missing", "data_prep/smal.py", "--model {d}/no.pkl --data {d}/no_data.pkl --out {d}/smal.h5", 2, "no.pkl"),
@@ -258,15 +347,26 @@ WARNED = [
     ("apply-far-spectrum", APPLY, "ckpt_path={ckpt} app.input={d}/far.npy", "far.npy: its spectrum is outside the training range"),
     ("apply-seam", APPLY, "ckpt_path={ckpt} app.input={d}/seam.obj", "lie exactly on another vertex"),
     ("apply-two-pieces", APPLY, "ckpt_path={ckpt} app.input={d}/two.obj", "kept the largest, 162 of 324 vertices"),
+    ("apply-pinched", APPLY, "ckpt_path={ckpt} app.input={d}/pinched.obj", "(first: vertex 1 at the position of vertex 0): the surface touches itself"),
+    ("spectrum-pinched", SPECTRUM, "{d}/pinched.obj --k 3 --out {d}/pinched_out", "(first: vertex 1 at the position of vertex 0): the surface touches itself"),
+    # The README's own example: a closed surface, no app.config or app.boundary override.
+    ("apply-isospectralize-defaults", APPLY, "app=isospectralize app.source={d}/sphere.obj app.target={d}/good.npy app.k=5", "isospectralize: wrote 3 files"),
 ]  # fmt: skip
+
+# Environment variables of some cases.
+CASE_ENV = {"train-data-dir-file": {"SPEC2SHAPE_DATA_DIR": "{d}/afile.txt"}}
 
 HYDRA_SCRIPTS = {TRAIN, EVAL, APPLY, EXPLORE}
 
 
+def _fill(text: str, fx) -> str:
+    return text.format(d=fx["d"], ckpt=fx["ckpt"], tiny=fx["tiny"], ro=fx["ro"],
+                       unreadable=fx["unreadable"])  # fmt: skip
+
+
 def _argv(script: str, args: str, fx) -> list[str]:
-    text = args.format(d=fx["d"], ckpt=fx["ckpt"], tiny=fx["tiny"])
-    argv = text.split()
-    if script in HYDRA_SCRIPTS:
+    argv = _fill(args, fx).split()
+    if script in HYDRA_SCRIPTS and not any(a.startswith("paths.log_dir=") for a in argv):
         argv.append(f"paths.log_dir={fx['logs']}")
     return argv
 
@@ -298,7 +398,11 @@ def _first_line(stderr: str) -> str:
 
 @pytest.fixture(scope="module")
 def results(fx, tmp_path_factory):
-    cases = [(cid, script, _argv(script, args, fx), {}) for cid, script, args, *_ in CASES + WARNED]
+    cases = [
+        (cid, script, _argv(script, args, fx),
+         {key: _fill(value, fx) for key, value in CASE_ENV.get(cid, {}).items()})
+        for cid, script, args, *_ in CASES + WARNED
+    ]  # fmt: skip
     cases += [
         ("debug-flag", SPECTRUM, [f"{fx['d']}/nan.obj", "--debug"], {}),
         ("debug-hydra", TRAIN, _argv(TRAIN, "data.path={tiny} model.k=abc", fx), {"HYDRA_FULL_ERROR": "1"}),
@@ -317,8 +421,17 @@ def test_the_table_covers_every_entry_script():
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
-def test_bad_input_is_one_message(results, case):
+def test_bad_input_is_one_message(results, case, fx):
     cid, script, _, status, text = case
+    if cid == "spectrum-unreadable" and fx["unreadable"] is None:
+        pytest.skip("no file this process cannot read (root, and no write-only sysfs file)")
+    if cid == "train-gpu-without-gpu":
+        import torch
+
+        if torch.cuda.is_available():
+            pytest.skip("this machine has a CUDA GPU")
+    for key in ("d", "ro", "ckpt", "tiny", "unreadable"):  # (texts may hold other braces)
+        text = text.replace(f"{{{key}}}", str(fx[key]))
     r = results[cid]
     stderr = r["stderr"]
     assert "Traceback" not in stderr + r["stdout"], stderr[-2000:]
@@ -337,6 +450,7 @@ def test_bad_input_is_one_message(results, case):
 def test_formerly_silent_inputs_warn(results, case):
     cid, _, _, text = case
     r = results[cid]
+    assert "Traceback" not in r["stderr"] + r["stdout"], r["stderr"][-2000:]
     assert r["rc"] == 0, r["stderr"][-2000:]
     assert text in r["stderr"] + r["stdout"], r["stderr"][-2000:]
 
@@ -353,11 +467,101 @@ def test_failed_runs_leave_no_run_directory(results, fx):
     for task in ("train", "eval", "explore"):
         assert not list((logs / task / "runs").glob("*")), task
     # Only the warned (successful) apply runs stay; every failed one was moved aside.
-    assert len(list((logs / "apply" / "runs").glob("*"))) == len(WARNED)
+    assert len(list((logs / "apply" / "runs").glob("*"))) == sum(c[1] == APPLY for c in WARNED)
     failed = list((logs / "failed").glob("*/*"))
     assert len(failed) >= 50 and all((f / ".hydra").is_dir() for f in failed)
     moved = results["train-k0"]["stderr"].splitlines()[-1]
     assert f"moved to {logs / 'failed' / 'train'}" in moved
+
+
+def test_a_refused_k_leaves_the_stored_spectra_intact(results, fx):
+    import h5py
+
+    assert results["spectra-k-huge"]["rc"] == 2
+    with h5py.File(fx["tiny"]) as before, h5py.File(fx["d"] / "spectra_copy.h5") as after:
+        np.testing.assert_array_equal(after["evals"][()], before["evals"][()])
+        assert after["evals_done"][()].all() and after["evals"].shape == (24, 10)
+
+
+def test_a_pinched_sphere_warns_and_its_spectrum_is_the_pinched_one(caplog):
+    """Icosphere (162 vertices) with vertex 1 moved onto vertex 0: λ1 drops from 2.04 (the
+    unit sphere's analytic λ1 is 2) to 1.73, and the warning names both vertices."""
+    import logging
+
+    import trimesh
+
+    from spec2shape.spectral import mesh_spectrum
+
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    with caplog.at_level(logging.WARNING):
+        intact = mesh_spectrum(v, f, k=3, source="sphere")
+    assert not caplog.records
+    np.testing.assert_allclose(intact, 2.0, rtol=0.025)  # l(l+1) = 2 for l = 1
+    pinched = v.copy()
+    pinched[1] = pinched[0]
+    with caplog.at_level(logging.WARNING):
+        lam = mesh_spectrum(pinched, f, k=3, source="pinched")
+    assert lam[0] < 0.9 * intact[0] and abs(lam[0] - 1.733) < 0.01
+    (record,) = caplog.records
+    assert "pinched: 1 vertices of one connected surface" in record.getMessage()
+    assert "vertex 1 at the position of vertex 0" in record.getMessage()
+
+
+def test_isospectralize_boundary_follows_the_mesh():
+    import trimesh
+    from omegaconf import OmegaConf
+
+    from spec2shape.apps.drivers.isospectralize import _boundary, _config
+    from spec2shape.errors import ConfigError
+
+    app = OmegaConf.load(ROOT / "conf" / "app" / "isospectralize.yaml")
+    assert app.boundary is None and not app.config  # the defaults
+    sphere = np.asarray(trimesh.creation.icosphere(subdivisions=1).faces)
+    disc = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1]])  # a fan: boundary 1-2-3-4
+    assert _boundary(app, False, sphere) == "neumann"  # closed surface
+    assert _boundary(app, True, disc) == "dirichlet"  # planar: the clamped drum
+    assert _config(app, False, _boundary(app, False, sphere)).evals == (int(app.k),)
+    assert _config(app, True, _boundary(app, True, disc)).boundary == "dirichlet"
+    app.boundary = "neumann"
+    assert _boundary(app, True, disc) == "neumann"  # as configured
+    app.boundary = "dirichlet"
+    with pytest.raises(ConfigError, match="surface method matches Neumann"):
+        _config(app, False, _boundary(app, False, sphere))
+
+
+def test_split_fractions():
+    from spec2shape.errors import ConfigError
+    from spec2shape.sources.cli import split_fractions
+
+    assert split_fractions("0.8,0.1,0.1") == [0.8, 0.1, 0.1]
+    assert split_fractions("0.333,0.333,0.333") == [0.333] * 3  # within 1e-3 of 1
+    for bad, text in [("0.5,0.6,0.1", "sum to 1.2"), ("0.5,0.4", "got 2"),
+                      ("a,b,c", "expected a number"), ("1.2,-0.1,-0.1", "out of range")]:  # fmt: skip
+        with pytest.raises(ConfigError, match=text):
+            split_fractions(bad)
+
+
+def test_ctrl_c_in_data_prep_is_one_line_and_status_130(tmp_path):
+    out = tmp_path / "s.h5"
+    proc = subprocess.Popen(
+        [PY, "data_prep/synthetic.py", "--out", str(out), "--n-shapes", "400", "--workers", "1",
+         "--no-progress"],
+        cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.time() + 240
+        while not out.exists():  # the shapes are written: the spectra are being computed
+            assert proc.poll() is None and time.time() < deadline, proc.communicate()[1][-3000:]
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, stderr[-3000:]
+    assert "Traceback" not in stdout + stderr and "KeyboardInterrupt" not in stderr
+    assert stderr.strip().splitlines()[-1].startswith("synthetic: interrupted (Ctrl-C)")
 
 
 def test_debug_shows_the_traceback(results):
