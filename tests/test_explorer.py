@@ -26,7 +26,13 @@ from helpers.runs import save_run
 from spec2shape.apps.editing import Band, edit_spectrum, low_pass
 from spec2shape.explorer import ExplorerSession
 from spec2shape.explorer.app import ExplorerApp, displacement_colors
-from spec2shape.explorer.browser import find_chromium, headless_page, slider, status_update
+from spec2shape.explorer.browser import (
+    CHROMIUM_HINT,
+    find_chromium,
+    headless_page,
+    slider,
+    status_update,
+)
 from spec2shape.geometry.io import load_mesh, save_mesh
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.spectral import mesh_spectrum, point_cloud_spectrum
@@ -322,9 +328,7 @@ def _settled(page, timeout: float = 300.0) -> np.ndarray:
 @pytest.mark.slow
 def test_explorer_page_in_headless_chromium(run_dir, tmp_path):
     if find_chromium() is None:
-        pytest.skip(
-            "Debian's chromium is not installed (apt-get install -y chromium; .ci/run does)"
-        )
+        pytest.skip(CHROMIUM_HINT)
     saved, ckpt = tmp_path / "saved", run_dir / "checkpoints" / "last.ckpt"
     with _explorer_server([f"ckpt_path={ckpt}", f"explore.out={saved}"], tmp_path) as server:
         with headless_page(server.url, 1200, 800) as page:
@@ -461,7 +465,7 @@ def test_shipped_face_model_page_without_a_checkpoint(tmp_path):
     """``python src/explore.py`` alone: the shipped ICT face model, at 1400×900 with the plot
     in view, an eigenvalue-index x axis and the colour scale fitted to the first decode."""
     if find_chromium() is None:
-        pytest.skip("Debian's chromium is not installed (apt-get install -y chromium)")
+        pytest.skip(CHROMIUM_HINT)
     with _explorer_server([], tmp_path) as server:
         assert "the shipped model 'ict_face'" in server.log_path.read_text()
         with headless_page(server.url, 1400, 900, init_script=_RECORD_CANVAS_TEXT) as page:

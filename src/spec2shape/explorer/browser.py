@@ -1,9 +1,9 @@
 """Drive the explorer page in a headless Chromium (tests, screenshots, latency benchmark).
 
 The browser is the system's Chromium (Debian's ``chromium`` package, installed by
-``.ci/run`` when missing), driven by Playwright for Python — never a browser that Playwright
-downloads. It runs without a display or GPU: WebGL falls back to SwiftShader (software
-rendering; ``--enable-unsafe-swiftshader`` allows it in Chromium ≥ 139), every network
+``./setup.sh test`` when missing and run as root with apt-get), driven by Playwright for
+Python — never a browser that Playwright downloads. It runs without a display or GPU:
+WebGL falls back to SwiftShader (software rendering; ``--enable-unsafe-swiftshader`` allows it in Chromium ≥ 139), every network
 feature that would reach outside is off, and each session uses a fresh profile directory.
 """
 
@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from spec2shape.errors import MissingFileError
 
 __all__ = [
+    "CHROMIUM_HINT",
     "CHROMIUM_FLAGS",
     "find_chromium",
     "headless_page",
@@ -35,6 +36,13 @@ CHROMIUM_FLAGS = (
     "--disable-background-networking",
     "--disable-component-update",
     "--disable-sync",
+)
+
+
+# What a browser test's skip (and headless_page's error) says: the one command that enables it.
+CHROMIUM_HINT = (
+    "Debian's chromium is not on PATH; enable the browser tests with: sudo apt-get install -y "
+    "chromium (./setup.sh test does it when run as root)"
 )
 
 
@@ -70,9 +78,7 @@ def headless_page(
 
     executable = find_chromium()
     if executable is None:
-        raise MissingFileError(
-            "no chromium on PATH: install Debian's package (apt-get install -y chromium)."
-        )
+        raise MissingFileError(f"{CHROMIUM_HINT}.")
     with tempfile.TemporaryDirectory(prefix="spec2shape-chromium-") as profile:
         with sync_playwright() as pw:
             context = pw.chromium.launch_persistent_context(
