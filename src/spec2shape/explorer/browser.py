@@ -3,8 +3,9 @@
 The browser is the system's Chromium (Debian's ``chromium`` package, installed by
 ``./setup.sh test`` when missing and run as root with apt-get), driven by Playwright for
 Python — never a browser that Playwright downloads. It runs without a display or GPU:
-WebGL falls back to SwiftShader (software rendering; ``--enable-unsafe-swiftshader`` allows it in Chromium ≥ 139), every network
-feature that would reach outside is off, and each session uses a fresh profile directory.
+WebGL falls back to SwiftShader (software rendering; ``--enable-unsafe-swiftshader``
+allows it in Chromium ≥ 139), every network feature that would reach outside is off, and
+each session uses a fresh profile directory.
 """
 
 from __future__ import annotations
