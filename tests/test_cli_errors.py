@@ -301,6 +301,7 @@ CASES = [
     ("eval-missing-ckpt", EVAL, "ckpt_path={d}/nope.ckpt", 2, "nope.ckpt' does not exist"),
     ("eval-random-ckpt", EVAL, "ckpt_path={d}/random.ckpt", 2, "random.ckpt is not a PyTorch checkpoint"),
     ("eval-missing-data", EVAL, "ckpt_path={ckpt} data.path={d}/moved.h5", 2, "moved.h5 does not exist"),
+    ("eval-gpu-without-gpu", EVAL, "ckpt_path={ckpt} trainer.accelerator=gpu", 2, "no usable CUDA GPU (torch.cuda.is_available() is False); run on the CPU with trainer=cpu"),
     # explore.py
     ("explore-port-text", EXPLORE, "ckpt_path={ckpt} explore.port=abc", 2, "explore.port='abc'"),
     ("explore-port-range", EXPLORE, "ckpt_path={ckpt} explore.port=99999", 2, "explore.port=99999 is out of range"),
@@ -425,7 +426,7 @@ def test_bad_input_is_one_message(results, case, fx):
     cid, script, _, status, text = case
     if cid == "spectrum-unreadable" and fx["unreadable"] is None:
         pytest.skip("no file this process cannot read (root, and no write-only sysfs file)")
-    if cid == "train-gpu-without-gpu":
+    if cid in ("train-gpu-without-gpu", "eval-gpu-without-gpu"):
         import torch
 
         if torch.cuda.is_available():
