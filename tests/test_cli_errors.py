@@ -260,7 +260,7 @@ CASES = [
     ("apply-log-dir-file", APPLY, "ckpt_path={ckpt} paths.log_dir={d}/afile.txt", 2, "paths.log_dir={d}/afile.txt is a file, not a folder"),
     ("apply-log-dir-read-only", APPLY, "ckpt_path={ckpt} paths.log_dir={ro}/logs", 2, "cannot write in {ro}"),
     ("apply-empty-input", APPLY, "ckpt_path={ckpt} app.input=", 2, "app.input is empty; pass a value"),
-    ("apply-ckpt-and-pretrained", APPLY, "ckpt_path={ckpt} pretrained=synthetic", 2, "and pretrained=synthetic both choose the model: pass only one"),
+    ("apply-ckpt-and-pretrained", APPLY, "ckpt_path={ckpt} pretrained=synthetic", 2, "and pretrained=synthetic both name a model"),
     ("apply-grid-memory", APPLY, "ckpt_path={ckpt} app=exploration app.n=100000", 2, "app.n=100000: an 100000 × 100000 grid of 42-vertex shapes needs about"),
     # train.py
     ("train-k-text", TRAIN, "data.path={tiny} model.k=abc", 2, "model.k='abc': expected an integer"),
@@ -311,7 +311,7 @@ CASES = [
     ("apply-unknown-pretrained", APPLY, "pretrained=nope", 2, "pretrained='nope' is not a shipped model"),
     ("explore-missing-data", EXPLORE, "ckpt_path={ckpt} data.path={d}/moved.h5", 2, "moved.h5 does not exist"),
     ("explore-other-dataset", EXPLORE, "ckpt_path={ckpt} data.path={d}/big.h5", 2, "big.h5: shapes with n_vertices=162"),
-    ("explore-ckpt-and-pretrained", EXPLORE, "ckpt_path={ckpt} pretrained=synthetic", 2, "and pretrained=synthetic both choose the model: pass only one"),
+    ("explore-ckpt-and-pretrained", EXPLORE, "ckpt_path={ckpt} pretrained=synthetic", 2, "and pretrained=synthetic both name a model"),
     ("explore-bad-host", EXPLORE, "ckpt_path={ckpt} explore.host=999.1.1.1", 2, "explore.host=999.1.1.1: not an address or host name"),
     ("explore-gain-order", EXPLORE, "ckpt_path={ckpt} explore.gain_range=[1.5,0.5]", 2, "the minimum 1.5 is above the maximum 0.5"),
     # report.py, shift_report.py

@@ -6,8 +6,9 @@ sweep:
   subdir: ${hydra.job.num}
 job:
   chdir: false
-# Refuse a run directory that cannot be created (paths.log_dir a file, read-only) before
-# Hydra tries: one line and exit status 2 (spec2shape.config.OutputDirCheck).
+# Refuse a run directory that cannot be created (paths.log_dir a file, read-only) and
+# trainer.accelerator=gpu without a GPU before Hydra creates the run's directory: one line
+# and exit status 2 (spec2shape.config.PreflightChecks).
 callbacks:
-  output_dir_check:
-    _target_: spec2shape.config.OutputDirCheck
+  preflight_checks:
+    _target_: spec2shape.config.PreflightChecks

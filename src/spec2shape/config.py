@@ -7,8 +7,8 @@ checks of config values, refused before any work starts with the key, the value 
 the fix: :func:`check_int` (integers in a range), :func:`check_float`, :func:`check_bool`,
 :func:`check_interval` (a ``[min, max]`` pair) and the output locations
 (:func:`check_output_dir`, :func:`check_output_file`: not a file where a folder is meant or
-the reverse, and writable); :class:`OutputDirCheck` runs the latter on a Hydra run's
-directory before Hydra creates it.
+the reverse, and writable); :class:`PreflightChecks` runs the latter on a Hydra run's
+directory (and :func:`check_accelerator`) before Hydra creates it.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from spec2shape.errors import ConfigError
 log = logging.getLogger(__name__)
 
 __all__ = [
-    "OutputDirCheck",
+    "PreflightChecks",
     "check_accelerator",
     "check_bool",
     "check_bool_options",
@@ -244,11 +244,11 @@ def check_interval(value: Any, key: str, *, minimum: float | None = None) -> tup
 
 
 def check_exclusive(cfg: Any, first: str, second: str, *, fix: str) -> None:
-    """Refuse a config that sets both ``first`` and ``second`` (keys that each choose the same
+    """Refuse a config that sets both ``first`` and ``second`` (keys that each name the same
     thing, e.g. ``ckpt_path`` and ``pretrained``: the model), naming both and the fix."""
     a, b = cfg.get(first), cfg.get(second)
     if a not in (None, "") and b not in (None, ""):
-        raise ConfigError(f"{first}={a} and {second}={b} both choose the model: {fix}")
+        raise ConfigError(f"{first}={a} and {second}={b} both name a model: {fix}")
 
 
 def check_model_choice(cfg: Any) -> None:
@@ -384,11 +384,13 @@ def check_output_file(path: Any, key: str) -> Path:
     return out
 
 
-class OutputDirCheck(Callback):
-    """Hydra callback (``conf/hydra/default.yaml``): refuse a run directory that cannot be
-    created before Hydra tries (``paths.log_dir`` a file, read-only, under ``/proc``), as one
-    line ``<script>: error: …`` and exit status 2 like every project error (a traceback with
-    ``HYDRA_FULL_ERROR=1`` / ``SPEC2SHAPE_DEBUG=1``)."""
+class PreflightChecks(Callback):
+    """Hydra callback (``conf/hydra/default.yaml``) run before Hydra creates the run's
+    directory: refuse a run directory that cannot be created (``paths.log_dir`` a file,
+    read-only, under ``/proc``; :func:`check_output_dir`) and ``trainer.accelerator=gpu``
+    without a GPU (:func:`check_accelerator`), as one line ``<script>: error: …`` and exit
+    status 2 like every project error (a traceback with ``HYDRA_FULL_ERROR=1`` /
+    ``SPEC2SHAPE_DEBUG=1``)."""
 
     def on_run_start(self, config, **kwargs) -> None:
         self._check(config, "run")
@@ -408,11 +410,10 @@ class OutputDirCheck(Callback):
             ):
                 check_output_dir(log_dir, "paths.log_dir")
             check_output_dir(run_dir, f"hydra.{mode}.dir")
+            check_accelerator(OmegaConf.select(config, "trainer"))
         except ConfigError as err:
-            if (
-                os.environ.get("HYDRA_FULL_ERROR") == "1"
-                or os.environ.get("SPEC2SHAPE_DEBUG") == "1"
-            ):
+            debug = {os.environ.get("HYDRA_FULL_ERROR"), os.environ.get("SPEC2SHAPE_DEBUG")}
+            if "1" in debug:
                 raise
             print(f"{Path(sys.argv[0]).stem}: error: {err}", file=sys.stderr, flush=True)
             raise SystemExit(2) from None

@@ -136,12 +136,11 @@ def evaluate(cfg: DictConfig, overrides: list[str] | None = None) -> dict[str, f
     ConfigError
         A ``model.<key>`` override (the model is the checkpoint's), or a bad ``data_from``.
     """
-    from spec2shape.config import check_accelerator, instantiate_collection
+    from spec2shape.config import instantiate_collection
     from spec2shape.evaluation.summary import test_summary
 
     if not str(cfg.get("ckpt_path") or ""):
         raise ConfigError("ckpt_path is required: pass ckpt_path=<run dir>/checkpoints/<name>.ckpt")
-    check_accelerator(cfg.get("trainer"))
     parsed = _command_line_overrides() if overrides is None else parse_overrides(overrides)
     _refuse_model_overrides(parsed)
     if cfg.get("seed") is not None:

@@ -102,13 +102,13 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
     of ``MODEL_FREE_APPS`` needs neither); returns the written files (JSON last)."""
     name = cfg.app.name
     check_app_options(cfg.app)
+    check_model_choice(cfg)  # ckpt_path= with pretrained=
     if name in MODEL_FREE_APPS:
         out = Outputs(output_dir)
         numbers = MODEL_FREE_APPS[name](cfg.app, out)
         config = OmegaConf.to_container(cfg.app, resolve=True)
         out.json("numbers", {"app": name, "config": config, **numbers})
         return out.paths
-    check_model_choice(cfg)
     ckpt = str(cfg.get("ckpt_path") or "")
     if not ckpt and not cfg.get("pretrained"):
         raise InputError(
