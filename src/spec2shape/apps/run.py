@@ -34,7 +34,7 @@ from spec2shape.apps.drivers.point_spectrum import run_point_spectrum
 from spec2shape.apps.drivers.shape_from_spectrum import run_shape_from_spectrum
 from spec2shape.apps.drivers.style_transfer import run_style_transfer
 from spec2shape.apps.outputs import Outputs
-from spec2shape.config import check_int, check_model_choice, check_no_empty
+from spec2shape.config import check_int
 from spec2shape.errors import ConfigError, InputError
 from spec2shape.runs.checkpoints import load_trained
 from spec2shape.runs.inputs import RunData
@@ -61,6 +61,8 @@ MIN_DECIMATE = 4  # vertices of the smallest closed mesh
 
 def check_app_options(app: DictConfig) -> None:
     """Refuse integer options out of range (:data:`INT_OPTIONS`, ``decimate``) before work."""
+    from spec2shape.config import check_no_empty  # (local: merges with the serving refactor)
+
     check_no_empty(app, "app")
     for key, minimum in INT_OPTIONS.items():
         if app.get(key) is not None:
@@ -102,6 +104,8 @@ def apply(cfg: DictConfig, output_dir: str | Path) -> list[Path]:
     of ``MODEL_FREE_APPS`` needs neither); returns the written files (JSON last)."""
     name = cfg.app.name
     check_app_options(cfg.app)
+    from spec2shape.config import check_model_choice
+
     check_model_choice(cfg)  # ckpt_path= with pretrained=
     if name in MODEL_FREE_APPS:
         out = Outputs(output_dir)
