@@ -161,8 +161,9 @@ def _check_k(path: Path, groups: list[ShapeGroup], k: int, order: int) -> None:
                 voff, foff = g["vertex_offsets"][()], g["face_offsets"][()]
                 counts = np.diff(voff)
                 # Every node count is >= the vertex count: only shapes with fewer vertices
-                # than k + 1 need their edges counted.
-                small = np.nonzero(counts < k + 1)[0]
+                # than k + 1 need their edges counted. Rows without geometry (imported
+                # spectra only, e.g. COMA's remeshed variants) have nothing to compute.
+                small = np.nonzero((counts < k + 1) & (counts > 0))[0]
                 sizes = [(int(counts[i]), g["faces"][foff[i] : foff[i + 1]]) for i in small]
             for n_vertices, faces in sizes:
                 n = _n_dofs(n_vertices, faces, order)
