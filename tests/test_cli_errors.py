@@ -301,6 +301,8 @@ CASES = [
     ("eval-missing-ckpt", EVAL, "ckpt_path={d}/nope.ckpt", 2, "nope.ckpt' does not exist"),
     ("eval-random-ckpt", EVAL, "ckpt_path={d}/random.ckpt", 2, "random.ckpt is not a PyTorch checkpoint"),
     ("eval-missing-data", EVAL, "ckpt_path={ckpt} data.path={d}/moved.h5", 2, "moved.h5 does not exist"),
+    ("eval-seed-text", EVAL, "ckpt_path={ckpt} seed=abc", 2, "seed='abc': expected an integer"),
+    ("apply-threads-neg", APPLY, "ckpt_path={ckpt} num_threads=-1", 2, "num_threads=-1 is out of range"),
     ("eval-gpu-without-gpu", EVAL, "ckpt_path={ckpt} trainer.accelerator=gpu", 2, "no usable CUDA GPU (torch.cuda.is_available() is False); run on the CPU with trainer=cpu"),
     # explore.py
     ("explore-port-text", EXPLORE, "ckpt_path={ckpt} explore.port=abc", 2, "explore.port='abc'"),

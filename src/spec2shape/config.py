@@ -43,6 +43,7 @@ __all__ = [
     "check_no_empty",
     "check_output_dir",
     "check_output_file",
+    "check_run_options",
     "instantiate_collection",
     "register_resolvers",
     "resume_dir",
@@ -384,11 +385,26 @@ def check_output_file(path: Any, key: str) -> Path:
     return out
 
 
+def check_run_options(cfg: Any) -> None:
+    """The run-level integers of every Hydra script: ``seed`` (0..2³²-1, or null) and
+    ``num_threads`` (>= 1, or null), where the config has them (:func:`check_int`)."""
+    seed = cfg.get("seed") if isinstance(cfg, Mapping) else None
+    if seed is not None:
+        check_int(seed, "seed", minimum=0, maximum=2**32 - 1, fix="or seed=null (no seeding).")
+    threads = cfg.get("num_threads") if isinstance(cfg, Mapping) else None
+    if threads is not None:
+        check_int(
+            threads, "num_threads",
+            fix="the torch CPU threads, e.g. num_threads=1, or num_threads=null (torch's default).",
+        )  # fmt: skip
+
+
 class PreflightChecks(Callback):
     """Hydra callback (``conf/hydra/default.yaml``) run before Hydra creates the run's
     directory: refuse a run directory that cannot be created (``paths.log_dir`` a file,
-    read-only, under ``/proc``; :func:`check_output_dir`) and ``trainer.accelerator=gpu``
-    without a GPU (:func:`check_accelerator`), as one line ``<script>: error: …`` and exit
+    read-only, under ``/proc``; :func:`check_output_dir`), ``trainer.accelerator=gpu``
+    without a GPU (:func:`check_accelerator`), ``seed`` and ``num_threads``
+    (:func:`check_run_options`), as one line ``<script>: error: …`` and exit
     status 2 like every project error (a traceback with ``HYDRA_FULL_ERROR=1`` /
     ``SPEC2SHAPE_DEBUG=1``)."""
 
@@ -411,6 +427,7 @@ class PreflightChecks(Callback):
                 check_output_dir(log_dir, "paths.log_dir")
             check_output_dir(run_dir, f"hydra.{mode}.dir")
             check_accelerator(OmegaConf.select(config, "trainer"))
+            check_run_options(config)
         except ConfigError as err:
             debug = {os.environ.get("HYDRA_FULL_ERROR"), os.environ.get("SPEC2SHAPE_DEBUG")}
             if "1" in debug:

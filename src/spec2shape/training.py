@@ -46,6 +46,7 @@ from spec2shape.config import (
     check_bool_options,
     check_float,
     check_int,
+    check_run_options,
     instantiate_collection,
 )
 from spec2shape.errors import ConfigError, InputError
@@ -126,13 +127,7 @@ def check_train_config(cfg: DictConfig) -> None:
             fix="Lightning's -1 (train forever) is refused; give the number of epochs, e.g. "
             "trainer.max_epochs=100.",
         )
-    if cfg.get("seed") is not None:
-        check_int(cfg.seed, "seed", minimum=0, maximum=2**32 - 1, fix="or seed=null (no seeding).")
-    if cfg.get("num_threads") is not None:
-        check_int(
-            cfg.num_threads, "num_threads",
-            fix="the torch CPU threads, e.g. num_threads=1, or num_threads=null (torch's default).",
-        )  # fmt: skip
+    check_run_options(cfg)  # seed, num_threads
     optimizer = cfg.model.get("optimizer")
     if isinstance(optimizer, DictConfig) and optimizer.get("lr") is not None:
         check_float(
