@@ -16,6 +16,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import pathlib
 import sys
 import tempfile
 from collections.abc import Mapping
@@ -309,7 +310,7 @@ def check_host(host: Any, key: str = "explore.host") -> str:
     )
 
 
-def _writable_ancestor(path: Path, key: str, what: str) -> None:
+def _writable_ancestor(path: pathlib.Path, key: str, what: str) -> None:
     """Refuse ``path`` (to be created as ``what``) when a parent is a file or unwritable."""
     parent = path.parent
     while not parent.exists() and parent != parent.parent:
@@ -329,14 +330,14 @@ def _writable_ancestor(path: Path, key: str, what: str) -> None:
         ) from None
 
 
-def check_output_dir(path: Any, key: str) -> Path:
+def check_output_dir(path: Any, key: str) -> pathlib.Path:
     """``path`` as the :class:`~pathlib.Path` of an output folder that can be written.
 
     Refused (a :class:`ConfigError` naming ``key``) before any work: an existing file, a
     parent that is a file, a location where nothing can be written (read-only, ``/proc``).
     Nothing is created.
     """
-    out = Path(str(path)).expanduser()
+    out = pathlib.Path(str(path)).expanduser()
     if out.exists() and not out.is_dir():
         raise ConfigError(
             f"{key}={out} is a file, not a folder; pass a folder to write into (it is created "
@@ -358,14 +359,14 @@ def check_output_dir(path: Any, key: str) -> Path:
     return out
 
 
-def check_output_file(path: Any, key: str) -> Path:
+def check_output_file(path: Any, key: str) -> pathlib.Path:
     """``path`` as the :class:`~pathlib.Path` of an output file that can be written.
 
     Refused (a :class:`ConfigError` naming ``key``) before any work: an existing folder
     (not reported as missing), a parent that is a file, an unwritable location. Nothing is
     created.
     """
-    out = Path(str(path)).expanduser()
+    out = pathlib.Path(str(path)).expanduser()
     if out.is_dir():
         raise ConfigError(
             f"{key}={out} is a folder, not a file; pass a file path such as {out / 'data.h5'}."
@@ -421,8 +422,8 @@ class PreflightChecks(Callback):
         try:
             log_dir = OmegaConf.select(config, "paths.log_dir")
             run_dir = OmegaConf.select(config, f"hydra.{mode}.dir")
-            if log_dir is not None and Path(str(run_dir)).absolute().is_relative_to(
-                Path(str(log_dir)).absolute()
+            if log_dir is not None and pathlib.Path(str(run_dir)).absolute().is_relative_to(
+                pathlib.Path(str(log_dir)).absolute()
             ):
                 check_output_dir(log_dir, "paths.log_dir")
             check_output_dir(run_dir, f"hydra.{mode}.dir")
@@ -432,7 +433,7 @@ class PreflightChecks(Callback):
             debug = {os.environ.get("HYDRA_FULL_ERROR"), os.environ.get("SPEC2SHAPE_DEBUG")}
             if "1" in debug:
                 raise
-            print(f"{Path(sys.argv[0]).stem}: error: {err}", file=sys.stderr, flush=True)
+            print(f"{pathlib.Path(sys.argv[0]).stem}: error: {err}", file=sys.stderr, flush=True)
             raise SystemExit(2) from None
 
 
