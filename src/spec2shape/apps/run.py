@@ -61,6 +61,9 @@ MIN_DECIMATE = 4  # vertices of the smallest closed mesh
 
 def check_app_options(app: DictConfig) -> None:
     """Refuse integer options out of range (:data:`INT_OPTIONS`, ``decimate``) before work."""
+    from spec2shape.config import check_no_empty  # (local: merges with the serving refactor)
+
+    check_no_empty(app, "app")
     for key, minimum in INT_OPTIONS.items():
         if app.get(key) is not None:
             check_int(app[key], f"app.{key}", minimum=minimum)

@@ -20,7 +20,7 @@ from pathlib import Path
 import hydra.utils
 from omegaconf import DictConfig
 
-from spec2shape.config import check_int
+from spec2shape.config import check_host, check_int, check_interval
 from spec2shape.errors import ConfigError
 from spec2shape.explorer.app import ExplorerApp
 from spec2shape.explorer.session import ExplorerSession
@@ -42,13 +42,16 @@ def build_app(cfg: DictConfig, overrides: list[str] | None = None) -> ExplorerAp
     # Checked before the (slow) checkpoint load and before any server starts.
     check_int(ex.port, "explore.port", minimum=1, maximum=65535, fix="e.g. explore.port=8080.")
     check_int(ex.max_shapes, "explore.max_shapes", fix="e.g. explore.max_shapes=100.")
+    check_host(ex.host)
+    gain_range = check_interval(ex.gain_range, "explore.gain_range", minimum=0)
     if ex.get("save_dir"):
         raise ConfigError(
             f"explore.save_dir is spelled explore.out now: pass explore.out={ex.save_dir}"
         )
     ckpt = str(cfg.get("ckpt_path") or "")
-    # conf/explore.yaml's pretrained: ict_face is the default without a checkpoint.
-    pretrained = None if ckpt else (cfg.get("pretrained") or DEFAULT)
+    # pretrained: null is the shipped ICT face model when no checkpoint is given; both given
+    # is refused by open_run, naming them.
+    pretrained = cfg.get("pretrained") or (None if ckpt else DEFAULT)
     run = open_run(ckpt or None, pretrained, overrides=RunOverrides.collect(cfg, overrides))
     session = ExplorerSession.from_run(
         run, split=ex.split, max_shapes=int(ex.max_shapes), order=ex.order
@@ -61,7 +64,7 @@ def build_app(cfg: DictConfig, overrides: list[str] | None = None) -> ExplorerAp
         host=ex.host,
         port=int(ex.port),
         save_dir=Path(ex.out),
-        gain_range=tuple(ex.gain_range),
+        gain_range=gain_range,
         color_scale=None if ex.get("color_scale") is None else float(ex.color_scale),
         up=ex.up,
         environment_map=bool(ex.environment_map),
