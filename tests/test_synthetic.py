@@ -11,6 +11,7 @@ import trimesh
 from scipy.special import jnp_zeros
 
 from spec2shape.data.store import open_dataset
+from spec2shape.errors import InputError
 from spec2shape.geometry.checks import check_manifold, connected_components
 from spec2shape.sources.synthetic import (
     SyntheticConfig,
@@ -24,8 +25,12 @@ from spec2shape.sources.synthetic import (
     tube_faces,
     tube_vertices,
 )
+from spec2shape.sources.synthetic.tubes import ARTICULATED, TubePose, TubeStyle
 
 REPO = Path(__file__).resolve().parents[1]
+STRAIGHT = TubePose((0.0, 0.0), (0.0, 0.0))
+# prepare_synthetic's keyword arguments of the articulated family (ARTICULATED's ranges).
+ARTICULATED_KW = {k: v for k, v in ARTICULATED.items() if k != "poses_per_style"}
 
 
 def _euler(vertices, faces) -> int:
@@ -41,11 +46,17 @@ def small_file(tmp_path_factory) -> Path:
     """4 styles x 3 poses at the default resolution, K = 20 (the spectra also feed the
     pose-versus-style test)."""
     path = tmp_path_factory.mktemp("synthetic") / "synthetic.h5"
-    return prepare_synthetic(path, n_shapes=12, poses_per_style=3, K=20, workers=1, progress=False)
+    return prepare_synthetic(path, **SMALL)
 
 
-def test_closed_tubes_are_watertight_outward_genus0():
-    cfg = SyntheticConfig(n_styles=3, poses_per_style=3)
+# The small articulated file: 4 styles x 3 poses at the articulated family's resolution.
+SMALL = dict(ARTICULATED_KW, n_shapes=12, poses_per_style=3, K=20, workers=1, progress=False)
+
+
+@pytest.mark.parametrize("family", ["default", "articulated"])
+def test_closed_tubes_are_watertight_outward_genus0(family):
+    extra = ARTICULATED if family == "articulated" else {}
+    cfg = SyntheticConfig(**{**extra, "n_styles": 3, "poses_per_style": 3})
     data = generate_synthetic(cfg)
     faces = data["faces"]
     assert data["vertices"].shape == (9, cfg.n_vertices, 3)
@@ -94,10 +105,148 @@ def test_straight_tube_matches_the_surface_of_revolution():
     assert np.linalg.norm(v[-1] - v[0]) == pytest.approx(style.length, rel=1e-12)
 
 
+def test_straight_tube_radius_is_the_closed_form_profile_with_its_bump():
+    # Ring i at height u_i above the first pole has (ellipse-normalised) radius
+    # r0 (1 + Σ p_m cos(mπu/L) + a exp(-(u/L - t)² / 2w²)) times the quarter-ellipse cap factor near the ends,
+    # written out here independently of the generator; rings are equally spaced along the
+    # meridian (the polyline through (u_i, ρ_i)) up to the chord-vs-arc error.
+    cfg = SyntheticConfig(n_styles=3, poses_per_style=1)
+    styles, _ = sample_tube_factors(cfg)
+    for style in styles:
+        assert style.bump_amplitude != 0.0
+        v = tube_vertices(style, STRAIGHT, cfg.n_rings, cfg.n_around, closed=True)
+        rings = v[1:-1].reshape(cfg.n_rings, cfg.n_around, 3)
+        u = rings[:, 0, 2] - v[0, 2]
+        x = (rings[..., 0] - v[0, 0]) / style.ellipticity
+        y = (rings[..., 1] - v[0, 1]) * style.ellipticity
+        r = np.hypot(x, y).mean(axis=1)
+        big_l, r0 = style.length, style.radius
+        t, w, a = style.bump_position, style.bump_width, style.bump_amplitude
+        prof = sum(p * np.cos(m * np.pi * u / big_l) for m, p in enumerate(style.profile, 1))
+        expect = r0 * (1 + prof + a * np.exp(-0.5 * ((u / big_l - t) / w) ** 2))
+        d = np.minimum(u, big_l - u)
+        expect = np.where(d < r0, expect * np.sqrt(np.clip(1 - (1 - d / r0) ** 2, 0, 1)), expect)
+        np.testing.assert_allclose(r, expect, rtol=1e-9, atol=1e-12)
+        meridian = np.concatenate([[0.0], r, [0.0]]), np.concatenate([[0.0], u, [big_l]])
+        steps = np.hypot(np.diff(meridian[0]), np.diff(meridian[1]))
+        assert np.ptp(steps) < 0.05 * steps.mean()
+
+
+def test_open_cylinder_has_the_flat_cylinder_area_and_spectrum():
+    # No bump, no profile, circular section, open: the mesh is an n-gonal prism, a flat
+    # surface of length L and circumference C = 2 n r sin(π/n); its area is C L and its
+    # Neumann spectrum (mπ/L)² + (2πj/C)² (j > 0 twice), exactly, up to the FEM error.
+    from spec2shape.spectral import mesh_spectrum
+
+    big_l, r, n_rings, n_around = 3.0, 0.3, 25, 16
+    style = TubeStyle(big_l, r, 1.0, (), 0.0)
+    v = tube_vertices(style, STRAIGHT, n_rings, n_around, closed=False)
+    faces = tube_faces(n_rings, n_around, closed=False)
+    c = 2 * n_around * r * np.sin(np.pi / n_around)
+    assert trimesh.Trimesh(v, faces, process=False).area == pytest.approx(c * big_l, rel=1e-12)
+    exact = sorted(
+        (m * np.pi / big_l) ** 2 + (2 * np.pi * j / c) ** 2
+        for m in range(12)
+        for j in range(3)
+        for _ in range(2 if j else 1)
+    )[1:13]
+    np.testing.assert_allclose(mesh_spectrum(v, faces, k=12, order=3), exact, rtol=2e-3)
+
+
+def test_the_isometries_keep_the_spectrum_and_the_default_family_excludes_them():
+    # Three isometries of a straight tube: the section e ↔ 1/e (a 90° turn about the axis),
+    # the odd profile terms' sign flip and the bump's mirror t ↔ 1 - t (both the reflection
+    # u ↔ L - u). Each keeps the spectrum (to round-off: the meshes are congruent) but moves
+    # the vertices; the default ranges (e ≥ 1, t ≤ 1/2, no profile) keep one of each pair.
+    from spec2shape.spectral import mesh_spectrum
+
+    faces = tube_faces(24, 12, closed=True)
+    base = TubeStyle(4.0, 0.3, 1.2, (0.1, -0.05, 0.04), 0.5, 0.3, 0.08)
+    twins = [
+        TubeStyle(4.0, 0.3, 1 / 1.2, (0.1, -0.05, 0.04), 0.5, 0.3, 0.08),
+        TubeStyle(4.0, 0.3, 1.2, (-0.1, -0.05, -0.04), 0.5, 0.7, 0.08),
+    ]
+    other = TubeStyle(4.0, 0.3, 1.2, (0.1, 0.05, 0.04), 0.5, 0.3, 0.08)  # even term flipped
+
+    def shape(s):
+        return tube_vertices(s, STRAIGHT, 24, 12, closed=True)
+
+    ref = mesh_spectrum(shape(base), faces, k=20, order=3)
+    for twin in twins:
+        np.testing.assert_allclose(mesh_spectrum(shape(twin), faces, k=20, order=3), ref, rtol=1e-8)
+        assert np.abs(shape(twin) - shape(base)).max() > 0.05
+    assert np.abs(mesh_spectrum(shape(other), faces, k=20, order=3) / ref - 1).max() > 1e-2
+    cfg = SyntheticConfig()
+    assert cfg.ellipticity_range[0] >= 1.0 and cfg.bump_position_range[1] <= 0.5
+    assert cfg.max_bend == 0.0 and cfg.poses_per_style == 1
+    # Odd profile terms are oriented only by a bump that is always there and off-centre.
+    if cfg.profile_amplitude > 0:
+        assert np.prod(cfg.bump_amplitude_range) > 0 and cfg.bump_position_range[1] < 0.5
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        ({"ellipticity_range": (1.4, 1.0)}, "ellipticity_range"),
+        ({"bump_position_range": (0.2, 1.5)}, "bump_position_range"),
+        ({"bump_amplitude_range": (-1.0, 0.5)}, "bump_amplitude_range"),
+        ({"length_range": (0.0, 3.0)}, "length_range"),
+        ({"max_bend": 2.0}, "max_bend"),
+        (  # 69° on short, thick, bumped tubes: κρ = 1.6 x 0.72 > 1
+            {"max_bend": 1.2, "length_range": (2.5, 7), "bump_amplitude_range": (0, 0.8)},
+            "folds",
+        ),
+        ({"profile_amplitude": 0.6}, "profile_amplitude"),
+    ],
+)
+def test_bad_factor_ranges_are_refused_with_the_parameter_named(bad, match):
+    with pytest.raises(InputError, match=match):
+        SyntheticConfig(**bad)
+
+
+def test_data_configs_match_the_generator_defaults():
+    # conf/data/synthetic.yaml spells out prepare_synthetic's defaults, and
+    # synthetic_articulated.yaml the ARTICULATED family's ranges (the CLI uses the same).
+    import inspect
+
+    from omegaconf import OmegaConf
+
+    defaults = {
+        k: p.default
+        for k, p in inspect.signature(prepare_synthetic).parameters.items()
+        if p.default is not inspect.Parameter.empty
+    }
+    cfg = SyntheticConfig()
+    for name in (
+        "poses_per_style",
+        "n_rings",
+        "n_around",
+        "length_range",
+        "radius_range",
+        "ellipticity_range",
+        "profile_amplitude",
+        "bump_amplitude_range",
+        "bump_position_range",
+        "bump_width_range",
+        "max_bend",
+    ):
+        assert defaults[name] == getattr(cfg, name), name
+    default = OmegaConf.to_container(OmegaConf.load(REPO / "conf/data/synthetic.yaml").prepare)
+    for key, value in default.items():
+        if not key.startswith("_"):
+            want = defaults[key]
+            assert (tuple(value) if isinstance(value, list) else value) == want, key
+    art = OmegaConf.to_container(
+        OmegaConf.load(REPO / "conf/data/synthetic_articulated.yaml").prepare
+    )
+    for key, value in ARTICULATED.items():
+        assert (tuple(value) if isinstance(value, list) else value) == pytest.approx(art[key]), key
+
+
 def test_pose_preserves_area_and_lengths_style_changes_them():
     # Bending a tube about an arc keeps its area exactly (Pappus: the 1 - κρcosφ stretch
     # averages out), so poses are near-isometric; styles change the area by O(10 %).
-    cfg = SyntheticConfig(n_styles=4, poses_per_style=4)
+    cfg = SyntheticConfig(**{**ARTICULATED, "n_styles": 4, "poses_per_style": 4})
     data = generate_synthetic(cfg)
     area = np.array([trimesh.Trimesh(v, data["faces"]).area for v in data["vertices"]])
     area = area.reshape(4, 4)
@@ -177,13 +326,13 @@ def test_rerun_resumes_and_refuses_other_parameters(small_file, tmp_path):
     with h5py.File(small_file, "r+") as f:  # simulate a run killed before rows 3 and 7
         f["evals"][[3, 7]] = np.full((2, 20), np.nan)
         f["evals_done"][[3, 7]] = False
-    prepare_synthetic(small_file, n_shapes=12, poses_per_style=3, K=20, workers=1, progress=False)
+    prepare_synthetic(small_file, **SMALL)
     with open_dataset(small_file) as ds:
         np.testing.assert_allclose(ds.evals, before, rtol=1e-10)
     with pytest.raises(ValueError, match="different parameters"):
-        prepare_synthetic(
-            small_file, n_shapes=12, poses_per_style=4, K=20, workers=1, progress=False
-        )
+        prepare_synthetic(small_file, **{**SMALL, "poses_per_style": 4})
+    with pytest.raises(ValueError, match="different parameters"):
+        prepare_synthetic(small_file, **{**SMALL, "bump_amplitude_range": (0.0, 0.1)})
 
 
 def test_split_by_group_keeps_groups_together():
@@ -241,7 +390,7 @@ def test_synthetic2d_file(tmp_path):
         np.testing.assert_allclose(ds.evals, ev, rtol=1e-10)
 
 
-@pytest.mark.parametrize("name", ["synthetic", "synthetic2d", "ict_face"])
+@pytest.mark.parametrize("name", ["synthetic", "synthetic_articulated", "synthetic2d", "ict_face"])
 def test_data_configs_compose(name, tmp_path):
     from hydra import compose, initialize_config_dir
     from hydra.utils import instantiate
@@ -260,7 +409,7 @@ def test_data_configs_compose(name, tmp_path):
         return
     # The embedded datasets generate themselves on first use: a tiny one here.
     small = {"n_shapes": 4, "K": 8, "workers": 1, "progress": False}
-    if name == "synthetic":
+    if name.startswith("synthetic") and name != "synthetic2d":
         small.update(poses_per_style=2, n_rings=10, n_around=8)
     else:
         small.update(n_boundary=32)
@@ -268,7 +417,7 @@ def test_data_configs_compose(name, tmp_path):
     dm.prepare_data()
     dm.setup()
     batch = next(iter(dm.train_dataloader()))
-    d = 3 if name == "synthetic" else 2
+    d = 2 if name == "synthetic2d" else 3
     assert batch["vertices"].shape[1:] == (dm.n_vertices, d)
     assert batch["evals"].shape[1] == 8
 

@@ -41,6 +41,7 @@ from spec2shape.errors import InputError
 from spec2shape.sources.common import build_or_resume, matches_existing, random_split
 
 __all__ = [
+    "ARTICULATED",
     "TubeStyle",
     "TubePose",
     "SyntheticConfig",
@@ -81,12 +82,19 @@ class TubeStyle:
         ``r e`` and ``r / e``.
     profile : tuple of float
         Cosine coefficients ``p_1..p_M`` of the relative radius profile.
+    bump_amplitude, bump_position, bump_width : float
+        A Gaussian bulge (``a > 0``) or constriction (``a < 0``) of the relative radius,
+        ``a exp(-(u/L - t)² / (2 w²))``, centred at the fraction ``t`` of the length with
+        width ``w`` (fraction of ``L``); ``a = 0`` (the default) is no bump.
     """
 
     length: float
     radius: float
     ellipticity: float
     profile: tuple[float, ...]
+    bump_amplitude: float = 0.0
+    bump_position: float = 0.5
+    bump_width: float = 0.1
 
 
 @dataclass(frozen=True)
@@ -97,9 +105,23 @@ class TubePose:
     azimuth: tuple[float, ...]
 
 
+def _check_range(name: str, rng, lo: float = -np.inf, hi: float = np.inf) -> None:
+    a, b = (float(x) for x in rng)
+    if not (np.isfinite(a) and np.isfinite(b) and lo <= a <= b <= hi):
+        raise InputError(
+            f"synthetic: {name}={tuple(rng)} must be a (low, high) pair with "
+            f"{lo:g} <= low <= high <= {hi:g}."
+        )
+
+
 @dataclass
 class SyntheticConfig:
     """Parameters of the 3D synthetic family (stored as provenance in the file).
+
+    The defaults are the embedded default dataset (``conf/data/synthetic.yaml``): straight
+    tubes whose variation is all intrinsic, so their spectrum determines them
+    (docs/datasets.md#synthetic). ``conf/data/synthetic_articulated.yaml`` is the earlier
+    articulated family (bent tubes, 5 poses per style, no bump) used by style transfer.
 
     Attributes
     ----------
@@ -109,16 +131,26 @@ class SyntheticConfig:
         Tube resolution: ``n_rings * n_around`` ring vertices (+2 poles when closed).
     variant : {"closed", "open"}
     length_range, radius_range, ellipticity_range : (float, float)
-        Ranges of the style factors (uniform; the ellipticity log-uniform, so ``e`` and
-        ``1/e`` are equally likely).
+        Ranges of the style factors (uniform; the ellipticity log-uniform). The section with
+        ellipticity ``1/e`` is the one with ``e`` turned by 90° about the axis (an isometry,
+        same spectrum), so a range on one side of 1 (the default ``[1, 1.4]``) keeps the
+        ellipticity identifiable; one straddling 1 (the articulated family's ``[0.8, 1.25]``)
+        does not.
     profile_amplitude : float
         ``p_m ~ U(-a/m, a/m)``; with three terms ``ρ ≥ (1 - 1.83 a) r0`` (0.72 r0 at 0.15).
+        Odd terms flip sign under the reflection ``u → L - u`` (an isometry), so a profile
+        with odd terms is identifiable only up to that sign; the default has none (``a = 0``).
     n_profile : int
         Number of profile coefficients ``M``.
+    bump_amplitude_range, bump_position_range, bump_width_range : (float, float)
+        Uniform ranges of the bump's relative amplitude ``a`` (> -1), centre ``t`` and width
+        ``w`` (fractions of ``L``). A centre in ``[0, 0.5]`` keeps the tube and its mirror
+        image ``u → L - u`` (same spectrum) apart; ``(0, 0)`` amplitudes: no bump.
     max_bend : float
-        Bend angles ``θ_j ~ U(-max_bend, max_bend)`` radians; with the joint window of 30 %
-        of ``L ≥ 3.5`` the bend curvature is ``κ ≤ 1.0`` and ``κρ ≤ 0.64`` on the thickest
-        tubes, so the inner side of a bend never folds.
+        Bend angles ``θ_j ~ U(-max_bend, max_bend)`` radians (0: straight tubes, no pose);
+        with the joint window of 30 % of ``L ≥ 3.5`` and 60° the bend curvature is
+        ``κ ≤ 1.0`` and ``κρ ≤ 0.64`` on the thickest tubes, so the inner side of a bend
+        never folds.
     seed : int
         Seed of factors, split and point subset.
     fractions : (float, float, float)
@@ -129,17 +161,20 @@ class SyntheticConfig:
         Fraction of vertices in the fixed ``point_index`` subset.
     """
 
-    n_styles: int = 400
-    poses_per_style: int = 5
-    n_rings: int = 24
-    n_around: int = 16
+    n_styles: int = 1500
+    poses_per_style: int = 1
+    n_rings: int = 32
+    n_around: int = 12
     variant: str = "closed"
-    length_range: tuple[float, float] = (3.5, 5.5)
-    radius_range: tuple[float, float] = (0.25, 0.4)
-    ellipticity_range: tuple[float, float] = (0.8, 1.25)
+    length_range: tuple[float, float] = (2.5, 7.0)
+    radius_range: tuple[float, float] = (0.2, 0.45)
+    ellipticity_range: tuple[float, float] = (1.0, 1.6)
     profile_amplitude: float = 0.15
     n_profile: int = 3
-    max_bend: float = float(np.deg2rad(60.0))
+    bump_amplitude_range: tuple[float, float] = (0.3, 0.9)
+    bump_position_range: tuple[float, float] = (0.15, 0.4)
+    bump_width_range: tuple[float, float] = (0.04, 0.1)
+    max_bend: float = 0.0
     seed: int = 0
     fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)
     split_by: str = "shape"
@@ -164,6 +199,35 @@ class SyntheticConfig:
                 f"synthetic: n_styles={self.n_styles} and poses_per_style="
                 f"{self.poses_per_style} must both be >= 1."
             )
+        _check_range("length_range", self.length_range, lo=1e-6)
+        _check_range("radius_range", self.radius_range, lo=1e-6)
+        _check_range("ellipticity_range", self.ellipticity_range, lo=1e-6)
+        _check_range("bump_amplitude_range", self.bump_amplitude_range, lo=-0.9)
+        _check_range("bump_position_range", self.bump_position_range, lo=0.0, hi=1.0)
+        _check_range("bump_width_range", self.bump_width_range, lo=1e-3)
+        if not 0.0 <= self.profile_amplitude < 0.5:
+            raise InputError(
+                f"synthetic: profile_amplitude={self.profile_amplitude} must lie in [0, 0.5) "
+                "(the radius stays positive)."
+            )
+        if not 0.0 <= self.max_bend <= np.pi / 2:
+            raise InputError(
+                f"synthetic: max_bend={self.max_bend} must lie in [0, π/2] radians (a larger "
+                "bend folds the inner side of thick tubes)."
+            )
+        # The bend windows are 30 % of L; a bend θ over them has curvature κ = θ / (0.3 L),
+        # and the inner side folds where κρ >= 1 (ρ up to r0 (1 + max bump + profile)).
+        rho_max = self.radius_range[1] * (
+            1.0 + max(self.bump_amplitude_range[1], 0.0) + 1.84 * self.profile_amplitude
+        )
+        kappa = self.max_bend / (JOINT_WIDTH * self.length_range[0])
+        if kappa * rho_max >= 1.0:
+            raise InputError(
+                f"synthetic: max_bend={self.max_bend:.3g} rad bends the shortest tube (L = "
+                f"{self.length_range[0]:g}) with curvature {kappa:.3g}, which folds its "
+                f"thickest sections (radius up to {rho_max:.3g}: κρ = {kappa * rho_max:.2f} "
+                ">= 1); lower max_bend or the radii, or raise the shortest length."
+            )
 
     @property
     def n_shapes(self) -> int:
@@ -172,6 +236,20 @@ class SyntheticConfig:
     @property
     def n_vertices(self) -> int:
         return self.n_rings * self.n_around + (2 if self.variant == "closed" else 0)
+
+
+# The earlier articulated family (the default until issue 34): style transfer's data.
+ARTICULATED = dict(
+    poses_per_style=5,
+    n_rings=24,
+    n_around=16,
+    length_range=(3.5, 5.5),
+    radius_range=(0.25, 0.4),
+    ellipticity_range=(0.8, 1.25),
+    profile_amplitude=0.15,
+    bump_amplitude_range=(0.0, 0.0),
+    max_bend=float(np.deg2rad(60.0)),
+)
 
 
 def tube_faces(n_rings: int, n_around: int, closed: bool) -> np.ndarray:
@@ -252,6 +330,9 @@ def _radius_profile(u: np.ndarray, style: TubeStyle, closed: bool) -> np.ndarray
     rho = np.ones_like(u)
     for m, p in enumerate(style.profile, start=1):
         rho += p * np.cos(m * np.pi * u / length)
+    if style.bump_amplitude != 0.0:
+        z = (u / length - style.bump_position) / style.bump_width
+        rho += style.bump_amplitude * np.exp(-0.5 * z**2)
     rho *= style.radius
     if closed:
         # Cap height h = r0: near each end ρ follows a quarter ellipse, which reaches the
@@ -329,8 +410,10 @@ def sample_tube_factors(cfg: SyntheticConfig) -> tuple[list[TubeStyle], list[Tub
     styles : list of TubeStyle, length n_styles
     poses : list of TubePose, length n_styles * poses_per_style (style-major order)
     """
-    style_rng, pose_rng = (
-        np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(2)
+    # spawn(3)[:2] are spawn(2)'s children: the bump stream (the third) was added without
+    # changing the styles and poses that a seed drew before it.
+    style_rng, pose_rng, bump_rng = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(cfg.seed).spawn(3)
     )
     styles = []
     m = np.arange(1, cfg.n_profile + 1)
@@ -339,7 +422,20 @@ def sample_tube_factors(cfg: SyntheticConfig) -> tuple[list[TubeStyle], list[Tub
         radius = style_rng.uniform(*cfg.radius_range)
         ell = float(np.exp(style_rng.uniform(*np.log(cfg.ellipticity_range))))
         prof = style_rng.uniform(-1.0, 1.0, cfg.n_profile) * cfg.profile_amplitude / m
-        styles.append(TubeStyle(float(length), float(radius), ell, tuple(float(p) for p in prof)))
+        bump = (
+            bump_rng.uniform(*cfg.bump_amplitude_range),
+            bump_rng.uniform(*cfg.bump_position_range),
+            bump_rng.uniform(*cfg.bump_width_range),
+        )
+        styles.append(
+            TubeStyle(
+                float(length),
+                float(radius),
+                ell,
+                tuple(float(p) for p in prof),
+                *(float(b) for b in bump),
+            )
+        )
     poses = []
     n_joints = len(JOINT_FRACTIONS)
     for _ in range(cfg.n_styles):
@@ -362,6 +458,10 @@ def _factor_table(styles: list[TubeStyle], poses: list[TubePose], n_shapes: int,
     }
     for m in range(len(styles[0].profile)):
         factors[f"style_profile_{m + 1}"] = np.array([styles[s].profile[m] for s in style_id])
+    for name in ("amplitude", "position", "width"):
+        factors[f"style_bump_{name}"] = np.array(
+            [getattr(styles[s], f"bump_{name}") for s in style_id]
+        )
     for j in range(len(JOINT_FRACTIONS)):
         factors[f"pose_bend_{j + 1}"] = np.array([poses[i].bend[j] for i in range(n_shapes)])
         factors[f"pose_azimuth_{j + 1}"] = np.array([poses[i].azimuth[j] for i in range(n_shapes)])
@@ -421,18 +521,34 @@ def generate_synthetic(cfg: SyntheticConfig, n_shapes: int | None = None, progre
     }
 
 
+def _pair(value) -> tuple[float, float]:
+    """A (low, high) range from a tuple, list or Hydra ListConfig."""
+    pair = tuple(float(v) for v in value)
+    if len(pair) != 2:
+        raise InputError(f"synthetic: a range must be a (low, high) pair, got {value!r}.")
+    return pair
+
+
 def prepare_synthetic(
     path: str | Path,
-    n_shapes: int = 2000,
-    poses_per_style: int = 5,
-    n_rings: int = 24,
-    n_around: int = 16,
+    n_shapes: int = 1500,
+    poses_per_style: int = 1,
+    n_rings: int = 32,
+    n_around: int = 12,
     variant: str = "closed",
-    K: int = 60,
+    K: int = 30,
     order: int = 3,
     seed: int = 0,
     workers: int = 2,
     split_by: str = "shape",
+    length_range: tuple[float, float] = (2.5, 7.0),
+    radius_range: tuple[float, float] = (0.2, 0.45),
+    ellipticity_range: tuple[float, float] = (1.0, 1.6),
+    profile_amplitude: float = 0.15,
+    bump_amplitude_range: tuple[float, float] = (0.3, 0.9),
+    bump_position_range: tuple[float, float] = (0.15, 0.4),
+    bump_width_range: tuple[float, float] = (0.04, 0.1),
+    max_bend: float = 0.0,
     overwrite: bool = False,
     progress: bool = True,
 ) -> Path:
@@ -445,7 +561,7 @@ def prepare_synthetic(
     n_shapes : int
         Number of shapes; ``ceil(n_shapes / poses_per_style)`` styles are drawn.
     poses_per_style : int
-        Poses per style (pose 0 is the straight rest pose).
+        Poses per style (pose 0 is the straight rest pose; with ``max_bend = 0`` all are).
     n_rings, n_around : int
         Tube resolution (``n_rings * n_around`` vertices, +2 poles when closed).
     variant : {"closed", "open"}
@@ -460,6 +576,10 @@ def prepare_synthetic(
         Processes for :func:`spec2shape.data.spectra.compute_spectra`.
     split_by : {"shape", "style"}
         Random 80/10/10 split of shapes, or of whole styles (test styles unseen in training).
+    length_range, radius_range, ellipticity_range, profile_amplitude, bump_amplitude_range, \
+bump_position_range, bump_width_range, max_bend
+        The factor ranges of :class:`SyntheticConfig` (the defaults: the embedded default
+        dataset; :data:`ARTICULATED` holds the articulated family's).
     overwrite : bool
         Regenerate even if ``path`` exists.
     progress : bool
@@ -484,6 +604,14 @@ def prepare_synthetic(
         n_rings=n_rings,
         n_around=n_around,
         variant=variant,
+        length_range=_pair(length_range),
+        radius_range=_pair(radius_range),
+        ellipticity_range=_pair(ellipticity_range),
+        profile_amplitude=float(profile_amplitude),
+        bump_amplitude_range=_pair(bump_amplitude_range),
+        bump_position_range=_pair(bump_position_range),
+        bump_width_range=_pair(bump_width_range),
+        max_bend=float(max_bend),
         seed=seed,
         split_by=split_by,
     )
@@ -503,7 +631,10 @@ def prepare_synthetic(
             points=data["vertices"][:, data["point_index"]],
             point_index=data["point_index"],
             attrs={
-                "source": f"synthetic articulated tubes ({variant})",
+                "source": (
+                    f"synthetic {'articulated' if cfg.max_bend > 0 else 'straight'} tubes "
+                    f"({variant})"
+                ),
                 "generator": generator,
                 "length_unit": LENGTH_UNIT,
                 "parameters": params,
