@@ -19,7 +19,7 @@ from spec2shape.data.store import write_dataset
 from spec2shape.errors import InputError
 from spec2shape.models import SpectralAutoencoder
 from spec2shape.runs.inputs import RunData
-from spec2shape.sources.synthetic.tubes import SyntheticConfig, generate_synthetic
+from spec2shape.sources.synthetic.tubes import ARTICULATED, SyntheticConfig, generate_synthetic
 
 MLP = "spec2shape.models.components.mlp."
 K = 4
@@ -27,7 +27,10 @@ K = 4
 
 @pytest.fixture(scope="module")
 def tubes(tmp_path_factory):
-    cfg = SyntheticConfig(n_styles=4, poses_per_style=3, n_rings=6, n_around=6, seed=3)
+    cfg = SyntheticConfig(
+        **{**ARTICULATED, "n_styles": 4, "poses_per_style": 3, "n_rings": 6, "n_around": 6},
+        seed=3,
+    )
     data = generate_synthetic(cfg)
     n = len(data["vertices"])
     evals = np.sort(np.random.default_rng(0).uniform(1, 10, (n, K)), axis=1)  # stand-ins

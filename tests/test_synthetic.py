@@ -107,8 +107,8 @@ def test_straight_tube_matches_the_surface_of_revolution():
 
 def test_straight_tube_radius_is_the_closed_form_profile_with_its_bump():
     # Ring i at height u_i above the first pole has (ellipse-normalised) radius
-    # r0 (1 + Σ p_m cos(mπu/L) + a exp(-(u/L - t)² / 2w²)) times the quarter-ellipse cap factor near the ends,
-    # written out here independently of the generator; rings are equally spaced along the
+    # r0 (1 + Σ p_m cos(mπu/L) + a exp(-(u/L - t)² / 2w²)) times the quarter-ellipse cap
+    # factor near the ends, written out here independently of the generator; rings are equally spaced along the
     # meridian (the polyline through (u_i, ρ_i)) up to the chord-vs-arc error.
     cfg = SyntheticConfig(n_styles=3, poses_per_style=1)
     styles, _ = sample_tube_factors(cfg)
@@ -444,3 +444,33 @@ def test_files_written_under_the_old_generator_name_are_reused(tmp_path):
     assert matches_existing(path, "spec2shape.sources.synthetic.prepare_synthetic", {"a": 1})
     with pytest.raises(ValueError, match="different parameters"):
         matches_existing(path, "spec2shape.sources.synthetic.prepare_synthetic", {"a": 2})
+
+
+def test_the_stored_factors_regenerate_every_shape_of_both_families(tmp_path):
+    # apps.ground_truth rebuilds a tube from factors/style_* (bump included) and pose_*:
+    # FactorModel.check refuses a row its own factors do not regenerate.
+    from dataclasses import asdict
+
+    from spec2shape.apps.ground_truth import TUBES_GENERATOR, factor_model
+    from spec2shape.data.store import write_dataset
+    from spec2shape.runs.inputs import RunData
+
+    for name, extra in (("default", {}), ("articulated", ARTICULATED)):
+        cfg = SyntheticConfig(**{**extra, "n_styles": 3, "poses_per_style": 2})
+        data = generate_synthetic(cfg)
+        n = len(data["vertices"])
+        path = write_dataset(
+            tmp_path / f"{name}.h5",
+            vertices=data["vertices"],
+            faces=data["faces"],
+            K=2,
+            split=["train"] * n,
+            labels=data["labels"],
+            factors=data["factors"],
+            evals=np.tile([1.0, 2.0], (n, 1)),
+            attrs={"generator": TUBES_GENERATOR, "parameters": {**asdict(cfg), "K": 2}},
+        )
+        model = factor_model(RunData.open(path, 2))
+        for row in range(n):
+            model.check(row)
+        assert (data["factors"]["style_bump_amplitude"] != 0).all() == (name == "default")

@@ -28,7 +28,9 @@ prepare:
   radius_range: [0.25, 0.4]
   ellipticity_range: [0.8, 1.25]
   profile_amplitude: 0.15
-  bump_amplitude_range: [0.0, 0.0]   # no bump
+  bump_amplitude_range: [0.0, 0.0]   # no bump (centre and width fixed, unused)
+  bump_position_range: [0.5, 0.5]
+  bump_width_range: [0.1, 0.1]
   max_bend: 1.0471975511965976       # 60°
 prepare_path: ${paths.data_dir}/synthetic_articulated.h5
 prepare_hint: "run `python data_prep/synthetic.py --articulated --out ${.path}`"

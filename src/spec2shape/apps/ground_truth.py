@@ -7,7 +7,7 @@ is the generator evaluated at (style factors of s, pose factors of p), in the tr
 connectivity:
 
 * **synthetic tubes** (``generator`` attribute ``…synthetic.prepare_synthetic``): style =
-  ``factors/style_*`` (length, radius, ellipticity, radius profile), pose =
+  ``factors/style_*`` (length, radius, ellipticity, radius profile, bump), pose =
   ``factors/pose_*`` (bend angles and azimuths), the generator
   :func:`~spec2shape.sources.synthetic.tubes.tube_vertices`;
 * **linear models** (``linear_model/`` group, e.g. ICT-FaceKit): ``x = m + Σ_c w_c M_c`` with
@@ -50,6 +50,8 @@ TUBES_GENERATOR = "spec2shape.sources.synthetic.prepare_synthetic"
 STYLE_BLOCKS = ("identity_weights",)
 # Regenerated vs stored shape: float32 storage plus margin, relative to the shape's extent.
 _CHECK_RTOL = 1e-4
+# The tubes' bump factors, in TubeStyle's order (absent from files written before them).
+_BUMP = ("amplitude", "position", "width")
 
 
 @dataclass
@@ -113,6 +115,7 @@ class _Tubes:
             float(f["style_radius"][row]),
             float(f["style_ellipticity"][row]),
             tuple(float(f[f"style_profile_{m + 1}"][row]) for m in range(self.n_profile)),
+            *(float(f[f"style_bump_{n}"][row]) for n in _BUMP if f"style_bump_{n}" in f),
         )
 
     def pose(self, row: int) -> TubePose:

@@ -247,7 +247,9 @@ ARTICULATED = dict(
     radius_range=(0.25, 0.4),
     ellipticity_range=(0.8, 1.25),
     profile_amplitude=0.15,
-    bump_amplitude_range=(0.0, 0.0),
+    bump_amplitude_range=(0.0, 0.0),  # no bump (its centre and width then fixed, unused)
+    bump_position_range=(0.5, 0.5),
+    bump_width_range=(0.1, 0.1),
     max_bend=float(np.deg2rad(60.0)),
 )
 
