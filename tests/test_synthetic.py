@@ -108,8 +108,9 @@ def test_straight_tube_matches_the_surface_of_revolution():
 def test_straight_tube_radius_is_the_closed_form_profile_with_its_bump():
     # Ring i at height u_i above the first pole has (ellipse-normalised) radius
     # r0 (1 + Σ p_m cos(mπu/L) + a exp(-(u/L - t)² / 2w²)) times the quarter-ellipse cap
-    # factor near the ends, written out here independently of the generator; rings are equally spaced along the
-    # meridian (the polyline through (u_i, ρ_i)) up to the chord-vs-arc error.
+    # factor near the ends, written out here independently of the generator; rings are
+    # equally spaced along the meridian (the polyline through (u_i, ρ_i)) up to the
+    # chord-vs-arc error.
     cfg = SyntheticConfig(n_styles=3, poses_per_style=1)
     styles, _ = sample_tube_factors(cfg)
     for style in styles:
