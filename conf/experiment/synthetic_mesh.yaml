@@ -1,5 +1,6 @@
 # @package _global_
-# Synthetic tubes (style changes the spectrum, pose barely), mesh MLP; a few minutes on 2 cores.
+# The synthetic default (straight tubes, data=synthetic), mesh MLP for 200 epochs (the main job
+# trains 100); about 6 CPU-minutes. Bent tubes: add data=synthetic_articulated.
 # python src/train.py experiment=synthetic_mesh
 defaults:
   - override /data: synthetic

@@ -53,10 +53,12 @@ NONE = "(none)"
 _CAMERA = {"+y": (0.0, 0.3, 1.6), "+z": (0.0, -1.6, 0.3)}
 # Shown when the run's dataset is the synthetic tubes (``spec2shape.sources.synthetic``).
 SYNTHETIC_NOTE = (
-    "**What the spectrum cannot tell.** Bending a tube at its joints is (nearly) isometric, "
-    "and isometries keep the Laplace–Beltrami spectrum: λ fixes a tube's *style* (length, "
-    "radius, cross-section, profile) but hardly its *pose*, so a bent test tube may decode "
-    "straight. Judge the decoded shape by its style."
+    "**What the spectrum can tell.** Isometric shapes share their Laplace–Beltrami spectrum. "
+    "The default tubes vary only intrinsically (length, radius, cross-section, profile, a "
+    "bump) and leave out their isometric twins (the section turned by 90°, the mirror "
+    "image), so λ determines them. Bent tubes (`data=synthetic_articulated`) differ: bending "
+    "is nearly isometric, so λ fixes their style but hardly their pose, and a bent test tube "
+    "may decode straight."
 )
 _SYNTHETIC_GENERATORS = ("spec2shape.sources.synthetic.prepare_synthetic",)
 
