@@ -1,24 +1,48 @@
 data:
   _target_: spec2shape.data.datamodules.SpectralDataModule
-  path: /work/data/synthetic.h5
-  k: 30
+  path: /work/wt-synthetic-default/data/synthetic.h5
   mode: mesh
   batch_size: 16
   num_workers: 0
   n_points: null
   resample_points: false
-  seed: 0
+  boundary: neumann
   prepare:
     _target_: spec2shape.sources.synthetic.prepare_synthetic
     _partial_: true
-    n_shapes: 2000
-    poses_per_style: 5
+    n_shapes: 1500
+    poses_per_style: 1
+    n_rings: 32
+    n_around: 12
     variant: closed
-    K: 60
+    K: 30
     order: 3
     seed: 0
     workers: 2
-  prepare_hint: run `python data_prep/synthetic.py --out /work/data/synthetic.h5`
+    length_range:
+    - 2.5
+    - 7.0
+    radius_range:
+    - 0.2
+    - 0.45
+    ellipticity_range:
+    - 1.0
+    - 1.6
+    profile_amplitude: 0.15
+    bump_amplitude_range:
+    - 0.3
+    - 0.9
+    bump_position_range:
+    - 0.15
+    - 0.4
+    bump_width_range:
+    - 0.04
+    - 0.1
+    max_bend: 0.0
+  prepare_path: /work/wt-synthetic-default/data/synthetic.h5
+  prepare_hint: run `python data_prep/synthetic.py --out /work/wt-synthetic-default/data/synthetic.h5`
+  k: 30
+  seed: 42
 model:
   encoder:
     _target_: spec2shape.models.components.MeshEncoder
@@ -48,6 +72,8 @@ model:
     - 160
     - 80
     input_norm: true
+    bn_momentum: 0.1
+    bn_eps: 1.0e-05
   rho:
     _target_: spec2shape.models.components.SpectralMLP
     in_features: 30
@@ -61,6 +87,8 @@ model:
     - 160
     - 80
     input_norm: true
+    bn_momentum: 0.1
+    bn_eps: 1.0e-05
   _target_: spec2shape.models.spectral_ae.SpectralAutoencoder
   _recursive_: false
   k: 30
@@ -87,7 +115,7 @@ model:
 callbacks:
   model_checkpoint:
     _target_: pytorch_lightning.callbacks.ModelCheckpoint
-    dirpath: /work/wt-23b/outputs/pretrained/synthetic/checkpoints
+    dirpath: /work/wt-synthetic-default/outputs/train/runs/2026-12-22_07-30-18-665469/checkpoints
     filename: epoch_{epoch:04d}
     monitor: val/sfs_error
     mode: min
@@ -96,7 +124,7 @@ callbacks:
     auto_insert_metric_name: false
   last_checkpoint:
     _target_: pytorch_lightning.callbacks.ModelCheckpoint
-    dirpath: /work/wt-23b/outputs/pretrained/synthetic/checkpoints
+    dirpath: /work/wt-synthetic-default/outputs/train/runs/2026-12-22_07-30-18-665469/checkpoints
     filename: last
     monitor: null
     save_top_k: 1
@@ -115,14 +143,14 @@ callbacks:
 logger:
   tensorboard:
     _target_: pytorch_lightning.loggers.TensorBoardLogger
-    save_dir: /work/wt-23b/outputs/pretrained/synthetic/tensorboard
+    save_dir: /work/wt-synthetic-default/outputs/train/runs/2026-12-22_07-30-18-665469/tensorboard
     name: null
     version: ''
     log_graph: false
     default_hp_metric: false
 trainer:
   _target_: pytorch_lightning.Trainer
-  default_root_dir: /work/wt-23b/outputs/pretrained/synthetic
+  default_root_dir: /work/wt-synthetic-default/outputs/train/runs/2026-12-22_07-30-18-665469
   min_epochs: 1
   max_epochs: 100
   accelerator: cpu
@@ -130,13 +158,13 @@ trainer:
   check_val_every_n_epoch: 1
   log_every_n_steps: 10
   deterministic: false
-  enable_progress_bar: false
+  enable_progress_bar: true
   enable_model_summary: true
 paths:
-  root_dir: /work/wt-23b
-  data_dir: /work/data
-  log_dir: /work/wt-23b/outputs
-  output_dir: /work/wt-23b/outputs/pretrained/synthetic
+  root_dir: /work/wt-synthetic-default
+  data_dir: /work/wt-synthetic-default/data
+  log_dir: /work/wt-synthetic-default/outputs
+  output_dir: /work/wt-synthetic-default/outputs/train/runs/2026-12-22_07-30-18-665469
 task_name: train
 seed: 42
 train: true
@@ -144,3 +172,4 @@ test: true
 test_ckpt: last
 ckpt_path: null
 num_threads: 1
+optimized_metric: null
