@@ -1,6 +1,7 @@
-"""Procedural synthetic datasets, the embedded default: :mod:`.tubes` (3D articulated tubes
-with style and pose factors, ``synthetic``) and :mod:`.contours` (2D star-shaped planar
-domains, ``synthetic2d``). Their public names are re-exported here, so the Hydra targets
+"""Procedural synthetic datasets, the embedded default: :mod:`.tubes` (3D tubes: straight
+ones whose spectrum determines them, ``synthetic``, and articulated ones with style and pose
+factors, ``synthetic_articulated``) and :mod:`.contours` (2D star-shaped planar domains,
+``synthetic2d``). Their public names are re-exported here, so the Hydra targets
 ``spec2shape.sources.synthetic.prepare_synthetic`` / ``prepare_synthetic2d`` stay short.
 """
 

@@ -1,6 +1,7 @@
-"""Synthetic 3D family ("synthetic"): articulated tubes with known style and pose factors.
+"""Synthetic 3D tubes with known factors: the default ("synthetic", straight tubes whose
+spectrum determines them) and the articulated family ("synthetic_articulated", bent tubes
+with style and pose factors, :data:`ARTICULATED`).
 
------------------------
 Every shape is one tube of revolution-like cross-section swept along a centreline,
 
     X(u, φ) = c(u) + ρ(u) R(u) (e_a cos φ · x̂ + e_b sin φ · ŷ),        u ∈ [0, L], φ ∈ [0, 2π),
@@ -11,13 +12,20 @@ elliptic cross-section. Two groups of factors drive it:
 
 * **style** (intrinsic; changes the metric and so the spectrum): length ``L``, base radius
   ``r0``, cross-section ellipticity ``e`` (``e_a = e``, ``e_b = 1/e``, so the section area is
-  kept) and the radius profile ``ρ(u) = r0 (1 + Σ_m p_m cos(mπu/L))``;
+  kept) and the radius profile ``ρ(u) = r0 (1 + Σ_m p_m cos(mπu/L) + a exp(-(u/L - t)²/2w²))``
+  (a bump of relative amplitude ``a`` at the fraction ``t`` of the length, width ``w``);
 * **pose** (articulation; near-isometric): the centreline is straight except at two joints
   at 1/3 and 2/3 of the length, where it bends smoothly by an angle ``θ_j`` about an axis
   at azimuth ``α_j`` in the body frame. Bending a tube of radius ``ρ`` with curvature ``κ``
   stretches its surface by a factor ``1 - κρ cos φ`` around the section: the first-order
   change averages out over ``φ`` (the area is unchanged), so eigenvalues move only at
   second order in ``κρ`` — much less than under a style change of the same magnitude.
+  The default family has no pose (``max_bend = 0``).
+
+Three isometries make style factors ambiguous from the spectrum: ``e ↔ 1/e`` (the section
+turned by 90°) and the reflection ``u → L - u``, which flips the odd profile terms and
+moves the bump to ``1 - t``. The default ranges keep one tube of each pair (``e ≥ 1``, a bump
+always present at ``t ≤ 0.4``); the articulated family's do not (docs/datasets.md#synthetic).
 
 The closed variant ends in rounded caps (``ρ`` multiplied by ``√(1-(1-u/h)²)`` near each
 end) meeting in one pole vertex per end: a genus-0, watertight, consistently (outward)
