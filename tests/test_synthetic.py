@@ -475,3 +475,24 @@ def test_the_stored_factors_regenerate_every_shape_of_both_families(tmp_path):
         for row in range(n):
             model.check(row)
         assert (data["factors"]["style_bump_amplitude"] != 0).all() == (name == "default")
+
+
+def test_the_articulated_family_reproduces_the_earlier_default():
+    # Vertices and split of the generator as of commit cf1b31b (the articulated default
+    # before issue 34), SyntheticConfig(n_styles=2, poses_per_style=5), rows 1 and 7,
+    # vertices 0, 100, 385: the bump stream was added without moving the old streams.
+    data = generate_synthetic(SyntheticConfig(**{**ARTICULATED, "n_styles": 2}))
+    old = [
+        [
+            [0.4382688478524379, -0.7687416613503025, -2.362042859152752],
+            [0.5375990302730707, -0.5011556886650244, -0.9410494501822528],
+            [-1.1586605217496593, 1.4830895140417364, 1.6518329783225023],
+        ],
+        [
+            [-0.07218002153309797, 0.024577079159962635, -1.7932050001444537],
+            [0.07007051926450056, 0.43217245737719184, -0.8926717363625],
+            [-0.04283280333079596, -0.10811699986312492, 1.7911116721407376],
+        ],
+    ]
+    np.testing.assert_allclose(data["vertices"][[1, 7]][:, [0, 100, 385]], old, rtol=1e-10)
+    assert data["split"].tolist() == ["train", "test"] + ["train"] * 6 + ["val", "train"]
