@@ -8,7 +8,8 @@ decimate: null        # decimate the style mesh first (its spectrum is all that 
 w: 1.0
 # Optimiser and stopping rule: Adam stops when the objective fell by less than tol
 # (relative) over the last `window` steps, at `steps` at the latest (tol: null = always
-# `steps`). Defaults chosen on 30 validation triples of the synthetic default run (seed 42):
+# `steps`). Defaults chosen on 30 validation triples of the synthetic default run (seed 42;
+# the articulated tubes, now data=synthetic_articulated, the default before issue 34):
 # lr 0.01 gave the lowest error to the ground truth of lr ∈ {0.003, 0.01, 0.03, 0.1}
 # (0.053 vs 0.055 / 0.073 / 0.094) and converged on 30/30 in 604 steps on average (max 3000);
 # tol 1e-3 and 1e-4 gave the same error, 1e-3 in fewer steps; w: see docs/applications.md § 2.
