@@ -15,7 +15,7 @@ computes only the spectra still missing. See docs/datasets.md.
 
 Size guard: a request whose shapes exceed MAX_VERTICES vertices each or whose file would
 exceed MAX_FILE_MB (estimated from shapes × vertices) is refused before anything is
-written, unless --force (the default set is 1,500 × 386 vertices, 9.3 MB).
+written, unless --force (the default set is 1,500 × 386 vertices, a 9.1 MB file).
 
 Examples:
   python data_prep/synthetic.py --out data/synthetic.h5 --workers 2
