@@ -80,11 +80,22 @@ def main():
         lam = np.asarray(ds.evals, dtype=np.float64)[:, : args.k]
         idx = {s: np.asarray(ds.split_indices(s)) for s in ("train", "val", "test")}
         style = np.stack(
-            [np.asarray(v, np.float64) for n, v in sorted(ds.factors.items())
-             if n.startswith("style_") and np.ptp(v) > 0], 1)
+            [
+                np.asarray(v, np.float64)
+                for n, v in sorted(ds.factors.items())
+                if n.startswith("style_") and np.ptp(v) > 0
+            ],
+            1,
+        )
     tr, va, te = idx["train"], idx["val"], idx["test"]
-    row = {"candidate": args.candidate, "data": Path(args.data).name, "k": args.k,
-           "n_train": len(tr), "n_test": len(te), "n_vertices": x.shape[1]}
+    row = {
+        "candidate": args.candidate,
+        "data": Path(args.data).name,
+        "k": args.k,
+        "n_train": len(tr),
+        "n_test": len(te),
+        "n_vertices": x.shape[1],
+    }
     row["mean"] = msd(x[tr].mean(0, keepdims=True), x[te])
     nn = nearest_neighbor_spectrum(torch.as_tensor(lam[tr]), torch.as_tensor(lam[te])).numpy()
     row["nn"] = msd(x[tr][nn], x[te])

@@ -57,12 +57,24 @@ def main():
     p.add_argument("--out", required=True)
     args = p.parse_args()
     run = Path(args.run_dir or f"/tmp/s2s/runs/{args.candidate}_s{args.seed}")
-    row = {"candidate": args.candidate, "data": Path(args.data).name, "seed": args.seed,
-           "epochs": args.epochs, "train_args": args.train_args}
+    row = {
+        "candidate": args.candidate,
+        "data": Path(args.data).name,
+        "seed": args.seed,
+        "epochs": args.epochs,
+        "train_args": args.train_args,
+    }
     if not (run / "checkpoints" / "last.ckpt").exists():
-        cmd = [sys.executable, "src/train.py", f"data.path={args.data}", f"seed={args.seed}",
-               f"trainer.max_epochs={args.epochs}", "trainer.enable_progress_bar=false",
-               f"hydra.run.dir={run}", *shlex.split(args.train_args)]
+        cmd = [
+            sys.executable,
+            "src/train.py",
+            f"data.path={args.data}",
+            f"seed={args.seed}",
+            f"trainer.max_epochs={args.epochs}",
+            "trainer.enable_progress_bar=false",
+            f"hydra.run.dir={run}",
+            *shlex.split(args.train_args),
+        ]
         row["load_before"] = os.getloadavg()[0]
         t = time.perf_counter()
         with open(str(run) + ".log", "w") as log:
@@ -72,8 +84,20 @@ def main():
     row.update(score(run / "checkpoints" / "last.ckpt"))
     row["run"] = str(run)
     out = Path(args.out)
-    fields = ["candidate", "data", "seed", "epochs", "train_args", "load_before",
-              "train_wall_s", "load_after", "dpi", "dex", "run"]
+    fields = [
+        "candidate",
+        "data",
+        "seed",
+        "epochs",
+        "train_args",
+        "load_before",
+        "train_wall_s",
+        "load_after",
+        "cpu_s",
+        "dpi",
+        "dex",
+        "run",
+    ]
     new = not out.exists()
     with out.open("a", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=fields)

@@ -34,10 +34,19 @@ def main():
     with torch.no_grad():
         dpi = float(((model.shape_from_spectrum(lam) - x) ** 2).sum(-1).mean(-1).mean())
         dex = float(((model(x) - x) ** 2).sum(-1).mean(-1).mean())
-    row = {"candidate": "articulated", "data": Path(args.data).name, "seed": 42,
-           "epochs": 100, "train_args": "shipped model of cf1b31b", "load_before": "",
-           "train_wall_s": 604.0, "load_after": "", "dpi": dpi, "dex": dex,
-           "run": "spec2shape.runs.pretrained synthetic @ cf1b31b"}
+    row = {
+        "candidate": "articulated",
+        "data": Path(args.data).name,
+        "seed": 42,
+        "epochs": 100,
+        "train_args": "shipped model of cf1b31b",
+        "load_before": "",
+        "train_wall_s": 604.0,
+        "load_after": "",
+        "dpi": dpi,
+        "dex": dex,
+        "run": "spec2shape.runs.pretrained synthetic @ cf1b31b",
+    }
     with Path(args.out).open("a", newline="") as fh:
         csv.DictWriter(fh, fieldnames=list(row)).writerow(row)
     print(row)

@@ -34,8 +34,10 @@ def main():
         for v in data["vertices"]:
             mesh_spectrum(v, data["faces"], k=args.K, order=args.order)
         per.append((time.process_time() - t) / args.shapes)
-    print(f"generation {gen:.4f} CPU-s/shape; spectra K={args.K} P{args.order}: "
-          f"{' '.join(f'{x:.4f}' for x in per)} CPU-s/shape, median {statistics.median(per):.4f}")
+    print(
+        f"generation {gen:.4f} CPU-s/shape; spectra K={args.K} P{args.order}: "
+        f"{' '.join(f'{x:.4f}' for x in per)} CPU-s/shape, median {statistics.median(per):.4f}"
+    )
 
 
 if __name__ == "__main__":
