@@ -82,6 +82,59 @@ def test_objective_is_in_metres_for_centimetre_data():
         model.set_length_unit("inch")
 
 
+def test_raw_rho_output_is_in_the_objectives_unit_by_hand():
+    """standardize_spectrum=False (the authors'): ρ's raw output is the spectrum in m⁻²."""
+    model, batch = _constant_model(alpha=0.5, standardize_spectrum=False)
+    model.set_length_unit("cm")  # c = 0.01 m per cm
+    # ρ_net emits (3, 2, 3, 4) m⁻² = (3, 2, 3, 4) · 1e-4 cm⁻² (1 m⁻² = 1e-4 cm⁻²).
+    z = torch.zeros(1, 2, dtype=torch.float64)
+    torch.testing.assert_close(
+        model.latent_to_spectrum(z), torch.tensor([[3e-4, 2e-4, 3e-4, 4e-4]], dtype=torch.float64)
+    )
+    # λ = (1, 2, 3, 4) cm⁻² = (1, 2, 3, 4) · 1e4 m⁻²; ℓ_ρ = Σ (ρ − λ)² / k in m⁻⁴.
+    by_hand = ((3 - 1e4) ** 2 + (2 - 2e4) ** 2 + (3 - 3e4) ** 2 + (4 - 4e4) ** 2) / 4
+    assert float(model._losses(batch)["rho"]) == pytest.approx(by_hand, rel=1e-12)
+    # Stored in metres: the same network sees the same numbers (data unit = objective unit).
+    metres, _ = _constant_model(alpha=0.5, standardize_spectrum=False)
+    metres.set_length_unit("m")
+    torch.testing.assert_close(
+        metres.latent_to_spectrum(z), torch.tensor([[3.0, 2.0, 3.0, 4.0]], dtype=torch.float64)
+    )
+    # Legacy checkpoints (rho_output_unit="data") read the raw output in cm⁻².
+    legacy, _ = _constant_model(alpha=0.5, standardize_spectrum=False, rho_output_unit="data")
+    legacy.set_length_unit("cm")
+    torch.testing.assert_close(
+        legacy.latent_to_spectrum(z), torch.tensor([[3.0, 2.0, 3.0, 4.0]], dtype=torch.float64)
+    )
+    assert float(legacy._losses(batch)["rho"]) == pytest.approx(1e8)  # (2 cm⁻² = 2e4 m⁻²)²/4
+
+
+def test_batch_sum_by_hand():
+    model, batch = _constant_model(alpha=0.5, batch_reduction="sum")
+    two = {k: torch.cat([v, v]) for k, v in batch.items()}
+    terms = model._losses(two)
+    # Two identical shapes: per-shape means as before (6, 1, 1), ℓ = Σ_b (6 + 0.5 · 2) = 14.
+    assert float(terms["recon"]) == pytest.approx(6.0)
+    assert float(terms["loss"]) == pytest.approx(14.0)
+    assert model.recon_weight(2) == 2.0 and model.spectral_weight(2) == pytest.approx(1.0)
+    # Chamfer under "authors" is already the authors' batch reduction: "sum" changes nothing.
+    pn = SpectralAutoencoder(**model_kwargs(pointnet=True, alpha=1e-4, batch_reduction="sum"))
+    assert pn.recon_weight(16) == 1.0 and pn.spectral_weight(16) == pytest.approx(16e-4)
+    with pytest.raises(ValueError, match="batch_reduction"):
+        SpectralAutoencoder(**model_kwargs(batch_reduction="total"))
+
+
+def test_checkpoints_from_before_rho_output_unit_load_as_data_unit(tmp_path):
+    model = SpectralAutoencoder(**model_kwargs(standardize_spectrum=False))
+    ckpt = {"hyper_parameters": {k: v for k, v in model.hparams.items()
+                                 if k != "rho_output_unit"}}  # fmt: skip
+    model.on_load_checkpoint(ckpt)
+    assert model.hparams.rho_output_unit == "data"
+    fresh = SpectralAutoencoder(**model_kwargs(standardize_spectrum=False))
+    fresh.on_load_checkpoint({"hyper_parameters": dict(fresh.hparams)})
+    assert fresh.hparams.rho_output_unit == "objective"
+
+
 def _chamfer_pair():
     x = torch.tensor([[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]], dtype=torch.float64)
     y = torch.tensor([[[0.0, 0.0, 0.0], [3.0, 0.0, 0.0]]], dtype=torch.float64)

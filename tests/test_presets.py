@@ -80,7 +80,8 @@ def test_glorot_uniform_weights_and_zero_biases():
 
 
 def test_authors_forward_pass_sees_metres_by_hand():
-    """Data in cm: E gets X in metres, D outputs metres (returned in cm), ρ is raw."""
+    """Data in cm: E gets X in metres, D outputs metres (returned in cm), ρ's raw output is
+    in m⁻² (returned in cm⁻²)."""
     torch.manual_seed(2)
     n, k, m = 4, 3, 2
     model = _built("mesh_mlp_authors", n=n)
@@ -101,12 +102,27 @@ def test_authors_forward_pass_sees_metres_by_hand():
                 @ p["encoder.net.2.weight"].T + p["encoder.net.2.bias"])  # fmt: skip
     h = np.tanh(z @ p["decoder.net.0.weight"].T + p["decoder.net.0.bias"])
     out_m = (h @ p["decoder.net.2.weight"].T + p["decoder.net.2.bias"]).reshape(2, n, 3)
+
+    # ρ by hand (eval mode: batch norm = (y − running mean) / √(running var + 1e-3) · γ + β):
+    # its last linear layer's raw output is the spectrum in m⁻², the objective's unit.
+    def bn(y, name):
+        return ((y - p[name + ".running_mean"]) / np.sqrt(p[name + ".running_var"] + 1e-3)
+                * p[name + ".weight"] + p[name + ".bias"])  # fmt: skip
+
+    h = bn(z, "rho.net.0")
+    lin = h @ p["rho.net.1.weight"].T + p["rho.net.1.bias"]
+    selu = 1.0507009873554805 * np.where(lin > 0, lin, 1.6732632423543772 * np.expm1(lin))
+    rho_m2 = bn(selu, "rho.net.3") @ p["rho.net.4.weight"].T + p["rho.net.4.bias"]
     with torch.no_grad():
         assert np.allclose(model.encode(x).numpy(), z, atol=1e-6)
         assert np.allclose(model(x).numpy(), out_m * 100.0, rtol=1e-5, atol=1e-5)
-        # ρ's raw output: no standardisation statistics (mean 0, std 1).
-        assert np.allclose(model.latent_to_spectrum(torch.as_tensor(z, dtype=torch.float32)),
-                           model.rho(torch.as_tensor(z, dtype=torch.float32)))  # fmt: skip
+        zt = torch.as_tensor(z, dtype=torch.float32)
+        assert np.allclose(model.rho(zt).numpy(), rho_m2, rtol=1e-5, atol=1e-6)
+        # The API returns the data's unit: λ[cm⁻²] = λ[m⁻²] · (0.01 m/cm)² = 1e-4 · λ[m⁻²].
+        assert np.allclose(model.latent_to_spectrum(zt).numpy(), 1e-4 * rho_m2, rtol=1e-5,
+                           atol=1e-10)  # fmt: skip
+        assert np.allclose(model.spectrum_from_shape(x).numpy(), 1e-4 * rho_m2, rtol=1e-5,
+                           atol=1e-10)  # fmt: skip
 
 
 def _yaml(path: str) -> dict:

@@ -23,6 +23,8 @@ loss_reduction: authors
 objective_unit: m       # the objective's length unit (the data's unit comes from the file)
 chamfer_squared: false  # recon=chamfer: the authors' unsquared nearest-neighbour distances
 standardize_spectrum: true  # ρ predicts standardised eigenvalues (false: raw, the authors')
+rho_output_unit: objective  # raw ρ (standardize_spectrum=false) outputs 1/objective_unit² (m⁻²)
+batch_reduction: mean   # per-shape terms averaged over the batch (sum: the authors' loop)
 grad_norm_every: 50     # log train/grad_encoder/{recon,pi,rho} every N steps (0: never)
 detach_latent: false
 shape_normalization: vertex  # E sees (X - mean shape) / RMS; D the inverse (unit: raw metres)

@@ -13,19 +13,30 @@ Reduction (``loss_reduction``), per shape, then the mean over the batch:
         ℓ_X = (1/n) Σ_v ‖x̂_v − x_v‖²,   ℓ_π + ℓ_ρ = (1/k) (‖π(λ) − E(X)‖² + ‖ρ(E(X)) − λ‖²)
 
 with n vertices, d coordinates, m = latent_dim: "authors" weighs ℓ_X n/d times more than
-"mean", so the same α = 1e-4 means different balances. For point
+"mean", so the same α = 1e-4 means different balances. ``batch_reduction="sum"`` sums the
+per-shape terms over the batch instead (the authors' ``GradientTape`` differentiates the sum
+of their per-sample loss tensors): ℓ is B times larger, which with Adam changes only the
+weight of its ε. For point
 clouds (``recon="chamfer"``) ℓ_X is the symmetric Chamfer distance with *unsquared*
 nearest-neighbour distances (the authors'; ``chamfer_squared=True`` squares them), and under
 "authors" the spectral terms are summed over the batch while the Chamfer term is averaged
-(as in the authors' PointNet script), i.e. α acts as α·B per shape.
+(as in the authors' PointNet script), i.e. α acts as α·B per shape; that already is their
+batch reduction, so ``batch_reduction="sum"`` changes nothing there (their Chamfer is a batch
+mean in-graph).
 
 Units. Every dataset file declares its length unit (``length_unit``); the objective is
 computed in ``objective_unit`` (metres by default, as the authors' COMA training), whatever
 the storage unit: with c = metres per data unit / metres per objective unit, ℓ_X is scaled
 by c² (c for unsquared Chamfer), ρ's residual and π's input by 1/c² (eigenvalues are
-1/length²; π's input batch norm has an eps that is not scale-free). So α means the paper's
-α on every dataset and cm or m storage give the same updates (``objective_unit=None``: the
-data's own unit). Logged metrics (``sfs_error``, ``spectrum_error``) stay in data units.
+1/length²; π's input batch norm has an eps that is not scale-free). ρ's output is in the
+objective's unit too (1/objective_unit²; raw or de-standardised) and converted to the data's
+unit only by ``latent_to_spectrum``: with ``standardize_spectrum=False`` (the authors') ρ's
+last linear layer emits m⁻² as theirs does, whatever the storage unit. So α means the
+paper's α on every dataset and cm or m storage give the same updates
+(``objective_unit=None``: the data's own unit). Logged metrics (``sfs_error``,
+``spectrum_error``) stay in data units. (Checkpoints from before ``rho_output_unit`` existed
+emitted raw ρ in the data's unit, i.e. a fixed ×1/c² output gain for cm data; they load with
+``rho_output_unit="data"`` so they keep predicting what they were trained to.)
 
 Gradient flow. Both spectral terms also reach the encoder through ``E(X)`` (as in the
 authors' code, which differentiates the sum of all terms w.r.t. all weights): the latent
@@ -73,6 +84,8 @@ _DEFAULT_OPTIMIZER = {"_target_": "torch.optim.Adam", "lr": 1e-4}
 _RECON = ("mse", "chamfer")
 _SHAPE_NORMALIZATION = ("vertex", "global", "unit", "none")
 _REDUCTIONS = ("authors", "mean")
+_RHO_UNITS = ("objective", "data")
+_BATCH_REDUCTIONS = ("mean", "sum")
 
 
 def _plain(cfg: Any) -> Any:
@@ -136,6 +149,12 @@ class SpectralAutoencoder(pl.LightningModule):
         from the dataset file via :meth:`set_length_unit`. None: the data's own unit.
     standardize_spectrum : bool
         ρ predicts standardised eigenvalues (default) or raw ones (the authors').
+    rho_output_unit : {"objective", "data"}
+        Unit of ρ's raw output when ``standardize_spectrum=False``: 1/objective_unit² (default,
+        the authors': m⁻²) or 1/data_unit² (legacy checkpoints; see the module docstring).
+    batch_reduction : {"mean", "sum"}
+        Per-shape terms averaged over the batch (default) or summed (the authors'
+        ``GradientTape`` loop; module docstring).
     grad_norm_every : int
         Log the per-term encoder gradient norms every this many training steps (0: never).
     detach_latent : bool
@@ -175,6 +194,8 @@ class SpectralAutoencoder(pl.LightningModule):
         objective_unit: str | None = "m",
         standardize_spectrum: bool = True,
         grad_norm_every: int = 50,
+        rho_output_unit: str = "objective",
+        batch_reduction: str = "mean",
     ):
         super().__init__()
         encoder, decoder, pi, rho = _plain(encoder), _plain(decoder), _plain(pi), _plain(rho)
@@ -193,6 +214,15 @@ class SpectralAutoencoder(pl.LightningModule):
         if loss_reduction not in _REDUCTIONS:
             raise InputError(
                 f"model.loss_reduction must be one of {_REDUCTIONS}, got {loss_reduction!r}."
+            )
+        if rho_output_unit not in _RHO_UNITS:
+            raise InputError(
+                f"model.rho_output_unit must be one of {_RHO_UNITS}, got {rho_output_unit!r}."
+            )
+        if batch_reduction not in _BATCH_REDUCTIONS:
+            raise InputError(
+                f"model.batch_reduction must be one of {_BATCH_REDUCTIONS}, got "
+                f"{batch_reduction!r}."
             )
         if objective_unit is not None:
             length_unit_metres(objective_unit, "model.objective_unit")
@@ -374,7 +404,21 @@ class SpectralAutoencoder(pl.LightningModule):
                 "this model was trained without rho (model.use_rho=false); it cannot map "
                 "latent codes or shapes to spectra."
             )
-        return self.spectrum_mean + self.spectrum_std * self.rho(self._as_input(z))
+        out = self._rho_objective(self._as_input(z))
+        return out * self.length_scale.to(out.dtype) ** 2  # 1/objective² → 1/data²
+
+    def _rho_objective(self, z: torch.Tensor) -> torch.Tensor:
+        """ρ(z) in the objective's unit (1/objective_unit², e.g. m⁻²), shape (B, k).
+
+        Standardised: ``mean + std ⊙ ρ_net(z)`` with the training statistics (data units),
+        converted. Raw (``standardize_spectrum=False``): ρ_net's output as it is, the
+        authors' m⁻²; ``rho_output_unit="data"`` (legacy checkpoints) reads it in data units.
+        """
+        inv_c2 = self.length_scale.to(z.dtype) ** -2
+        out = self.rho(z)
+        if self.hparams.standardize_spectrum or self.hparams.rho_output_unit == "data":
+            return (self.spectrum_mean + self.spectrum_std * out) * inv_c2
+        return out
 
     def shape_from_spectrum(self, evals: torch.Tensor) -> torch.Tensor:
         """D∘π: ``(B, k)`` eigenvalues → ``(B, n_vertices, d)`` shapes.
@@ -423,11 +467,23 @@ class SpectralAutoencoder(pl.LightningModule):
         return error
 
     def spectral_weight(self, batch_size: int) -> float:
-        """The factor of ℓ_π + ℓ_ρ in ℓ: α, or α·B for Chamfer under "authors"."""
+        """The factor of the batch mean of ℓ_π + ℓ_ρ in ℓ: α, or α·B for Chamfer under
+        "authors" or with ``batch_reduction="sum"``."""
         hp = self.hparams
-        if hp.recon == "chamfer" and hp.loss_reduction == "authors":
+        summed = hp.batch_reduction == "sum"
+        if summed or (hp.recon == "chamfer" and hp.loss_reduction == "authors"):
             return hp.alpha * batch_size
         return hp.alpha
+
+    def recon_weight(self, batch_size: int) -> float:
+        """The factor of the batch mean of ℓ_X in ℓ: 1, or B with ``batch_reduction="sum"``
+        (except Chamfer under "authors": the authors' Chamfer is a batch mean)."""
+        hp = self.hparams
+        if hp.batch_reduction != "sum":
+            return 1.0
+        if hp.recon == "chamfer" and hp.loss_reduction == "authors":
+            return 1.0
+        return float(batch_size)
 
     def l2_penalty(self) -> torch.Tensor:
         """``Σ ‖W‖²_F`` over the weights of every linear / 1×1-conv layer (scalar)."""
@@ -450,10 +506,13 @@ class SpectralAutoencoder(pl.LightningModule):
         per = hp.latent_dim if hp.loss_reduction == "authors" else hp.k
         terms["pi"] = ((self._pi(lam) - z_target) ** 2).sum(dim=-1).mean() / per
         if self.rho is not None:
-            residual = (self.latent_to_spectrum(z_target) - lam) * inv_c2
+            residual = self._rho_objective(z_target) - lam * inv_c2
             terms["rho"] = (residual**2).sum(dim=-1).mean() / hp.k
         terms["lambda"] = sum(terms[t] for t in ("pi", "rho") if t in terms)
-        terms["loss"] = terms["recon"] + self.spectral_weight(x.shape[0]) * terms["lambda"]
+        b = x.shape[0]
+        terms["loss"] = (
+            self.recon_weight(b) * terms["recon"] + self.spectral_weight(b) * terms["lambda"]
+        )
         if hp.weight_l2 > 0 and self.training:
             terms["l2"] = hp.weight_l2 * self.l2_penalty()
             terms["loss"] = terms["loss"] + terms["l2"]
@@ -470,7 +529,7 @@ class SpectralAutoencoder(pl.LightningModule):
             return {}
         weight = self.spectral_weight(batch_size)
         norms = {}
-        for name, w in (("recon", 1.0), ("pi", weight), ("rho", weight)):
+        for name, w in (("recon", self.recon_weight(batch_size)), ("pi", weight), ("rho", weight)):
             if name not in terms or not terms[name].requires_grad:
                 continue
             grads = torch.autograd.grad(
@@ -570,6 +629,12 @@ class SpectralAutoencoder(pl.LightningModule):
 
     def test_step(self, batch, batch_idx: int) -> None:
         self._eval_step(batch, batch_idx, "test")
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        # Checkpoints from before rho_output_unit existed: raw ρ was in the data's unit.
+        saved = checkpoint.get("hyper_parameters") or {}
+        if saved and "rho_output_unit" not in saved:
+            self.hparams.rho_output_unit = "data"
 
     def on_train_start(self) -> None:
         from pytorch_lightning.loggers import TensorBoardLogger
