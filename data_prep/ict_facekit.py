@@ -34,6 +34,11 @@ same 12 expressions as 14-frame onset-to-extreme sequences (11 x 12 x 14 = 1,848
 shapes), the val / test identity sub-sampled to 100 frames:
   python data_prep/ict_facekit.py --raw-dir ICT-FaceKit/FaceXModel --out data/ict_coma.h5 \
       --protocol sequences --region full --template-vertices 2000
+Leave-one-subject-out folds in one file (--folds F: fold i tests on identity 12 - i and
+validates on the next fold subject; every fold subject keeps all its frames, its 100-frame
+sub-sample and the re-meshed variants; train with data=ict_coma_folds data.fold=i):
+  python data_prep/ict_facekit.py --raw-dir ICT-FaceKit/FaceXModel --out data/ict_coma_folds.h5 \
+      --protocol sequences --region full --template-vertices 2000 --folds 6
 The file also stores the face model on the template (linear_model/: neutral, identity and
 expression modes) whose coefficients are factors/identity_weights and
 factors/expression_weights: the latent of model=ict_basis.
@@ -195,6 +200,13 @@ def main(argv: list[str] | None = None) -> int:
         "U(1 - v, 1)",
     )
     parser.add_argument(
+        "--folds",
+        type=int,
+        default=d.folds,
+        help="sequences: leave-one-subject-out folds stored in the file (0: none; F >= 2: "
+        "fold i tests on the identity n-1-i, validates on the next fold subject)",
+    )
+    parser.add_argument(
         "--K", dest="k", type=int, default=60, help="eigenvalues λ1..λK stored per shape"
     )
     parser.add_argument(
@@ -238,6 +250,7 @@ def main(argv: list[str] | None = None) -> int:
             identities_per_split=args.identities_per_split,
             eval_shapes=args.eval_shapes,
             subject_variation=args.subject_variation,
+            folds=args.folds,
             **prep_kwargs(args),
         ),
         timed=True,

@@ -298,3 +298,40 @@ def test_sequence_protocol_is_comas():
     assert cfg.parameters(60)["identities_per_split"] == [11, 1, 1]
     with pytest.raises(ValueError, match="not defined for protocol='sequences'"):
         ICTFaceConfig(protocol="sequences", ood_identities=2)
+
+
+@needs_raw
+def test_fold_file_holds_every_folds_rows(tmp_path):
+    """--folds: one file with every fold's test sub-sample re-meshed, the fold definition
+    stored; fold 0's shapes are the plain file's."""
+    from spec2shape.data.datamodules import SpectralDataModule
+
+    kw = dict(
+        region="full", template_vertices=400, n_identity_modes=3, expressions=EXPRESSIONS,
+        n_expression_types=2, expressions_per_identity=1, max_active=2, resolutions=(200,),
+        K=6, order=1, workers=1,
+        progress=False, protocol="sequences", frames_per_sequence=3,
+        identities_per_split=(3, 1, 1), eval_shapes=2,
+    )  # fmt: skip
+    path = prepare_ict_face(RAW, tmp_path / "folds.h5", folds=4, **kw)
+    plain = prepare_ict_face(RAW, tmp_path / "plain.h5", **kw)
+    with open_dataset(path) as ds:
+        ident = ds.labels["identity"]
+        (variant,) = [ds.variant(name) for name in ds.variant_names]
+        assert ds.spectra_complete and ds.n_shapes == 5 * 6  # every subject's 6 frames
+    tested = set()
+    for i in range(4):
+        dm = SpectralDataModule(path, k=6, fold=i)
+        dm.setup()
+        test, val = dm.split_indices("test"), dm.split_indices("val")
+        assert set(ident[test]) == {4 - i} and len(test) == len(val) == 2
+        assert not set(ident[val]) & set(ident[test])
+        assert not set(ident[dm.split_indices("train")]) & (set(ident[val]) | set(ident[test]))
+        assert set(test.tolist()) <= set(variant.source_index.tolist())
+        tested |= set(ident[test])
+    assert len(tested) == 4 and len(variant.source_index) == 4 * 2
+    # Fold 0 = the plain file: the same training, validation and test shapes and spectra.
+    a, b = SpectralDataModule(path, k=6, fold=0), SpectralDataModule(plain, k=6)
+    for name in ("train", "val", "test"):
+        np.testing.assert_array_equal(a.split_shapes(name), b.split_shapes(name))
+        np.testing.assert_allclose(a.split_evals(name), b.split_evals(name), rtol=1e-9)

@@ -11,4 +11,5 @@ num_workers: 0
 n_points: null
 resample_points: false
 prepare: null
+fold: null           # leave-one-subject-out fold of a fold file (data=ict_coma_folds); null: the split field
 prepare_hint: "prepare it with `python data_prep/ict_facekit.py --raw-dir <ICT-FaceKit>/FaceXModel --out ${.path} --protocol sequences --region full --template-vertices 2000 --K 60 --workers 1` (git clone https://github.com/USC-ICT/ICT-FaceKit first)"

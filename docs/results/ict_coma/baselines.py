@@ -1,6 +1,7 @@
 """The training-free baselines of docs/results/ict_coma/README.md for k = 15 / 30 / 60.
 
     python docs/results/ict_coma/baselines.py data/ict_coma.h5
+    python docs/results/ict_coma/baselines.py data/ict_coma_folds.h5 --fold 3   # one fold
 
 NN by spectrum, ridge regression λ → X (fit on train, weight chosen on val), the training
 mean shape, and the floor of a *linear* autoencoder with the mesh MLP's code size (latent
@@ -39,11 +40,14 @@ def _pca_floor(train_x: np.ndarray, test_x: np.ndarray, rank: int) -> float:
 
 
 def main(argv: list[str]) -> int:
+    fold = None
+    if len(argv) == 3 and argv[1] == "--fold":
+        fold, argv = int(argv[2]), argv[:1]
     if len(argv) != 1:
         print(__doc__)
         return 2
     for k in (15, 30, 60):
-        dm = SpectralDataModule(argv[0], k=k)
+        dm = SpectralDataModule(argv[0], k=k, fold=fold)
         dm.setup("fit")
         scale = length_unit_metres(dm.length_unit) ** 2 / 1e-5  # data unit² → ×1e-5 m²
         train_x = dm.train_shapes().astype(np.float64)

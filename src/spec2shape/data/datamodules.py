@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 from collections.abc import Callable
@@ -83,6 +84,11 @@ class SpectralDataModule(pl.LightningDataModule):
         Boundary condition the training expects of the stored spectra; :meth:`setup` refuses
         a file whose ``evals`` attribute ``boundary`` differs (files without the attribute
         hold Neumann spectra).
+    fold : int, optional
+        Take train/val/test from fold ``fold`` of the file's ``folds/split`` (F, N) instead
+        of its ``split`` field (leave-one-subject-out files, ``data_prep/ict_facekit.py
+        --folds``); the resolution variants are then those of the fold's test rows only.
+        None: the ``split`` field. :attr:`fold_info` says which identities the fold holds out.
     """
 
     def __init__(
@@ -101,8 +107,13 @@ class SpectralDataModule(pl.LightningDataModule):
         points_from: str = "stored",
         boundary: str = "neumann",
         prepare_path: str | os.PathLike | None = None,
+        fold: int | None = None,
     ):
         super().__init__()
+        if fold is not None:
+            fold = check_int(fold, "data.fold", minimum=0, fix="e.g. data.fold=0.")
+        self.fold = fold
+        self.fold_info: dict | None = None
         self.boundary = check_boundary(boundary, "SpectralDataModule")
         k = check_int(k, "data.k", fix="set model.k (data.k follows it), e.g. model.k=30.")
         batch_size = check_int(batch_size, "data.batch_size", fix="e.g. data.batch_size=16.")
@@ -198,6 +209,17 @@ class SpectralDataModule(pl.LightningDataModule):
                 ds.points if self.mode == "points" and self.points_from == "stored" else None
             )
             self._splits = {name: ds.split_indices(name) for name in ds.split_names}
+        if self.fold is not None:
+            self._splits, self.fold_info = read_fold(self.path, self.fold)
+            log.info(
+                "%s: fold %d of %d (test identity %s, validation identity %s): %s",
+                self.path,
+                self.fold,
+                self.fold_info["n_folds"],
+                self.fold_info["test_identity"],
+                self.fold_info["val_identity"],
+                {name: len(rows) for name, rows in self._splits.items()},
+            )
         if "train" not in self._splits:
             raise InputError(
                 f"{self.path}: field 'split': no 'train' split (found "
@@ -324,12 +346,25 @@ class SpectralDataModule(pl.LightningDataModule):
     def variants(self) -> dict[str, VariantData]:
         """Resolution variants (name -> VariantData with the first k eigenvalues)."""
         if self._variants is None:
+            if self.fold is not None:
+                self._require_setup()  # the fold's test rows
+            test = (
+                self._splits.get("test", np.zeros(0, np.int64)) if self.fold is not None else None
+            )
             with open_dataset(self.path, prepare_hint=self.prepare_hint) as ds:
                 self._variants = {}
                 for name in ds.variant_names:
                     v = ds.variant(name, self._k)
+                    keep = (
+                        np.arange(len(v.source_index))
+                        if self.fold is None
+                        else np.flatnonzero(np.isin(v.source_index, test))
+                    )
                     self._variants[name] = VariantData(
-                        v.vertices, [f.astype(np.int64) for f in v.faces], v.evals, v.source_index
+                        [v.vertices[i] for i in keep],
+                        [v.faces[i].astype(np.int64) for i in keep],
+                        v.evals[keep],
+                        v.source_index[keep],
                     )
         return self._variants
 
@@ -367,3 +402,40 @@ class SpectralDataModule(pl.LightningDataModule):
     def test_dataloader(self) -> DataLoader | list:
         """Test loader; an empty list (testing skipped, logged) without a test split."""
         return self._loader("test", train=False)
+
+
+def read_fold(path: str | os.PathLike, fold: int) -> tuple[dict[str, np.ndarray], dict]:
+    """Fold ``fold`` of a leave-one-subject-out file: ({split: ascending rows}, info).
+
+    ``folds/split`` (F, N) holds each fold's assignment as codes of its ``names`` attribute
+    (rows named ``"unused"`` are in no split); ``info`` has ``fold``, ``n_folds``,
+    ``test_identity`` and ``val_identity`` (from ``folds/test_identity`` /
+    ``folds/val_identity``, when stored) and the file's ``rule``.
+    """
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if "folds" not in f or "split" not in f["folds"]:
+            raise InputError(
+                f"{path}: data.fold={fold} but the file stores no folds (field 'folds/split'); "
+                "drop data.fold, or prepare a fold file, e.g. `python data_prep/ict_facekit.py "
+                "... --protocol sequences --folds 6` (data=ict_coma_folds)."
+            )
+        g = f["folds"]
+        n_folds = int(g["split"].shape[0])
+        if not 0 <= fold < n_folds:
+            raise InputError(
+                f"{path}: data.fold={fold} is out of range: the file stores {n_folds} folds "
+                f"(0 … {n_folds - 1})."
+            )
+        codes = g["split"][fold]
+        names = json.loads(g["split"].attrs["names"])
+        info = {"fold": int(fold), "n_folds": n_folds, "rule": str(g.attrs.get("rule", ""))}
+        for key in ("test_identity", "val_identity"):
+            info[key] = int(g[key][fold]) if key in g else None
+    splits = {
+        name: np.flatnonzero(codes == i).astype(np.int64)
+        for i, name in enumerate(names)
+        if name != "unused" and np.any(codes == i)
+    }
+    return splits, info

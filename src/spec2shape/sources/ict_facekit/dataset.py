@@ -95,6 +95,15 @@ class ICTFaceConfig:
     subject_variation : float
         ``"sequences"``: each identity performs prototype ``t`` with the active blendshape
         weights multiplied by its own ``U(1 − subject_variation, 1)`` factors.
+    folds : int
+        ``"sequences"``: leave-one-subject-out folds stored in the file (0: none, the plain
+        split). With F ≥ 2 folds (needs ``identities_per_split = (n − 2, 1, 1)``) the fold
+        subjects are the last F identities, ``S = (n − 1, n − 2, …, n − F)``; fold i tests
+        on ``S[i]`` and validates on ``S[(i + 1) mod F]``, the other n − 2 identities train.
+        Every fold subject keeps all its frames (they train in the other folds) and the
+        ``eval_shapes`` sub-sample is marked for when it is validated or tested; the
+        resolution variants and non-uniform clouds cover every fold subject's sub-sample.
+        Fold 0 (test n − 1, val n − 2) is the plain file's split, with the same shapes.
     """
 
     region: str = "narrow"
@@ -122,6 +131,7 @@ class ICTFaceConfig:
     identities_per_split: tuple[int, int, int] = (11, 1, 1)
     eval_shapes: int = 100
     subject_variation: float = 0.3
+    folds: int = 0
 
     def __post_init__(self):
         if self.protocol not in PROTOCOLS:
@@ -151,6 +161,16 @@ class ICTFaceConfig:
                 )
             self.identities_per_split = counts
             self.n_identities = sum(counts)
+            if self.folds != 0 and (
+                self.folds < 2 or counts[1:] != (1, 1) or self.folds > self.n_identities
+            ):
+                raise InputError(
+                    f"ict_face: folds={self.folds}: leave-one-subject-out folds need folds >= 2 "
+                    f"(or 0: none), at most n_identities={self.n_identities}, and "
+                    f"identities_per_split=(n - 2, 1, 1) (got {counts})."
+                )
+        elif self.folds:
+            raise InputError("ict_face: folds are defined for protocol='sequences' only.")
         if self.region not in REGIONS:
             raise InputError(
                 f"ict_face: region must be one of {sorted(REGIONS)}, got {self.region!r}."
@@ -192,12 +212,19 @@ class ICTFaceConfig:
             params["identities_per_split"] = list(self.identities_per_split)
             for key in _RANDOM_ONLY_KEYS:
                 del params[key]
+        if not self.folds:  # files made before folds existed keep matching
+            params.pop("folds", None)
         return params
+
+    def fold_subjects(self) -> list[int]:
+        """The fold subjects ``S`` (``folds``; empty without folds): fold i tests ``S[i]``."""
+        return [self.n_identities - 1 - i for i in range(self.folds)]
 
 
 PROTOCOLS = ("random", "sequences")
 # Options of one protocol only: left out of the other's provenance (older files keep matching).
 _SEQUENCE_KEYS = (
+    "folds",
     "protocol",
     "frames_per_sequence",
     "identities_per_split",
@@ -291,12 +318,18 @@ def sample_sequence_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_name
     validation / test identity keeps ``eval_shapes`` of its frames, evenly spaced in
     sequence order.
 
+    With ``cfg.folds`` (leave-one-subject-out, :class:`ICTFaceConfig`) every fold subject
+    keeps all its frames; ``split`` is fold 0's, with ``"unused"`` for the fold subjects'
+    frames outside the sub-sample in that fold.
+
     Returns
     -------
     dict
         The fields of :func:`sample_face_factors` (``expression`` = prototype id 0..T−1,
         ``intensity`` = j / F) plus ``split`` (N,) str; identity-major, then sequence, then
-        frame.
+        frame. With folds also ``fold_split`` (folds, N) str (fold i's assignment: train,
+        val, test or unused), ``fold_test``, ``fold_val`` (folds,) int64 identities and
+        ``eval_rows`` (rows of every fold subject's sub-sample, ascending).
     """
     n_ex = len(expression_names)
     n_train, n_val, n_test = cfg.identities_per_split
@@ -311,18 +344,41 @@ def sample_sequence_factors(cfg: ICTFaceConfig, n_id_modes: int, expression_name
     jitter = shape_rng.uniform(1.0 - cfg.subject_variation, 1.0, (cfg.n_identities, n_types, n_ex))
     t = np.arange(1, n_frames + 1) / n_frames
     split_of = np.repeat(["train", "val", "test"], [n_train, n_val, n_test])
-    out = {k: [] for k in ("identity", "expression", "intensity", "split")}
+    fold_subjects = cfg.fold_subjects()
+    out = {k: [] for k in ("identity", "expression", "intensity", "split", "subsample")}
     for s in range(cfg.n_identities):
         types = np.repeat(np.arange(n_types), n_frames)
         frames = np.tile(t, n_types)
-        if split_of[s] != "train" and cfg.eval_shapes < types.size:
+        sub = np.ones(types.size, dtype=bool)
+        if cfg.eval_shapes < types.size:
             keep = np.round(np.linspace(0, types.size - 1, cfg.eval_shapes)).astype(np.int64)
-            types, frames = types[keep], frames[keep]
+            sub = np.zeros(types.size, dtype=bool)
+            sub[keep] = True
+        if split_of[s] != "train" and s not in fold_subjects:
+            types, frames, sub = types[sub], frames[sub], sub[sub]
+        split = np.full(types.size, split_of[s], dtype=object)
+        if split_of[s] != "train":
+            split[~sub] = "unused"  # a fold subject's frames outside the sub-sample
         out["identity"].append(np.full(types.size, s, dtype=np.int64))
         out["expression"].append(types.astype(np.int64))
         out["intensity"].append(frames)
-        out["split"].append(np.full(types.size, split_of[s]))
+        out["split"].append(split.astype(str))
+        out["subsample"].append(sub)
     fac = {k: np.concatenate(v) for k, v in out.items()}
+    subsample = fac.pop("subsample")
+    if fold_subjects:
+        ident = fac["identity"]
+        fold_split = np.full((len(fold_subjects), ident.size), "train", dtype=object)
+        fold_test = np.asarray(fold_subjects, dtype=np.int64)
+        fold_val = np.roll(fold_test, -1)  # S[(i + 1) mod F]
+        for i, (test, val) in enumerate(zip(fold_test, fold_val, strict=True)):
+            for subject, name in ((test, "test"), (val, "val")):
+                mine = ident == subject
+                fold_split[i, mine & subsample] = name
+                fold_split[i, mine & ~subsample] = "unused"
+        fac["fold_split"] = fold_split.astype(str)
+        fac["fold_test"], fac["fold_val"] = fold_test, fold_val
+        fac["eval_rows"] = np.flatnonzero(np.isin(ident, fold_test) & subsample)
     identity, types = fac["identity"], fac["expression"]
     fac["identity_weights"] = ids[identity]
     fac["expression_weights"] = (
@@ -450,6 +506,7 @@ def prepare_ict_face(
     identities_per_split=(11, 1, 1),
     eval_shapes: int = 100,
     subject_variation: float = 0.3,
+    folds: int = 0,
 ) -> Path:
     """Build the ICT face dataset file and compute all spectra (resumable).
 
@@ -464,7 +521,7 @@ def prepare_ict_face(
     nonuniform_strength, fractions, seed, ood_identities, ood_identity_scale,
     ood_expression_identities,
     ood_expression_types, ood_max_active, protocol, frames_per_sequence,
-    identities_per_split, eval_shapes, subject_variation
+    identities_per_split, eval_shapes, subject_variation, folds
         See :class:`ICTFaceConfig` (the ``ood_*`` options add the out-of-distribution splits
         ``ood_identity`` and ``ood_expression`` after the in-distribution rows;
         ``protocol="sequences"`` is COMA's protocol, :func:`sample_sequence_factors`).
@@ -523,6 +580,7 @@ def prepare_ict_face(
         identities_per_split=tuple(int(c) for c in identities_per_split),
         eval_shapes=int(eval_shapes),
         subject_variation=float(subject_variation),
+        folds=int(folds),
     )
     params = cfg.parameters(K)
     generator = "spec2shape.sources.ict_facekit.prepare_ict_face"
@@ -548,7 +606,8 @@ def prepare_ict_face(
             fac = {key: np.concatenate([fac[key], ood[key]]) for key in ood if key != "split"}
             split = np.concatenate([split, ood["split"]])
         vertices = model.shapes(fac["identity_weights"], fac["expression_weights"])
-        test_rows = np.flatnonzero(split == "test")
+        # Rows that are ever tested: the test split, or every fold subject's sub-sample.
+        test_rows = fac["eval_rows"] if cfg.folds else np.flatnonzero(split == "test")
         point_index = vertex_subset(model.n_vertices, fraction=point_fraction, seed=seed)
         variants = {}
         for res in cfg.resolutions:
@@ -610,6 +669,8 @@ def prepare_ict_face(
             np.concatenate([model.identity_modes, model.expression_modes]),
             ["identity_weights", "expression_weights"],
         )
+        if cfg.folds:
+            _write_folds(path, fac["fold_split"], fac["fold_test"], fac["fold_val"])
         _write_nonuniform(path, nonuniform, test_rows, nonuniform_strength)
 
     def complete(p: Path) -> bool:
@@ -624,6 +685,30 @@ def _has_nonuniform(path: Path) -> bool:
 
     with h5py.File(path, "r") as f:
         return "points_nonuniform_source_index" in f
+
+
+FOLD_SPLIT_NAMES = ("train", "val", "test", "unused")
+
+
+def _write_folds(path: Path, fold_split, fold_test, fold_val) -> None:
+    """Store the leave-one-subject-out folds (``folds/split`` (F, N) uint8 codes of
+    ``FOLD_SPLIT_NAMES``, ``folds/test_identity`` and ``folds/val_identity`` (F,) int64):
+    the fold definition is part of the file, read by ``SpectralDataModule(fold=i)``."""
+    import h5py
+
+    codes = np.vectorize(FOLD_SPLIT_NAMES.index, otypes=[np.uint8])(np.asarray(fold_split))
+    with h5py.File(path, "r+") as f:
+        g = f.create_group("folds")
+        ds = g.create_dataset("split", data=codes)
+        ds.attrs["names"] = json.dumps(list(FOLD_SPLIT_NAMES))
+        g.create_dataset("test_identity", data=np.asarray(fold_test, np.int64))
+        g.create_dataset("val_identity", data=np.asarray(fold_val, np.int64))
+        g.attrs["rule"] = (
+            "leave one subject out: fold i tests on identity test_identity[i] and validates on "
+            "val_identity[i] (the eval_shapes sub-sample of their frames; their other frames "
+            "unused), every other identity trains with all its frames"
+        )
+        g.attrs["identity_label"] = "labels/identity"
 
 
 def _write_nonuniform(path: Path, points: np.ndarray, rows: np.ndarray, strength: float) -> None:
