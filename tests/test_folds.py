@@ -5,15 +5,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import trimesh
 
 from helpers.datasets import compose_train
-from helpers.spectra import sphere_eigenvalues
+from helpers.folds import fold_file
 from spec2shape.data.datamodules import SpectralDataModule
-from spec2shape.data.store import open_dataset, write_dataset
+from spec2shape.data.store import open_dataset
 from spec2shape.errors import InputError
 from spec2shape.sources.ict_facekit import ICTFaceConfig, sample_sequence_factors
-from spec2shape.sources.ict_facekit.dataset import _write_folds
 
 NAMES = [f"e{i}" for i in range(20)]
 
@@ -63,40 +61,8 @@ def test_folds_are_leave_one_subject_out_and_fold_0_is_the_plain_split():
         ICTFaceConfig(folds=6)
 
 
-def _fold_file(path, with_folds=True):
-    """A tiny fold file: 7 identities (5 + 1 + 1), 2 expressions × 5 frames, 4-frame
-    sub-samples, 6 folds; each shape a sphere of its own radius with the analytic spectrum,
-    one coarser variant of every ever-tested shape."""
-    cfg = ICTFaceConfig(
-        protocol="sequences", identities_per_split=(5, 1, 1), n_identity_modes=2,
-        n_expression_types=2, expressions_per_identity=1, frames_per_sequence=5,
-        eval_shapes=4, folds=6 if with_folds else 0,
-    )  # fmt: skip
-    fac = sample_sequence_factors(cfg, 2, NAMES)
-    sphere = trimesh.creation.icosphere(subdivisions=1)
-    coarse = trimesh.creation.icosphere(subdivisions=0)
-    n = fac["identity"].size
-    radius = 1.0 + 0.01 * np.arange(n)
-    vertices = radius[:, None, None] * np.asarray(sphere.vertices)[None]
-    rows = fac["eval_rows"] if with_folds else np.flatnonzero(fac["split"] == "test")
-    write_dataset(
-        path, vertices=vertices.astype(np.float32), faces=np.asarray(sphere.faces), K=6,
-        split=fac["split"], evals=sphere_eigenvalues(6, radius),
-        labels={"identity": fac["identity"]},
-        variants={"res12": {
-            "vertices": [(radius[r] * coarse.vertices).astype(np.float32) for r in rows],
-            "faces": [np.asarray(coarse.faces)] * len(rows), "source_index": rows,
-            "evals": sphere_eigenvalues(6, radius[rows]),
-        }},
-        attrs={"source": "test", "generator": "icosphere", "length_unit": "m"},
-    )  # fmt: skip
-    if with_folds:
-        _write_folds(path, fac["fold_split"], fac["fold_test"], fac["fold_val"])
-    return path, fac
-
-
 def test_datamodule_selects_the_folds_rows(tmp_path):
-    path, fac = _fold_file(tmp_path / "folds.h5")
+    path, fac = fold_file(tmp_path / "folds.h5")
     with open_dataset(path) as ds:
         ident = ds.labels["identity"]
     seen_test = set()
@@ -133,7 +99,7 @@ def test_datamodule_selects_the_folds_rows(tmp_path):
 
 
 def test_fold_on_a_file_without_folds_is_refused(tmp_path):
-    path, _ = _fold_file(tmp_path / "plain.h5", with_folds=False)
+    path, _ = fold_file(tmp_path / "plain.h5", with_folds=False)
     with pytest.raises(InputError, match="stores no folds"):
         SpectralDataModule(path, k=4, fold=0).setup()
 

@@ -9,6 +9,8 @@
   axiomatic point-cloud Laplacians (Belkin et al. 2009; local triangulation).
 * :class:`ReconstructionMetrics` — both errors accumulated with torchmetrics during
   validation and logged once per epoch.
+* :class:`RunRecord` — appends the run's provenance and Table-1 numbers to a committed
+  results CSV (``callbacks=[default,evaluation,record]``).
 * :class:`EpochLog` — one ``logging`` line per training epoch with its metrics (file logs
   keep the epochs whichever progress bar is installed).
 
@@ -19,6 +21,7 @@ The first three run in ``trainer.test`` / ``trainer.validate`` with a
 
 from spec2shape.evaluation.callbacks.epoch_log import EpochLog
 from spec2shape.evaluation.callbacks.reconstruction import ReconstructionMetrics
+from spec2shape.evaluation.callbacks.record import RunRecord
 from spec2shape.evaluation.callbacks.shape_from_spectrum import ShapeFromSpectrumTable
 from spec2shape.evaluation.callbacks.spectrum_curves import (
     SpectrumEstimationCurves,
@@ -26,5 +29,5 @@ from spec2shape.evaluation.callbacks.spectrum_curves import (
 )
 
 __all__ = ["EpochLog", "ShapeFromSpectrumTable", "SpectrumEstimationCurves"]
-__all__ += ["ReconstructionMetrics"]
+__all__ += ["ReconstructionMetrics", "RunRecord"]
 __all__ += ["plot_cumulative_curves"]
