@@ -256,11 +256,8 @@ class RunRecord(pl.Callback):
             {**common, "metric": m, "resolution": r, "value": repr(float(v)), "unit": u}
             for m, r, v, u in self._metrics(trainer, pl_module, dm)
         ]
-        if self.output_dir is not None:
-            local = self.output_dir / "record.csv"
-            if local.exists():
-                local.unlink()  # a re-test rewrites this run's own copy
-            append_records(local, self.rows)
+        # The shared CSV first, then the run's own copy: a run directory with record.csv has
+        # its record in the shared file (what a resumable queue checks).
         try:
             append_records(self.path, self.rows)
             log.info(
@@ -268,3 +265,8 @@ class RunRecord(pl.Callback):
             )
         except InputError as err:
             log.error("record not appended: %s", err)
+        if self.output_dir is not None:
+            local = self.output_dir / "record.csv"
+            if local.exists():
+                local.unlink()  # a re-test rewrites this run's own copy
+            append_records(local, self.rows)
