@@ -13,47 +13,36 @@ Reduction (``loss_reduction``), per shape, then the mean over the batch:
         ℓ_X = (1/n) Σ_v ‖x̂_v − x_v‖²,   ℓ_π + ℓ_ρ = (1/k) (‖π(λ) − E(X)‖² + ‖ρ(E(X)) − λ‖²)
 
 with n vertices, d coordinates, m = latent_dim: "authors" weighs ℓ_X n/d times more than
-"mean", so the same α = 1e-4 means different balances. ``batch_reduction="sum"`` sums the
-per-shape terms over the batch instead (the authors' ``GradientTape`` differentiates the sum
-of their per-sample loss tensors): ℓ is B times larger, which with Adam changes only the
-weight of its ε. For point
+"mean", so the same α = 1e-4 means different balances (``batch_reduction="sum"``: summed
+over the batch instead, the authors' loop; see the parameter). For point
 clouds (``recon="chamfer"``) ℓ_X is the symmetric Chamfer distance with *unsquared*
 nearest-neighbour distances (the authors'; ``chamfer_squared=True`` squares them), and under
 "authors" the spectral terms are summed over the batch while the Chamfer term is averaged
-(as in the authors' PointNet script), i.e. α acts as α·B per shape; that already is their
-batch reduction, so ``batch_reduction="sum"`` changes nothing there (their Chamfer is a batch
-mean in-graph).
+(as in the authors' PointNet script), i.e. α acts as α·B per shape.
 
 Units. Every dataset file declares its length unit (``length_unit``); the objective is
 computed in ``objective_unit`` (metres by default, as the authors' COMA training), whatever
 the storage unit: with c = metres per data unit / metres per objective unit, ℓ_X is scaled
 by c² (c for unsquared Chamfer), ρ's residual and π's input by 1/c² (eigenvalues are
-1/length²; π's input batch norm has an eps that is not scale-free). ρ's output is in the
-objective's unit too (1/objective_unit²; raw or de-standardised) and converted to the data's
-unit only by ``latent_to_spectrum``: with ``standardize_spectrum=False`` (the authors') ρ's
-last linear layer emits m⁻² as theirs does, whatever the storage unit. So α means the
-paper's α on every dataset and cm or m storage give the same updates
-(``objective_unit=None``: the data's own unit). Logged metrics (``sfs_error``,
-``spectrum_error``) stay in data units. (Checkpoints from before ``rho_output_unit`` existed
-emitted raw ρ in the data's unit, i.e. a fixed ×1/c² output gain for cm data; they load with
-``rho_output_unit="data"`` so they keep predicting what they were trained to.)
+1/length²; π's input batch norm has an eps that is not scale-free). ρ predicts in the
+objective's unit (raw: ρ's last layer emits m⁻², as the authors'), converted to the data's
+only by ``latent_to_spectrum``. So α means the paper's α on every dataset and cm or m
+storage give the same updates (``objective_unit=None``: the data's own unit). Logged
+metrics (``sfs_error``, ``spectrum_error``) stay in data units.
 
 Gradient flow. Both spectral terms also reach the encoder through ``E(X)`` (as in the
-authors' code, which differentiates the sum of all terms w.r.t. all weights): the latent
-space is shaped by the spectrum, not only by the reconstruction. ``detach_latent=True``
-stops that gradient (an ablation). With Adam, α matters only for the encoder: π, ρ and D
-each receive gradients from one term only. Every ``grad_norm_every`` steps the norm of the
-gradient each weighted term sends into the encoder is logged,
-``train/grad_encoder/{recon,pi,rho,rho_over_recon,pi_over_recon}``.
+authors' code): the latent space is shaped by the spectrum, not only by the reconstruction. ``detach_latent=True``
+stops that gradient (an ablation). With Adam, α matters only for the encoder (π, ρ, D each
+get one term's gradient). Every ``grad_norm_every`` steps the encoder gradient norm of each
+weighted term is logged, ``train/grad_encoder/{recon,pi,rho,rho_over_recon,pi_over_recon}``.
 
 Spectrum and shape standardisation (reparametrisations; the loss stays the one above).
-ρ's last layer predicts standardised eigenvalues; ``latent_to_spectrum`` returns
-``mean + std ⊙ ρ_net(z)`` with per-eigenvalue training statistics (buffers;
-``standardize_spectrum=False`` is the authors' raw output). ``E`` encodes
+ρ's last layer predicts standardised eigenvalues, ``mean + std ⊙ ρ_net(z)`` with
+per-eigenvalue training statistics (``standardize_spectrum=False``: the authors' raw output). ``E`` encodes
 ``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)`` (``offset``: training
 mean shape, ``"vertex"``, or mean point, ``"global"``; ``scale``: RMS deviation from it), so
-the first tanh layer does not saturate for data in centimetres. ``"unit"`` (the authors'):
-E sees raw coordinates in ``objective_unit`` (metres), D outputs them; ``"none"``: data units.
+the first tanh layer does not saturate for data in centimetres; ``"unit"`` (the authors'):
+raw coordinates in ``objective_unit`` (metres); ``"none"``: data units.
 """
 
 from __future__ import annotations
@@ -151,10 +140,16 @@ class SpectralAutoencoder(pl.LightningModule):
         ρ predicts standardised eigenvalues (default) or raw ones (the authors').
     rho_output_unit : {"objective", "data"}
         Unit of ρ's raw output when ``standardize_spectrum=False``: 1/objective_unit² (default,
-        the authors': m⁻²) or 1/data_unit² (legacy checkpoints; see the module docstring).
+        the authors': m⁻²) or 1/data_unit² — how models trained before this option existed
+        read it (a fixed ×1/c² output gain for cm data); their checkpoints load with "data"
+        (:meth:`on_load_checkpoint`), so they keep predicting what they were trained to.
     batch_reduction : {"mean", "sum"}
         Per-shape terms averaged over the batch (default) or summed (the authors'
-        ``GradientTape`` loop; module docstring).
+        ``GradientTape`` differentiates the sum of their per-sample losses): ℓ is B times
+        larger, which with Adam changes only the weight of its ε. The logged ``*/loss`` is ℓ
+        as optimised; ``recon``, ``pi``, ``rho`` stay per-shape batch means. Under Chamfer +
+        "authors" the spectral terms are already summed and the Chamfer term is a batch mean
+        in their script too, so "sum" changes nothing there.
     grad_norm_every : int
         Log the per-term encoder gradient norms every this many training steps (0: never).
     detach_latent : bool
