@@ -12,6 +12,7 @@ from hydra.utils import instantiate
 from omegaconf import OmegaConf, open_dict
 
 from helpers.datasets import CONF, ROOT, compose_train, tiny_cfg
+from helpers.folds import fold_file
 from spec2shape.models.components import MeshEncoder, PointNetEncoder
 from spec2shape.training import train
 
@@ -190,7 +191,9 @@ def _fast_dev_run(cfg):
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize("data", DATA)
 def test_data_model_fast_dev_run(data, model, tiny, tmp_path):
-    cfg = tiny_cfg(tiny, tmp_path, f"data={data}", f"model={model}")
+    # data=ict_coma_folds reads a fold (data.fold: 0): a file that stores folds.
+    path = fold_file(tmp_path / "folds.h5")[0] if data == "ict_coma_folds" else tiny
+    cfg = tiny_cfg(path, tmp_path, f"data={data}", f"model={model}")
     _fast_dev_run(cfg)
 
 
