@@ -124,15 +124,30 @@ def test_batch_sum_by_hand():
         SpectralAutoencoder(**model_kwargs(batch_reduction="total"))
 
 
-def test_checkpoints_from_before_rho_output_unit_load_as_data_unit(tmp_path):
+def test_weights_from_before_rho_output_unit_load_as_data_unit():
+    old = SpectralAutoencoder(**model_kwargs(standardize_spectrum=False))
+    state = {k: v for k, v in old.state_dict().items() if k != "rho_output_in_objective_unit"}
+    # What the checkpoint loaders do: build from the saved hyper-parameters, load the weights.
     model = SpectralAutoencoder(**model_kwargs(standardize_spectrum=False))
-    ckpt = {"hyper_parameters": {k: v for k, v in model.hparams.items()
-                                 if k != "rho_output_unit"}}  # fmt: skip
-    model.on_load_checkpoint(ckpt)
+    assert model.hparams.rho_output_unit == "objective"
+    model.load_state_dict(state)
     assert model.hparams.rho_output_unit == "data"
+    model.set_length_unit("cm")
+    z = torch.randn(3, 5)
+    model.eval()
+    with torch.no_grad():  # raw ρ read in cm⁻², as it was trained
+        torch.testing.assert_close(model.latent_to_spectrum(z), model.rho(z))
+    # New weights keep their unit through a save / load round trip.
     fresh = SpectralAutoencoder(**model_kwargs(standardize_spectrum=False))
-    fresh.on_load_checkpoint({"hyper_parameters": dict(fresh.hparams)})
+    fresh.load_state_dict(
+        SpectralAutoencoder(**model_kwargs(standardize_spectrum=False)).state_dict()
+    )
     assert fresh.hparams.rho_output_unit == "objective"
+    # Standardised ρ is unit-free: old weights keep the default.
+    std = SpectralAutoencoder(**model_kwargs())
+    std.load_state_dict({k: v for k, v in std.state_dict().items()
+                         if k != "rho_output_in_objective_unit"})  # fmt: skip
+    assert std.hparams.rho_output_unit == "objective"
 
 
 def _chamfer_pair():

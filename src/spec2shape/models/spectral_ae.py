@@ -31,14 +31,14 @@ storage give the same updates (``objective_unit=None``: the data's own unit). Lo
 metrics (``sfs_error``, ``spectrum_error``) stay in data units.
 
 Gradient flow. Both spectral terms also reach the encoder through ``E(X)`` (as in the
-authors' code): the latent space is shaped by the spectrum, not only by the reconstruction. ``detach_latent=True``
-stops that gradient (an ablation). With Adam, α matters only for the encoder (π, ρ, D each
-get one term's gradient). Every ``grad_norm_every`` steps the encoder gradient norm of each
+authors' code): the spectrum shapes the latent space; ``detach_latent=True`` stops that
+gradient (an ablation). With Adam, α matters only for the encoder (π, ρ, D each get one
+term's gradient). Every ``grad_norm_every`` steps the encoder gradient norm of each
 weighted term is logged, ``train/grad_encoder/{recon,pi,rho,rho_over_recon,pi_over_recon}``.
 
 Spectrum and shape standardisation (reparametrisations; the loss stays the one above).
-ρ's last layer predicts standardised eigenvalues, ``mean + std ⊙ ρ_net(z)`` with
-per-eigenvalue training statistics (``standardize_spectrum=False``: the authors' raw output). ``E`` encodes
+ρ predicts standardised eigenvalues, ``mean + std ⊙ ρ_net(z)`` with per-eigenvalue training
+statistics (``standardize_spectrum=False``: the authors' raw output). ``E`` encodes
 ``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)`` (``offset``: training
 mean shape, ``"vertex"``, or mean point, ``"global"``; ``scale``: RMS deviation from it), so
 the first tanh layer does not saturate for data in centimetres; ``"unit"`` (the authors'):
@@ -75,6 +75,7 @@ _SHAPE_NORMALIZATION = ("vertex", "global", "unit", "none")
 _REDUCTIONS = ("authors", "mean")
 _RHO_UNITS = ("objective", "data")
 _BATCH_REDUCTIONS = ("mean", "sum")
+_RHO_UNIT_KEY = "rho_output_in_objective_unit"
 
 
 def _plain(cfg: Any) -> Any:
@@ -141,8 +142,8 @@ class SpectralAutoencoder(pl.LightningModule):
     rho_output_unit : {"objective", "data"}
         Unit of ρ's raw output when ``standardize_spectrum=False``: 1/objective_unit² (default,
         the authors': m⁻²) or 1/data_unit² — how models trained before this option existed
-        read it (a fixed ×1/c² output gain for cm data); their checkpoints load with "data"
-        (:meth:`on_load_checkpoint`), so they keep predicting what they were trained to.
+        read it (a fixed ×1/c² output gain for cm data); their weights load with "data"
+        (:meth:`load_state_dict`), so they keep predicting what they were trained to.
     batch_reduction : {"mean", "sum"}
         Per-shape terms averaged over the batch (default) or summed (the authors'
         ``GradientTape`` differentiates the sum of their per-sample losses): ℓ is B times
@@ -246,6 +247,9 @@ class SpectralAutoencoder(pl.LightningModule):
         self.register_buffer("shape_scale", torch.ones(()))
         # Objective length units per data length unit (set_length_unit; 1 until known).
         self.register_buffer("length_scale", torch.ones((), dtype=torch.float64))
+        # rho_output_unit, stored with the weights: a state dict without it was written
+        # before the option existed (raw ρ then read in the data's unit; load_state_dict).
+        self.register_buffer(_RHO_UNIT_KEY, torch.tensor(rho_output_unit == "objective"))
 
     # ------------------------------------------------------------------ construction
     def _check_interfaces(self) -> None:
@@ -625,11 +629,17 @@ class SpectralAutoencoder(pl.LightningModule):
     def test_step(self, batch, batch_idx: int) -> None:
         self._eval_step(batch, batch_idx, "test")
 
-    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
-        # Checkpoints from before rho_output_unit existed: raw ρ was in the data's unit.
-        saved = checkpoint.get("hyper_parameters") or {}
-        if saved and "rho_output_unit" not in saved:
-            self.hparams.rho_output_unit = "data"
+    def load_state_dict(self, state_dict: Mapping[str, Any], strict: bool = True, assign=False):
+        """``nn.Module.load_state_dict``; a state dict from before ``rho_output_unit`` existed
+        (no ``rho_output_in_objective_unit`` entry) loads as ``rho_output_unit="data"`` when
+        ρ is raw, which is how that model was trained (class docstring)."""
+        if _RHO_UNIT_KEY not in state_dict:
+            legacy = bool(self.hparams.standardize_spectrum)  # standardised: unit-free anyway
+            state_dict = {**state_dict, _RHO_UNIT_KEY: torch.tensor(legacy)}
+        result = super().load_state_dict(state_dict, strict=strict, assign=assign)
+        in_objective = bool(getattr(self, _RHO_UNIT_KEY))
+        self.hparams.rho_output_unit = "objective" if in_objective else "data"
+        return result
 
     def on_train_start(self) -> None:
         from pytorch_lightning.loggers import TensorBoardLogger

@@ -9,7 +9,8 @@
 # the same data_prep command; the check reads the file without an HDF5 lock, so it never
 # blocks the preparation writing it).
 #   NICE (default 19), PYTHON (default .venv/bin/python), SPEC2SHAPE_DATA_DIR (default data/),
-#   FOLDS (default "0 1 2 3 4 5"), CONFIGS (default "def_rho def_norho auth_rho auth_norho").
+#   FOLDS (default "0 1 2 3 4 5"), CONFIGS (default "def_rho def_norho auth_rho auth_norho"),
+#   WAIT (seconds to wait for the file to become complete, polling every 5 min; default 0).
 #   setsid nohup docs/results/ict_coma/scripts/queue_folds.sh > outputs/i29/logs/queue.log 2>&1 &
 cd "$(dirname "$0")/../../../.." || exit 1
 ROOT=$PWD
@@ -18,19 +19,26 @@ export SPEC2SHAPE_DATA_DIR=${SPEC2SHAPE_DATA_DIR:-$ROOT/data}
 export PYTHONPATH=$ROOT/src${PYTHONPATH:+:$PYTHONPATH}
 DATA=$SPEC2SHAPE_DATA_DIR/ict_coma_folds.h5
 OUT=outputs/i29; mkdir -p "$OUT/runs" "$OUT/logs"
-ready=$(HDF5_USE_FILE_LOCKING=FALSE "$PY" - "$DATA" <<'PY'
+check_ready() {
+HDF5_USE_FILE_LOCKING=FALSE "$PY" - "$DATA" <<'PY'
 import sys
 from spec2shape.data.store import open_dataset
 try:
     with open_dataset(sys.argv[1]) as ds:
         print("yes" if ds.spectra_complete and "folds" in ds._f else "no")
 except Exception as err:  # missing or being written
-    print(f"no ({err})")
+    print(f"no ({type(err).__name__})")
 PY
-)
-if [ "$ready" != yes ]; then
-  echo "$(date -u +%FT%TZ) $DATA not ready: $ready; not starting (re-run when it is)"; exit 3
-fi
+}
+# WAIT=S: poll every 5 min for up to S seconds (e.g. while the preparation runs), then start.
+deadline=$(( $(date +%s) + ${WAIT:-0} ))
+while ready=$(check_ready); [ "$ready" != yes ]; do
+  if [ "$(date +%s)" -ge "$deadline" ]; then
+    echo "$(date -u +%FT%TZ) $DATA not ready: $ready; not starting (re-run when it is)"; exit 3
+  fi
+  echo "$(date -u +%FT%TZ) $DATA not ready ($ready); waiting"; sleep 300
+done
+echo "$(date -u +%FT%TZ) $DATA ready; starting"
 [ -f "$OUT/data.sha256" ] || sha256sum "$DATA" > "$OUT/data.sha256"
 COMMON=(experiment=ict_coma_mesh data=ict_coma_folds 'callbacks=[default,evaluation,record]'
         '~callbacks.spectrum_estimation_curves' logger=many_loggers trainer.max_epochs=100
