@@ -126,7 +126,7 @@ def test_batch_sum_by_hand():
 
 def test_weights_from_before_rho_output_unit_load_as_data_unit():
     old = SpectralAutoencoder(**model_kwargs(standardize_spectrum=False))
-    state = {k: v for k, v in old.state_dict().items() if k != "rho_output_in_objective_unit"}
+    state = {k: v for k, v in old.state_dict().items() if k != "raw_spectrum_in_objective_unit"}
     # What the checkpoint loaders do: build from the saved hyper-parameters, load the weights.
     model = SpectralAutoencoder(**model_kwargs(standardize_spectrum=False))
     assert model.hparams.rho_output_unit == "objective"
@@ -146,7 +146,7 @@ def test_weights_from_before_rho_output_unit_load_as_data_unit():
     # Standardised ρ is unit-free: old weights keep the default.
     std = SpectralAutoencoder(**model_kwargs())
     std.load_state_dict({k: v for k, v in std.state_dict().items()
-                         if k != "rho_output_in_objective_unit"})  # fmt: skip
+                         if k != "raw_spectrum_in_objective_unit"})  # fmt: skip
     assert std.hparams.rho_output_unit == "objective"
 
 

@@ -75,7 +75,7 @@ _SHAPE_NORMALIZATION = ("vertex", "global", "unit", "none")
 _REDUCTIONS = ("authors", "mean")
 _RHO_UNITS = ("objective", "data")
 _BATCH_REDUCTIONS = ("mean", "sum")
-_RHO_UNIT_KEY = "rho_output_in_objective_unit"
+_RHO_UNIT_KEY = "raw_spectrum_in_objective_unit"
 
 
 def _plain(cfg: Any) -> Any:
@@ -631,7 +631,7 @@ class SpectralAutoencoder(pl.LightningModule):
 
     def load_state_dict(self, state_dict: Mapping[str, Any], strict: bool = True, assign=False):
         """``nn.Module.load_state_dict``; a state dict from before ``rho_output_unit`` existed
-        (no ``rho_output_in_objective_unit`` entry) loads as ``rho_output_unit="data"`` when
+        (no ``raw_spectrum_in_objective_unit`` entry) loads as ``rho_output_unit="data"`` when
         ρ is raw, which is how that model was trained (class docstring)."""
         if _RHO_UNIT_KEY not in state_dict:
             legacy = bool(self.hparams.standardize_spectrum)  # standardised: unit-free anyway
