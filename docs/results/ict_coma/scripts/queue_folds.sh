@@ -50,12 +50,12 @@ for fold in ${FOLDS:-0 1 2 3 4 5}; do
     s=1; name=f${fold}_${c}_s$s; dir=$OUT/runs/$name
     [ -f "$dir/record.csv" ] && continue
     rm -rf "$dir"
-    start=$(date -u +%FT%TZ); t0=$(date +%s)
+    start=$(date -u +%FT%TZ); t0=$(date +%s); rev=$(git rev-parse --short HEAD)
     OMP_NUM_THREADS=1 nice -n "${NICE:-19}" "$PY" src/train.py "${COMMON[@]}" "${extra[@]}" \
       data.fold=$fold model.use_rho=$u seed=$s data.seed=$s hydra.run.dir="$dir" \
       > "$OUT/logs/$name.log" 2>&1
     rc=$?
-    echo -e "$name\t$rc\t$start\t$(date -u +%FT%TZ)\t$(( $(date +%s) - t0 ))\t$(git rev-parse --short HEAD)" >> "$OUT/times.tsv"
+    echo -e "$name\t$rc\t$start\t$(date -u +%FT%TZ)\t$(( $(date +%s) - t0 ))\t$rev" >> "$OUT/times.tsv"
   done
 done
 echo "$(date -u +%FT%TZ) queue done; regenerate the tables: $PY docs/results/ict_coma/tables.py --update docs/results/ict_coma/README.md docs/results/ict_coma/runs.csv"

@@ -172,12 +172,15 @@ class RunRecord(pl.Callback):
         self.root_dir = None if root_dir is None else Path(root_dir)
         self.overrides = None if overrides is None else list(overrides)
         self._t0 = time.time()
+        self._git: tuple[str, bool | None] | None = None
         self._train_t0: float | None = None
         self.train_s: float | None = None
         self.rows: list[dict] = []
 
     def setup(self, trainer, pl_module, stage: str) -> None:
         self._t0 = min(self._t0, time.time())
+        if self._git is None:  # the code the run starts with (a later commit is not it)
+            self._git = git_state(self.root_dir)
 
     def on_train_start(self, trainer, pl_module) -> None:
         self._train_t0 = time.time()
@@ -225,7 +228,7 @@ class RunRecord(pl.Callback):
         if not trainer.is_global_zero:
             return
         dm = attached_datamodule(trainer, "RunRecord")
-        commit, dirty = git_state(self.root_dir)
+        commit, dirty = self._git or git_state(self.root_dir)
         info = getattr(dm, "fold_info", None) or {}
         run_dir = self.output_dir or Path(trainer.default_root_dir)
         root = self.root_dir or Path(__file__).resolve().parents[4]
