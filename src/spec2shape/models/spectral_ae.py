@@ -403,21 +403,25 @@ class SpectralAutoencoder(pl.LightningModule):
                 "this model was trained without rho (model.use_rho=false); it cannot map "
                 "latent codes or shapes to spectra."
             )
-        out = self._rho_objective(self._as_input(z))
-        return out * self.length_scale.to(out.dtype) ** 2  # 1/objective² → 1/data²
+        z = self._as_input(z)
+        if self._rho_in_data_unit:
+            return self.spectrum_mean + self.spectrum_std * self.rho(z)
+        out = self.rho(z)  # the authors' raw output, 1/objective_unit²
+        return out * self.length_scale.to(out.dtype) ** 2  # → 1/data_unit²
 
-    def _rho_objective(self, z: torch.Tensor) -> torch.Tensor:
-        """ρ(z) in the objective's unit (1/objective_unit², e.g. m⁻²), shape (B, k).
+    @property
+    def _rho_in_data_unit(self) -> bool:
+        """Standardised ρ (``mean + std ⊙ ρ_net(z)``, statistics in data units) or legacy raw
+        ρ (``rho_output_unit="data"``); else raw ρ_net emits 1/objective_unit² (m⁻²)."""
+        return bool(self.hparams.standardize_spectrum) or self.hparams.rho_output_unit == "data"
 
-        Standardised: ``mean + std ⊙ ρ_net(z)`` with the training statistics (data units),
-        converted. Raw (``standardize_spectrum=False``): ρ_net's output as it is, the
-        authors' m⁻²; ``rho_output_unit="data"`` (legacy checkpoints) reads it in data units.
-        """
-        inv_c2 = self.length_scale.to(z.dtype) ** -2
-        out = self.rho(z)
-        if self.hparams.standardize_spectrum or self.hparams.rho_output_unit == "data":
-            return (self.spectrum_mean + self.spectrum_std * out) * inv_c2
-        return out
+    def _rho_residual(self, z: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
+        """ρ(z) − λ in 1/objective_unit², (B, k); λ in data units. In data-unit mode the
+        arithmetic is the pre-issue-29 one, operation for operation (same float rounding)."""
+        inv_c2 = self.length_scale.to(lam.dtype) ** -2
+        if self._rho_in_data_unit:
+            return (self.latent_to_spectrum(z) - lam) * inv_c2
+        return self.rho(z) - lam * inv_c2
 
     def shape_from_spectrum(self, evals: torch.Tensor) -> torch.Tensor:
         """D∘π: ``(B, k)`` eigenvalues → ``(B, n_vertices, d)`` shapes.
@@ -500,12 +504,10 @@ class SpectralAutoencoder(pl.LightningModule):
         z = self._encode(x, batch.get("index"))
         terms = {"recon": self._recon_objective(self._decode(z), x).mean()}
         z_target = z.detach() if hp.detach_latent else z
-        # Eigenvalues in 1/data_unit² → 1/objective_unit²: divide by c².
-        inv_c2 = self.length_scale.to(lam.dtype) ** -2
         per = hp.latent_dim if hp.loss_reduction == "authors" else hp.k
         terms["pi"] = ((self._pi(lam) - z_target) ** 2).sum(dim=-1).mean() / per
         if self.rho is not None:
-            residual = self._rho_objective(z_target) - lam * inv_c2
+            residual = self._rho_residual(z_target, lam)
             terms["rho"] = (residual**2).sum(dim=-1).mean() / hp.k
         terms["lambda"] = sum(terms[t] for t in ("pi", "rho") if t in terms)
         b = x.shape[0]
