@@ -13,7 +13,8 @@ Reduction (``loss_reduction``), per shape, then the mean over the batch:
         ℓ_X = (1/n) Σ_v ‖x̂_v − x_v‖²,   ℓ_π + ℓ_ρ = (1/k) (‖π(λ) − E(X)‖² + ‖ρ(E(X)) − λ‖²)
 
 with n vertices, d coordinates, m = latent_dim: "authors" weighs ℓ_X n/d times more than
-"mean", so the same α = 1e-4 means different balances. For point
+"mean", so the same α = 1e-4 means different balances (``batch_reduction="sum"``: summed
+over the batch instead, the authors' loop; see the parameter). For point
 clouds (``recon="chamfer"``) ℓ_X is the symmetric Chamfer distance with *unsquared*
 nearest-neighbour distances (the authors'; ``chamfer_squared=True`` squares them), and under
 "authors" the spectral terms are summed over the batch while the Chamfer term is averaged
@@ -23,26 +24,25 @@ Units. Every dataset file declares its length unit (``length_unit``); the object
 computed in ``objective_unit`` (metres by default, as the authors' COMA training), whatever
 the storage unit: with c = metres per data unit / metres per objective unit, ℓ_X is scaled
 by c² (c for unsquared Chamfer), ρ's residual and π's input by 1/c² (eigenvalues are
-1/length²; π's input batch norm has an eps that is not scale-free). So α means the paper's
-α on every dataset and cm or m storage give the same updates (``objective_unit=None``: the
-data's own unit). Logged metrics (``sfs_error``, ``spectrum_error``) stay in data units.
+1/length²; π's input batch norm has an eps that is not scale-free). ρ predicts in the
+objective's unit (raw: ρ's last layer emits m⁻², as the authors'), converted to the data's
+only by ``latent_to_spectrum``. So α means the paper's α on every dataset and cm or m
+storage give the same updates (``objective_unit=None``: the data's own unit). Logged
+metrics (``sfs_error``, ``spectrum_error``) stay in data units.
 
 Gradient flow. Both spectral terms also reach the encoder through ``E(X)`` (as in the
-authors' code, which differentiates the sum of all terms w.r.t. all weights): the latent
-space is shaped by the spectrum, not only by the reconstruction. ``detach_latent=True``
-stops that gradient (an ablation). With Adam, α matters only for the encoder: π, ρ and D
-each receive gradients from one term only. Every ``grad_norm_every`` steps the norm of the
-gradient each weighted term sends into the encoder is logged,
-``train/grad_encoder/{recon,pi,rho,rho_over_recon,pi_over_recon}``.
+authors' code): the spectrum shapes the latent space; ``detach_latent=True`` stops that
+gradient (an ablation). With Adam, α matters only for the encoder (π, ρ, D each get one
+term's gradient). Every ``grad_norm_every`` steps the encoder gradient norm of each
+weighted term is logged, ``train/grad_encoder/{recon,pi,rho,rho_over_recon,pi_over_recon}``.
 
 Spectrum and shape standardisation (reparametrisations; the loss stays the one above).
-ρ's last layer predicts standardised eigenvalues; ``latent_to_spectrum`` returns
-``mean + std ⊙ ρ_net(z)`` with per-eigenvalue training statistics (buffers;
-``standardize_spectrum=False`` is the authors' raw output). ``E`` encodes
+ρ predicts standardised eigenvalues, ``mean + std ⊙ ρ_net(z)`` with per-eigenvalue training
+statistics (``standardize_spectrum=False``: the authors' raw output). ``E`` encodes
 ``(X − offset) / scale`` and ``D`` outputs ``offset + scale · D_net(z)`` (``offset``: training
 mean shape, ``"vertex"``, or mean point, ``"global"``; ``scale``: RMS deviation from it), so
-the first tanh layer does not saturate for data in centimetres. ``"unit"`` (the authors'):
-E sees raw coordinates in ``objective_unit`` (metres), D outputs them; ``"none"``: data units.
+the first tanh layer does not saturate for data in centimetres; ``"unit"`` (the authors'):
+raw coordinates in ``objective_unit`` (metres); ``"none"``: data units.
 """
 
 from __future__ import annotations
@@ -73,6 +73,9 @@ _DEFAULT_OPTIMIZER = {"_target_": "torch.optim.Adam", "lr": 1e-4}
 _RECON = ("mse", "chamfer")
 _SHAPE_NORMALIZATION = ("vertex", "global", "unit", "none")
 _REDUCTIONS = ("authors", "mean")
+_RHO_UNITS = ("objective", "data")
+_BATCH_REDUCTIONS = ("mean", "sum")
+_RHO_UNIT_KEY = "raw_spectrum_in_objective_unit"
 
 
 def _plain(cfg: Any) -> Any:
@@ -136,6 +139,18 @@ class SpectralAutoencoder(pl.LightningModule):
         from the dataset file via :meth:`set_length_unit`. None: the data's own unit.
     standardize_spectrum : bool
         ρ predicts standardised eigenvalues (default) or raw ones (the authors').
+    rho_output_unit : {"objective", "data"}
+        Unit of ρ's raw output when ``standardize_spectrum=False``: 1/objective_unit² (default,
+        the authors': m⁻²) or 1/data_unit² — how models trained before this option existed
+        read it (a fixed ×1/c² output gain for cm data); their weights load with "data"
+        (:meth:`load_state_dict`), so they keep predicting what they were trained to.
+    batch_reduction : {"mean", "sum"}
+        Per-shape terms averaged over the batch (default) or summed (the authors'
+        ``GradientTape`` differentiates the sum of their per-sample losses): ℓ is B times
+        larger, which with Adam changes only the weight of its ε. The logged ``*/loss`` is ℓ
+        as optimised; ``recon``, ``pi``, ``rho`` stay per-shape batch means. Under Chamfer +
+        "authors" the spectral terms are already summed and the Chamfer term is a batch mean
+        in their script too, so "sum" changes nothing there.
     grad_norm_every : int
         Log the per-term encoder gradient norms every this many training steps (0: never).
     detach_latent : bool
@@ -175,6 +190,8 @@ class SpectralAutoencoder(pl.LightningModule):
         objective_unit: str | None = "m",
         standardize_spectrum: bool = True,
         grad_norm_every: int = 50,
+        rho_output_unit: str = "objective",
+        batch_reduction: str = "mean",
     ):
         super().__init__()
         encoder, decoder, pi, rho = _plain(encoder), _plain(decoder), _plain(pi), _plain(rho)
@@ -193,6 +210,15 @@ class SpectralAutoencoder(pl.LightningModule):
         if loss_reduction not in _REDUCTIONS:
             raise InputError(
                 f"model.loss_reduction must be one of {_REDUCTIONS}, got {loss_reduction!r}."
+            )
+        if rho_output_unit not in _RHO_UNITS:
+            raise InputError(
+                f"model.rho_output_unit must be one of {_RHO_UNITS}, got {rho_output_unit!r}."
+            )
+        if batch_reduction not in _BATCH_REDUCTIONS:
+            raise InputError(
+                f"model.batch_reduction must be one of {_BATCH_REDUCTIONS}, got "
+                f"{batch_reduction!r}."
             )
         if objective_unit is not None:
             length_unit_metres(objective_unit, "model.objective_unit")
@@ -221,6 +247,9 @@ class SpectralAutoencoder(pl.LightningModule):
         self.register_buffer("shape_scale", torch.ones(()))
         # Objective length units per data length unit (set_length_unit; 1 until known).
         self.register_buffer("length_scale", torch.ones((), dtype=torch.float64))
+        # rho_output_unit, stored with the weights: a state dict without it was written
+        # before the option existed (raw ρ then read in the data's unit; load_state_dict).
+        self.register_buffer(_RHO_UNIT_KEY, torch.tensor(rho_output_unit == "objective"))
 
     # ------------------------------------------------------------------ construction
     def _check_interfaces(self) -> None:
@@ -374,7 +403,25 @@ class SpectralAutoencoder(pl.LightningModule):
                 "this model was trained without rho (model.use_rho=false); it cannot map "
                 "latent codes or shapes to spectra."
             )
-        return self.spectrum_mean + self.spectrum_std * self.rho(self._as_input(z))
+        z = self._as_input(z)
+        if self._rho_in_data_unit:
+            return self.spectrum_mean + self.spectrum_std * self.rho(z)
+        out = self.rho(z)  # the authors' raw output, 1/objective_unit²
+        return out * self.length_scale.to(out.dtype) ** 2  # → 1/data_unit²
+
+    @property
+    def _rho_in_data_unit(self) -> bool:
+        """Standardised ρ (``mean + std ⊙ ρ_net(z)``, statistics in data units) or legacy raw
+        ρ (``rho_output_unit="data"``); else raw ρ_net emits 1/objective_unit² (m⁻²)."""
+        return bool(self.hparams.standardize_spectrum) or self.hparams.rho_output_unit == "data"
+
+    def _rho_residual(self, z: torch.Tensor, lam: torch.Tensor) -> torch.Tensor:
+        """ρ(z) − λ in 1/objective_unit², (B, k); λ in data units. In data-unit mode the
+        arithmetic is the pre-issue-29 one, operation for operation (same float rounding)."""
+        inv_c2 = self.length_scale.to(lam.dtype) ** -2
+        if self._rho_in_data_unit:
+            return (self.latent_to_spectrum(z) - lam) * inv_c2
+        return self.rho(z) - lam * inv_c2
 
     def shape_from_spectrum(self, evals: torch.Tensor) -> torch.Tensor:
         """D∘π: ``(B, k)`` eigenvalues → ``(B, n_vertices, d)`` shapes.
@@ -423,11 +470,23 @@ class SpectralAutoencoder(pl.LightningModule):
         return error
 
     def spectral_weight(self, batch_size: int) -> float:
-        """The factor of ℓ_π + ℓ_ρ in ℓ: α, or α·B for Chamfer under "authors"."""
+        """The factor of the batch mean of ℓ_π + ℓ_ρ in ℓ: α, or α·B for Chamfer under
+        "authors" or with ``batch_reduction="sum"``."""
         hp = self.hparams
-        if hp.recon == "chamfer" and hp.loss_reduction == "authors":
+        summed = hp.batch_reduction == "sum"
+        if summed or (hp.recon == "chamfer" and hp.loss_reduction == "authors"):
             return hp.alpha * batch_size
         return hp.alpha
+
+    def recon_weight(self, batch_size: int) -> float:
+        """The factor of the batch mean of ℓ_X in ℓ: 1, or B with ``batch_reduction="sum"``
+        (except Chamfer under "authors": the authors' Chamfer is a batch mean)."""
+        hp = self.hparams
+        if hp.batch_reduction != "sum":
+            return 1.0
+        if hp.recon == "chamfer" and hp.loss_reduction == "authors":
+            return 1.0
+        return float(batch_size)
 
     def l2_penalty(self) -> torch.Tensor:
         """``Σ ‖W‖²_F`` over the weights of every linear / 1×1-conv layer (scalar)."""
@@ -445,15 +504,16 @@ class SpectralAutoencoder(pl.LightningModule):
         z = self._encode(x, batch.get("index"))
         terms = {"recon": self._recon_objective(self._decode(z), x).mean()}
         z_target = z.detach() if hp.detach_latent else z
-        # Eigenvalues in 1/data_unit² → 1/objective_unit²: divide by c².
-        inv_c2 = self.length_scale.to(lam.dtype) ** -2
         per = hp.latent_dim if hp.loss_reduction == "authors" else hp.k
         terms["pi"] = ((self._pi(lam) - z_target) ** 2).sum(dim=-1).mean() / per
         if self.rho is not None:
-            residual = (self.latent_to_spectrum(z_target) - lam) * inv_c2
+            residual = self._rho_residual(z_target, lam)
             terms["rho"] = (residual**2).sum(dim=-1).mean() / hp.k
         terms["lambda"] = sum(terms[t] for t in ("pi", "rho") if t in terms)
-        terms["loss"] = terms["recon"] + self.spectral_weight(x.shape[0]) * terms["lambda"]
+        b = x.shape[0]
+        terms["loss"] = (
+            self.recon_weight(b) * terms["recon"] + self.spectral_weight(b) * terms["lambda"]
+        )
         if hp.weight_l2 > 0 and self.training:
             terms["l2"] = hp.weight_l2 * self.l2_penalty()
             terms["loss"] = terms["loss"] + terms["l2"]
@@ -470,7 +530,7 @@ class SpectralAutoencoder(pl.LightningModule):
             return {}
         weight = self.spectral_weight(batch_size)
         norms = {}
-        for name, w in (("recon", 1.0), ("pi", weight), ("rho", weight)):
+        for name, w in (("recon", self.recon_weight(batch_size)), ("pi", weight), ("rho", weight)):
             if name not in terms or not terms[name].requires_grad:
                 continue
             grads = torch.autograd.grad(
@@ -570,6 +630,18 @@ class SpectralAutoencoder(pl.LightningModule):
 
     def test_step(self, batch, batch_idx: int) -> None:
         self._eval_step(batch, batch_idx, "test")
+
+    def load_state_dict(self, state_dict: Mapping[str, Any], strict: bool = True, assign=False):
+        """``nn.Module.load_state_dict``; a state dict from before ``rho_output_unit`` existed
+        (no ``raw_spectrum_in_objective_unit`` entry) loads as ``rho_output_unit="data"`` when
+        ρ is raw, which is how that model was trained (class docstring)."""
+        if _RHO_UNIT_KEY not in state_dict:
+            legacy = bool(self.hparams.standardize_spectrum)  # standardised: unit-free anyway
+            state_dict = {**state_dict, _RHO_UNIT_KEY: torch.tensor(legacy)}
+        result = super().load_state_dict(state_dict, strict=strict, assign=assign)
+        in_objective = bool(getattr(self, _RHO_UNIT_KEY))
+        self.hparams.rho_output_unit = "objective" if in_objective else "data"
+        return result
 
     def on_train_start(self) -> None:
         from pytorch_lightning.loggers import TensorBoardLogger

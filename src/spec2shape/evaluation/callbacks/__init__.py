@@ -12,6 +12,8 @@
 * :class:`HeadlineBaselines` — the baselines D(π(λ)) has to beat (mean shape, NN, ridge) as
   ``val/baseline/*`` scalars beside ``val/sfs_error`` and ``test/baseline/*``, and a rendered
   figure of test shapes (ground truth / D(π(λ)) / NN) in TensorBoard.
+* :class:`RunRecord` — appends the run's provenance and Table-1 numbers to a committed
+  results CSV (``callbacks=[default,evaluation,record]``).
 * :class:`EpochLog` — one ``logging`` line per training epoch with its metrics (file logs
   keep the epochs whichever progress bar is installed).
 
@@ -23,6 +25,7 @@ The first three run in ``trainer.test`` / ``trainer.validate`` with a
 from spec2shape.evaluation.callbacks.epoch_log import EpochLog
 from spec2shape.evaluation.callbacks.headline import HeadlineBaselines
 from spec2shape.evaluation.callbacks.reconstruction import ReconstructionMetrics
+from spec2shape.evaluation.callbacks.record import RunRecord
 from spec2shape.evaluation.callbacks.shape_from_spectrum import ShapeFromSpectrumTable
 from spec2shape.evaluation.callbacks.spectrum_curves import (
     SpectrumEstimationCurves,
@@ -30,5 +33,5 @@ from spec2shape.evaluation.callbacks.spectrum_curves import (
 )
 
 __all__ = ["EpochLog", "ShapeFromSpectrumTable", "SpectrumEstimationCurves"]
-__all__ += ["HeadlineBaselines", "ReconstructionMetrics"]
+__all__ += ["HeadlineBaselines", "ReconstructionMetrics", "RunRecord"]
 __all__ += ["plot_cumulative_curves"]
