@@ -98,12 +98,7 @@ def check_int(
         Appended to the message (what to pass instead).
     """
     fix = fix[:1].upper() + fix[1:]
-    number = None
-    if not isinstance(value, bool):
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            number = None
+    number = _as_number(value)
     if number is None or not number.is_integer():
         raise ConfigError(
             f"{key}={value!r}: expected an integer{_range(minimum, maximum)}. {fix}".rstrip()
@@ -115,6 +110,17 @@ def check_int(
             f"{fix}".rstrip()
         )
     return number
+
+
+def _as_number(value: Any) -> float | None:
+    """``value`` as a float (ints, numeric strings and floats: command-line values); None for
+    booleans and anything that is not a number (``"abc"``)."""
+    if isinstance(value, bool):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
 
 
 def _range(minimum: int | None, maximum: int | None) -> str:
@@ -143,12 +149,7 @@ def check_float(
     )
     high = "" if maximum is None else f" <= {maximum:g}"
     expected = f"a number{low}{' and' if low and high else ''}{high}"
-    number = None
-    if not isinstance(value, bool):
-        try:
-            number = float(value)
-        except (TypeError, ValueError):
-            number = None
+    number = _as_number(value)
     if number is None or not math.isfinite(number):
         raise ConfigError(f"{key}={value!r}: expected {expected}. {fix}".rstrip())
     too_low = minimum is not None and (number <= minimum if exclusive_minimum else number < minimum)

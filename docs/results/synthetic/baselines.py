@@ -108,10 +108,14 @@ def main():
     pred, g, al = krr(style[tr], x[tr], style[va], x[va], style[te])
     row["factor_krr"] = msd(pred, x[te])
     row["seconds"] = round(time.perf_counter() - t0, 1)
-    out = Path(args.out)
+    append_row(Path(args.out), row, list(row))
+
+
+def append_row(out: Path, row: dict, fields: list[str]) -> None:
+    """Append ``row`` to the CSV ``out`` (its header first when the file is new); print it."""
     new = not out.exists()
     with out.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(row))
+        w = csv.DictWriter(fh, fieldnames=fields)
         if new:
             w.writeheader()
         w.writerow(row)

@@ -14,7 +14,6 @@ floor). The baselines on the same file and split are in baselines.py's CSV.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import shlex
 import subprocess
@@ -23,8 +22,9 @@ import time
 from pathlib import Path
 
 import torch
+from baselines import append_row  # this folder's script: run as python docs/results/synthetic/…
 
-from spec2shape.runs.checkpoints import load_trained
+from spec2shape.runs import open_run
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -35,7 +35,7 @@ def _err(pred, target) -> float:
 
 @torch.no_grad()
 def score(ckpt: Path) -> dict:
-    trained = load_trained(ckpt)
+    trained = open_run(ckpt)
     model = trained.model.eval()
     dm = trained.datamodule("fit")
     x = torch.as_tensor(dm.split_shapes("test")).float()
@@ -98,13 +98,7 @@ def main():
         "dex",
         "run",
     ]
-    new = not out.exists()
-    with out.open("a", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=fields)
-        if new:
-            w.writeheader()
-        w.writerow(row)
-    print(row)
+    append_row(out, row, fields)
 
 
 if __name__ == "__main__":

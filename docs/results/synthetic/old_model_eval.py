@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from spec2shape.data.store import open_dataset
-from spec2shape.runs.pretrained import load_pretrained
+from spec2shape.runs import open_run
 
 
 def main():
@@ -26,7 +26,7 @@ def main():
     p.add_argument("--data", required=True)
     p.add_argument("--out", required=True)
     args = p.parse_args()
-    model = load_pretrained("synthetic").model
+    model = open_run(pretrained="synthetic").model
     with open_dataset(args.data) as ds:
         te = np.asarray(ds.split_indices("test"))
         x = torch.as_tensor(ds.load_vertices()[te]).float()
