@@ -11,7 +11,7 @@ each, the model's D(π(λ)) error is the mean ± std (ddof 1) over its runs (fol
 each training-free baseline (ridge, NN, mean shape, PCA-k floor: deterministic per fold) the
 mean ± std over its folds. A second table gives the full-resolution error per fold.
 ``--update`` rewrites the block between the markers in the given Markdown file
-(``tests/test_results_tables.py`` fails when a committed block differs from this output).
+(``tests/test_run_record.py`` fails when a committed block differs from this output).
 All errors ×1e-5 m², the paper's unit.
 """
 
