@@ -31,7 +31,7 @@ import argparse
 import sys
 
 from spec2shape.cli import add_debug_flag
-from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_options, run_prep
 from spec2shape.sources.coma import import_coma_mat, prepare_coma
 
 
@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def prepare() -> None:
-        common = dict(val_fraction=args.val_fraction, **prep_kwargs(args))
+        common = dict(val_fraction=args.val_fraction, options=prep_options(args))
         if args.source == "raw":
             prepare_coma(
                 args.root,

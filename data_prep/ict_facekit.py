@@ -50,7 +50,7 @@ import argparse
 import sys
 
 from spec2shape.cli import add_debug_flag
-from spec2shape.sources.cli import HelpFormatter, prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, prep_options, run_prep
 from spec2shape.sources.ict_facekit import REGIONS, ICTFaceConfig, prepare_ict_face
 
 
@@ -251,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
             eval_shapes=args.eval_shapes,
             subject_variation=args.subject_variation,
             folds=args.folds,
-            **prep_kwargs(args),
+            options=prep_options(args),
         ),
         timed=True,
         out=args.out,

@@ -28,7 +28,7 @@ from spec2shape.data.schema import LENGTH_UNITS
 from spec2shape.sources.cli import (
     HelpFormatter,
     add_prep_arguments,
-    prep_kwargs,
+    prep_options,
     run_prep,
     split_fractions,
 )
@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
             test_values=args.test_values,
             val_values=args.val_values,
             length_unit=args.length_unit,
-            **prep_kwargs(args),
+            options=prep_options(args),
         ),
         out=args.out,
     )

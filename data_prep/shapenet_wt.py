@@ -27,7 +27,7 @@ import argparse
 import sys
 
 from spec2shape.cli import add_debug_flag
-from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, add_prep_arguments, prep_options, run_prep
 from spec2shape.sources.shapenet_wt import (
     DEFAULT_CLASSES,
     DEFAULT_OUTLIER_THRESHOLD,
@@ -97,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
             max_per_class=args.max_per_class,
             fractions=[float(x) for x in args.split.split(",")],
             outlier_threshold=threshold,
-            **prep_kwargs(args),
+            options=prep_options(args),
         )
 
     return run_prep("shapenet_wt", prepare, out=args.out)

@@ -25,7 +25,7 @@ from spec2shape.cli import add_debug_flag
 from spec2shape.sources.cli import (
     HelpFormatter,
     add_prep_arguments,
-    prep_kwargs,
+    prep_options,
     run_prep,
     split_fractions,
 )
@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             test_cov_scale=args.test_cov_scale,
             max_angle=args.max_angle,
             point_fraction=args.point_fraction,
-            **prep_kwargs(args),
+            options=prep_options(args),
         ),
         out=args.out,
     )

@@ -34,20 +34,24 @@ from functools import partial
 from spec2shape.cli import add_debug_flag
 from spec2shape.config import check_int
 from spec2shape.errors import ConfigError
-from spec2shape.sources.cli import HelpFormatter, prep_kwargs, run_prep
+from spec2shape.sources.cli import HelpFormatter, prep_options, run_prep
 from spec2shape.sources.synthetic import (
     Synthetic2DConfig,
     prepare_synthetic,
     prepare_synthetic2d,
 )
-from spec2shape.sources.synthetic.tubes import ARTICULATED
+from spec2shape.sources.synthetic.contours import SYNTHETIC2D_OPTIONS
+from spec2shape.sources.synthetic.tubes import ARTICULATED, SYNTHETIC_OPTIONS
 
 # The two 3D families' defaults: prepare_synthetic's own (conf/data/synthetic.yaml) and the
 # articulated one (conf/data/synthetic_articulated.yaml).
 DEFAULT_3D = {
-    k: p.default
-    for k, p in inspect.signature(prepare_synthetic).parameters.items()
-    if p.default is not inspect.Parameter.empty
+    **{
+        k: p.default
+        for k, p in inspect.signature(prepare_synthetic).parameters.items()
+        if p.default is not inspect.Parameter.empty and k != "options"
+    },
+    "K": SYNTHETIC_OPTIONS.K,
 }
 ARTICULATED_3D = {**DEFAULT_3D, **ARTICULATED, "n_shapes": 2000, "K": 60}
 
@@ -110,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=None,
         help=f"eigenvalues λ1..λK stored per shape (3D: {DEFAULT_3D['K']}, articulated "
-        f"{ARTICULATED_3D['K']}; 2D: 60)",
+        f"{ARTICULATED_3D['K']}; 2D: {SYNTHETIC2D_OPTIONS.K})",
     )
     parser.add_argument("--order", type=int, choices=(1, 2, 3), default=3, help="FEM degree")
     parser.add_argument("--seed", type=int, default=0, help="seed of shapes and split")
@@ -173,8 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         fill_family_defaults(args)
     else:
         args.n_shapes = d2.n_shapes if args.n_shapes is None else args.n_shapes
-        args.k = 60 if args.k is None else args.k
-    common = dict(n_shapes=args.n_shapes, **prep_kwargs(args))
+        args.k = SYNTHETIC2D_OPTIONS.K if args.k is None else args.k
+    common = dict(n_shapes=args.n_shapes, options=prep_options(args))
     if args.dim == 3:
         ranges = (
             {

@@ -19,6 +19,7 @@ from spec2shape.data.store import write_dataset
 from spec2shape.errors import InputError
 from spec2shape.models import SpectralAutoencoder
 from spec2shape.runs.inputs import RunData
+from spec2shape.sources.common import PrepOptions
 from spec2shape.sources.synthetic.tubes import ARTICULATED, SyntheticConfig, generate_synthetic
 
 MLP = "spec2shape.models.components.mlp."
@@ -293,9 +294,7 @@ def test_smal_ground_truth_reposes_the_style_animal(tmp_path):
         tmp_path / "smal_CVPR2017_data.pkl",
         tmp_path / "smal.h5",
         n_shapes=6,
-        K=K,
-        seed=1,
-        progress=False,
+        options=PrepOptions(K=K, seed=1, progress=False),
     )
     data = RunData.open(path, K)
     fm = factor_model(data)

@@ -290,6 +290,7 @@ CASES = [
     ("train-threads-0", TRAIN, "data.path={tiny} model.k=4 num_threads=0", 2, "num_threads=0 is out of range"),
     ("train-threads-neg", TRAIN, "data.path={tiny} model.k=4 num_threads=-1", 2, "num_threads=-1 is out of range"),
     ("train-bool-text", TRAIN, "data.path={tiny} model.k=4 model.use_rho=maybe", 2, "model.use_rho='maybe': expected a boolean"),
+    ("train-prep-bool-text", TRAIN, "data.prepare.options.overwrite=maybe", 2, "data.prepare.options.overwrite='maybe': expected a boolean"),
     ("train-data-dir-file", TRAIN, "", 2, "{d}/afile.txt is a file, so the file cannot be created below it"),
     ("train-resume-other-k", TRAIN, "data.path={tiny} model.k=3 ckpt_path={ckpt}", 2, "was trained with model.k=4, but this run has model.k=3; pass model.k=4"),
     ("train-resume-other-model", TRAIN, "data.path={tiny} model.k=4 model=pointnet ckpt_path={ckpt}", 2, "holds another model: its encoder is"),

@@ -13,8 +13,12 @@ from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import open_dataset
 from spec2shape.geometry.io import save_mesh
 from spec2shape.sources import coma
+from spec2shape.sources.common import PrepOptions
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# The release importer keeps the released eigenvalues (K=None); no progress bars in tests.
+MAT_QUIET = PrepOptions(K=None, progress=False)
 
 
 def _head_and_eyes(seed=0):
@@ -120,7 +124,7 @@ def test_missing_raw_data_names_layout(tmp_path):
     with pytest.raises(FileNotFoundError, match="coma.is.tue.mpg.de"):
         coma.scan_coma(tmp_path)
     with pytest.raises(FileNotFoundError, match=r"coma_FEM\.mat.*noeye_evals_FEM3"):
-        coma.import_coma_mat(tmp_path, tmp_path / "x.h5", progress=False)
+        coma.import_coma_mat(tmp_path, tmp_path / "x.h5", options=MAT_QUIET)
 
 
 def test_prepare_coma_end_to_end(tmp_path):
@@ -132,9 +136,7 @@ def test_prepare_coma_end_to_end(tmp_path):
         val_fraction=0.25,
         variant_targets=(20,),
         n_variant_shapes=2,
-        K=5,
-        seed=3,
-        progress=False,
+        options=PrepOptions(K=5, seed=3, progress=False),
     )
     with open_dataset(out) as ds:
         split = {name: ds.split_indices(name) for name in ds.split_names}
@@ -265,7 +267,7 @@ def test_import_coma_mat_end_to_end(tmp_path):
         faces_from=tmp_path / "template.ply",
         protocol=protocol,
         val_fraction=0.5,
-        progress=False,
+        options=MAT_QUIET,
     )
     with open_dataset(out) as ds:
         rows = ds.labels["mat_row"]
@@ -295,11 +297,11 @@ def test_import_rejects_mismatched_faces(tmp_path):
     mat.mkdir()
     _write_mat(mat / "coma_FEM.mat", {"meshes_noeye": meshes, "noeye_evals_FEM3": evals}, "matlab")
     with pytest.raises(ValueError, match="faces_from"):
-        coma.import_coma_mat(mat, tmp_path / "a.h5", progress=False)
+        coma.import_coma_mat(mat, tmp_path / "a.h5", options=MAT_QUIET)
     head = trimesh.creation.icosphere(subdivisions=1)
     scrambled = np.random.default_rng(5).permutation(42)[np.asarray(head.faces)]
     save_mesh(tmp_path / "bad.ply", np.asarray(head.vertices), scrambled)
     with pytest.raises(ValueError, match="vertex order"):
         coma.import_coma_mat(
-            mat, tmp_path / "a.h5", faces_from=tmp_path / "bad.ply", progress=False
+            mat, tmp_path / "a.h5", faces_from=tmp_path / "bad.ply", options=MAT_QUIET
         )

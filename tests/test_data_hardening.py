@@ -121,18 +121,20 @@ def test_interrupted_first_use_preparation_is_resumed_by_the_datamodule(tmp_path
 def test_datamodule_resumes_the_synthetic_default_preparation(tmp_path, fake):
     from functools import partial
 
+    from spec2shape.sources.common import PrepOptions
     from spec2shape.sources.synthetic import prepare_synthetic
 
-    prepare = partial(prepare_synthetic, n_shapes=12, poses_per_style=3, K=6, workers=1)
+    options = PrepOptions(K=6, workers=1, progress=False)
+    prepare = partial(prepare_synthetic, n_shapes=12, poses_per_style=3, options=options)
     path = tmp_path / "synthetic.h5"
-    prepare(path, progress=False)
+    prepare(path)
     with h5py.File(path, "r+") as f:  # as if killed after the first chunk
         done = f["evals_done"][()]
         done[4:] = False
         f["evals_done"][...] = done
     with open_dataset(path) as ds, pytest.raises(ValueError, match="evals not computed"):
         ds.evals_for(4)
-    dm = SpectralDataModule(path, k=4, prepare=partial(prepare, progress=False))
+    dm = SpectralDataModule(path, k=4, prepare=prepare)
     dm.prepare_data()
     dm.setup("fit")
     with open_dataset(path) as ds:

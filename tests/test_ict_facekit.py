@@ -13,6 +13,7 @@ import trimesh
 
 from spec2shape.data.store import open_dataset
 from spec2shape.geometry.checks import check_manifold, connected_components
+from spec2shape.sources.common import PrepOptions
 from spec2shape.sources.ict_facekit import (
     ICTFaceConfig,
     find_obj,
@@ -63,9 +64,7 @@ def small_file(tmp_path_factory):
         n_identity_modes=3,
         expressions=EXPRESSIONS,
         resolutions=(300, 150),
-        K=10,
-        workers=1,
-        progress=False,
+        options=PrepOptions(K=10, workers=1, progress=False),
     )
 
 
@@ -309,8 +308,8 @@ def test_fold_file_holds_every_folds_rows(tmp_path):
     kw = dict(
         region="full", template_vertices=400, n_identity_modes=3, expressions=EXPRESSIONS,
         n_expression_types=2, expressions_per_identity=1, max_active=2, resolutions=(200,),
-        K=6, order=1, workers=1,
-        progress=False, protocol="sequences", frames_per_sequence=3,
+        options=PrepOptions(K=6, order=1, workers=1, progress=False),
+        protocol="sequences", frames_per_sequence=3,
         identities_per_split=(3, 1, 1), eval_shapes=2,
     )  # fmt: skip
     path = prepare_ict_face(RAW, tmp_path / "folds.h5", folds=4, **kw)

@@ -144,8 +144,8 @@ def test_pi_trains_on_the_pca_latent_of_the_synthetic_default(tmp_path):
     cfg = train_cfg(
         tmp_path / "run", "model=pca", "model.latent_dim=6", f"data.path={tmp_path / 'syn.h5'}",
         f"data.prepare_path={tmp_path / 'syn.h5'}",  # generate it there (not only the default)
-        "data.prepare.n_shapes=24", "data.prepare.poses_per_style=3", "data.prepare.K=8",
-        "data.prepare.workers=1", "trainer.max_epochs=8", "callbacks=model_checkpoint",
+        "data.prepare.n_shapes=24", "data.prepare.poses_per_style=3", "data.prepare.options.K=8",
+        "data.prepare.options.workers=1", "trainer.max_epochs=8", "callbacks=model_checkpoint",
         "test=false",
         "model.optimizer.lr=1e-2",
     )  # fmt: skip

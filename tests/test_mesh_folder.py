@@ -12,6 +12,7 @@ import trimesh
 from spec2shape.data.store import open_dataset
 from spec2shape.geometry.io import save_mesh
 from spec2shape.sources import mesh_folder as mf
+from spec2shape.sources.common import PrepOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 SPHERE = trimesh.creation.icosphere(subdivisions=0)
@@ -35,8 +36,7 @@ def test_labels_and_split_by_label(tmp_path):
         split_label="subject",
         test_values=["1"],
         fractions=(0.7, 0.3, 0.0),
-        K=4,
-        progress=False,
+        options=PrepOptions(K=4, progress=False),
     )
     with open_dataset(out) as ds:
         subj = ds.labels["subject"]

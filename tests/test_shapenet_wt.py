@@ -11,6 +11,7 @@ from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import open_dataset, write_dataset
 from spec2shape.geometry.io import save_mesh
 from spec2shape.sources import shapenet_wt as sn
+from spec2shape.sources.common import PrepOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -106,9 +107,8 @@ def test_prepare_prunes_with_logged_reasons(tmp_path, caplog):
             classes=["airplane", "chair"],
             fractions=(0.34, 0.33, 0.33),
             n_points=50,
-            K=4,
             outlier_threshold=None,
-            progress=False,
+            options=PrepOptions(K=4, progress=False),
         )
     text = caplog.text
     assert "twoparts.obj: 2 connected components" in text
@@ -136,7 +136,9 @@ def test_prepare_prunes_with_logged_reasons(tmp_path, caplog):
 
 def test_missing_data_names_layout(tmp_path):
     with pytest.raises(FileNotFoundError, match="Huang et al"):
-        sn.prepare_shapenet_wt(tmp_path / "none", tmp_path / "x.h5", progress=False)
+        sn.prepare_shapenet_wt(
+            tmp_path / "none", tmp_path / "x.h5", options=PrepOptions(progress=False)
+        )
     (tmp_path / "r").mkdir()
     with pytest.raises(FileNotFoundError, match=r"02691156 \(airplane\) does not exist"):
         sn.find_shapenet_meshes(tmp_path / "r", sn.resolve_classes(["airplane"]))

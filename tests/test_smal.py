@@ -13,6 +13,7 @@ from spec2shape.data.datamodules import SpectralDataModule
 from spec2shape.data.store import open_dataset
 from spec2shape.geometry import smal as body
 from spec2shape.sources import smal
+from spec2shape.sources.common import PrepOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 RZ90 = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -148,9 +149,7 @@ def test_prepare_smal_end_to_end(model_file, tmp_path):
         tmp_path / "smal_CVPR2017_data.pkl",
         tmp_path / "smal.h5",
         n_shapes=20,
-        K=4,
-        seed=1,
-        progress=False,
+        options=PrepOptions(K=4, seed=1, progress=False),
     )
     model = body.load_smal_model(path)
     with open_dataset(out) as ds:

@@ -19,9 +19,11 @@ from spec2shape.geometry.skinning import blend_skinning
 from spec2shape.models.components import SMALDecoder, SMALEncoder
 from spec2shape.runs import open_run
 from spec2shape.sources import smal
+from spec2shape.sources.common import PrepOptions
 from spec2shape.training import train
 
 N_SHAPES = 20
+OPTIONS = PrepOptions(K=4, seed=1, progress=False)
 
 
 def _toy_torch(seed=0):
@@ -124,7 +126,7 @@ def prepared(tmp_path_factory):
     write_model(tmp / "smal_CVPR2017.pkl", toy_model_arrays()[0])
     write_families(tmp / "smal_CVPR2017_data.pkl")
     files = (tmp / "smal_CVPR2017.pkl", tmp / "smal_CVPR2017_data.pkl", tmp / "smal.h5")
-    out = smal.prepare_smal(*files, n_shapes=N_SHAPES, K=4, seed=1, progress=False)
+    out = smal.prepare_smal(*files, n_shapes=N_SHAPES, options=OPTIONS)
     with h5py.File(out) as f:
         x = torch.as_tensor(f["vertices"][()])
         codes = np.hstack([f["factors/betas"][()], f["factors/pose"][()].reshape(N_SHAPES, -1)])
@@ -180,7 +182,7 @@ def test_resume_adds_the_model_and_a_wrong_model_is_refused(prepared, tmp_path):
         _fitted_pair(old)
     model_file = path.parent / "smal_CVPR2017.pkl"
     data_file = path.parent / "smal_CVPR2017_data.pkl"
-    smal.prepare_smal(model_file, data_file, old, n_shapes=N_SHAPES, K=4, seed=1, progress=False)
+    smal.prepare_smal(model_file, data_file, old, n_shapes=N_SHAPES, options=OPTIONS)
     assert has_smal_model(old)
     np.testing.assert_array_equal(read_smal_model(old).betas, read_smal_model(path).betas)
     other = tmp_path / "other.pkl"
@@ -190,7 +192,7 @@ def test_resume_adds_the_model_and_a_wrong_model_is_refused(prepared, tmp_path):
     with pytest.raises(
         ValueError, match=r"old.h5: the SMAL model from .*other.pkl does not reproduce"
     ):
-        smal.prepare_smal(other, data_file, old, n_shapes=N_SHAPES, K=4, seed=1, progress=False)
+        smal.prepare_smal(other, data_file, old, n_shapes=N_SHAPES, options=OPTIONS)
 
 
 def test_size_and_attachment_errors(prepared):

@@ -13,6 +13,7 @@ from scipy.special import jnp_zeros
 from spec2shape.data.store import open_dataset
 from spec2shape.errors import InputError
 from spec2shape.geometry.checks import check_manifold, connected_components
+from spec2shape.sources.common import PrepOptions
 from spec2shape.sources.synthetic import (
     SyntheticConfig,
     generate_synthetic,
@@ -25,7 +26,7 @@ from spec2shape.sources.synthetic import (
     tube_faces,
     tube_vertices,
 )
-from spec2shape.sources.synthetic.tubes import ARTICULATED, TubePose, TubeStyle
+from spec2shape.sources.synthetic.tubes import ARTICULATED, SYNTHETIC_OPTIONS, TubePose, TubeStyle
 
 REPO = Path(__file__).resolve().parents[1]
 STRAIGHT = TubePose((0.0, 0.0), (0.0, 0.0))
@@ -50,7 +51,13 @@ def small_file(tmp_path_factory) -> Path:
 
 
 # The small articulated file: 4 styles x 3 poses at the articulated family's resolution.
-SMALL = dict(ARTICULATED_KW, n_shapes=12, poses_per_style=3, K=20, workers=1, progress=False)
+OPTIONS_2D = PrepOptions(K=8, workers=1, progress=False)
+SMALL = dict(
+    ARTICULATED_KW,
+    n_shapes=12,
+    poses_per_style=3,
+    options=PrepOptions(K=20, workers=1, progress=False),
+)
 
 
 @pytest.mark.parametrize("family", ["default", "articulated"])
@@ -234,9 +241,12 @@ def test_data_configs_match_the_generator_defaults():
         assert defaults[name] == getattr(cfg, name), name
     default = OmegaConf.to_container(OmegaConf.load(REPO / "conf/data/synthetic.yaml").prepare)
     for key, value in default.items():
-        if not key.startswith("_"):
+        if not key.startswith("_") and key != "options":
             want = defaults[key]
             assert (tuple(value) if isinstance(value, list) else value) == want, key
+    # ... and its options block the generator's default PrepOptions, field by field.
+    options = {k: v for k, v in default["options"].items() if not k.startswith("_")}
+    assert PrepOptions(**options) == SYNTHETIC_OPTIONS == defaults["options"]
     art = OmegaConf.to_container(
         OmegaConf.load(REPO / "conf/data/synthetic_articulated.yaml").prepare
     )
@@ -361,7 +371,7 @@ def test_disk_contour_has_the_neumann_disk_spectrum():
 
 
 def test_synthetic2d_file(tmp_path):
-    path = prepare_synthetic2d(tmp_path / "s2d.h5", n_shapes=6, K=8, workers=1, progress=False)
+    path = prepare_synthetic2d(tmp_path / "s2d.h5", n_shapes=6, options=OPTIONS_2D)
     with open_dataset(path) as ds:
         assert ds.dim == 2 and ds.shared_faces and ds.faces().shape == (0, 3)
         assert ds.attrs["geometry"] == "planar_contour"
@@ -386,7 +396,7 @@ def test_synthetic2d_file(tmp_path):
     with h5py.File(path, "r+") as f:
         f["evals"][[1, 4]] = np.full((2, 8), np.nan)
         f["evals_done"][[1, 4]] = False
-    prepare_synthetic2d(path, n_shapes=6, K=8, workers=1, progress=False)
+    prepare_synthetic2d(path, n_shapes=6, options=OPTIONS_2D)
     with open_dataset(path) as ds:
         np.testing.assert_allclose(ds.evals, ev, rtol=1e-10)
 
@@ -409,7 +419,7 @@ def test_data_configs_compose(name, tmp_path):
             dm.prepare_data()
         return
     # The embedded datasets generate themselves on first use: a tiny one here.
-    small = {"n_shapes": 4, "K": 8, "workers": 1, "progress": False}
+    small = {"n_shapes": 4, "options": {"K": 8, "workers": 1, "progress": False}}
     if name.startswith("synthetic") and name != "synthetic2d":
         small.update(poses_per_style=2, n_rings=10, n_around=8)
     else:

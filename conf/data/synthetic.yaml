@@ -24,10 +24,6 @@ prepare:
   n_rings: 32
   n_around: 12
   variant: closed     # closed (watertight, capped) | open (two boundary loops)
-  K: 30               # = model.k; a larger model.k needs a file with more: prepare.K=60
-  order: 3
-  seed: 0
-  workers: 2
   length_range: [2.5, 7.0]
   radius_range: [0.2, 0.45]
   ellipticity_range: [1.0, 1.6]       # >= 1: e and 1/e are the same tube turned by 90°
@@ -36,6 +32,15 @@ prepare:
   bump_position_range: [0.15, 0.4]    # ... in the first half: orients the tube (u vs L - u)
   bump_width_range: [0.04, 0.1]       # fractions of L
   max_bend: 0.0                       # no pose
+  options:            # what every prepare_* shares (spec2shape.sources.common.PrepOptions)
+    _target_: spec2shape.sources.common.PrepOptions
+    K: 30             # = model.k; a larger model.k needs a file with more: options.K=60
+    order: 3
+    seed: 0
+    workers: 2
+    overwrite: false  # true: regenerate the file on every run
+    spectra: true
+    progress: true
 # Generated automatically only at its own default path: a missing other data.path (a typo)
 # is an error with the command below, not 1,500 new shapes there. To generate it elsewhere on
 # purpose, name that path twice: data.path=<file> data.prepare_path=<file>.

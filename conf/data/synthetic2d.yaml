@@ -15,10 +15,15 @@ prepare:
   n_shapes: 2000
   n_boundary: 128
   n_harmonics: 6
-  K: 60
-  order: 3
-  seed: 0
-  workers: 2
+  options:            # what every prepare_* shares (spec2shape.sources.common.PrepOptions)
+    _target_: spec2shape.sources.common.PrepOptions
+    K: 60
+    order: 3
+    seed: 0
+    workers: 2
+    overwrite: false  # true: regenerate the file on every run
+    spectra: true
+    progress: true
 # Generated automatically only at its own default path: a missing other data.path (a typo)
 # is an error with the command below, not 2,000 new shapes there. To generate it elsewhere on
 # purpose, name that path twice: data.path=<file> data.prepare_path=<file>.

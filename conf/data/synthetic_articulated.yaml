@@ -20,10 +20,6 @@ prepare:
   n_rings: 24
   n_around: 16
   variant: closed     # closed (watertight, capped) | open (two boundary loops)
-  K: 60
-  order: 3
-  seed: 0
-  workers: 2
   length_range: [3.5, 5.5]
   radius_range: [0.25, 0.4]
   ellipticity_range: [0.8, 1.25]
@@ -32,5 +28,14 @@ prepare:
   bump_position_range: [0.5, 0.5]
   bump_width_range: [0.1, 0.1]
   max_bend: 1.0471975511965976       # 60°
+  options:            # what every prepare_* shares (spec2shape.sources.common.PrepOptions)
+    _target_: spec2shape.sources.common.PrepOptions
+    K: 60
+    order: 3
+    seed: 0
+    workers: 2
+    overwrite: false  # true: regenerate the file on every run
+    spectra: true
+    progress: true
 prepare_path: ${paths.data_dir}/synthetic_articulated.h5
 prepare_hint: "run `python data_prep/synthetic.py --articulated --out ${.path}`"

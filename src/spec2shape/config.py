@@ -184,12 +184,20 @@ _BOOL_ANNOTATIONS = {
 def check_bool_options(node: Any, key: str) -> None:
     """Refuse a non-boolean value of every option of ``node`` (a ``_target_`` config) whose
     parameter in the target's signature is annotated ``bool`` (or ``bool | None``), naming
-    ``<key>.<option>`` (:func:`check_bool`); ``None`` passes."""
+    ``<key>.<option>`` (:func:`check_bool`); ``None`` passes. Nested ``_target_`` options
+    (``data.prepare.options``) are checked the same way."""
     import inspect
 
     target = node.get("_target_") if isinstance(node, Mapping) else None
     if not target:
         return
+    for name in node:
+        try:
+            value = node.get(name)
+        except Exception:  # an interpolation that does not resolve: reported elsewhere
+            continue
+        if isinstance(value, Mapping) and value.get("_target_"):
+            check_bool_options(value, f"{key}.{name}")
     try:
         params = inspect.signature(hydra.utils.get_class(str(target))).parameters
     except Exception:  # not importable / not a class: the instantiation reports it

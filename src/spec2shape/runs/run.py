@@ -79,7 +79,7 @@ class RunOverrides:
     ----------
     data : dict
         ``data.<key>`` → value, applied on top of the run's saved data config (dotted keys
-        allowed: ``data.prepare.workers``).
+        allowed: ``data.prepare.options.workers``).
     paths : dict
         ``paths.<key>`` → value, replacing the run's (a moved data directory).
     data_group : bool

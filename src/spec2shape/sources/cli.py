@@ -3,7 +3,7 @@
 :class:`HelpFormatter` keeps a script's docstring layout in ``--help`` and shows every
 option's default;
 :func:`add_prep_arguments` adds the spectrum and rebuild options most scripts take,
-:func:`prep_kwargs` turns them into the keyword arguments of the ``prepare_*`` functions, and
+:func:`prep_options` turns them into the ``PrepOptions`` every ``prepare_*`` function takes, and
 :func:`run_prep` runs a preparation with logging set up inside the entry scripts' error
 surface (:func:`spec2shape.cli.user_errors`: a bad input or option is one message and exit
 status 2, a bug keeps its traceback); shapes whose spectra failed give exit status 1; an
@@ -23,6 +23,7 @@ from spec2shape.cli import debug_requested, user_errors
 from spec2shape.config import check_float, check_output_file
 from spec2shape.data.spectra import SpectraFailedError
 from spec2shape.errors import ConfigError
+from spec2shape.sources.common import PrepOptions
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
@@ -93,26 +94,19 @@ def split_fractions(text: str, flag: str = "--split") -> list[float]:
     return values
 
 
-def prep_kwargs(args: argparse.Namespace) -> dict:
-    """Keyword arguments of a ``prepare_*`` function from the :func:`add_prep_arguments` options.
-
-    Returns
-    -------
-    dict
-        ``K``, ``order``, ``workers``, ``seed``, ``overwrite`` and ``progress``, plus
-        ``spectra`` where the parser has ``--no-spectra``.
-    """
-    kwargs = dict(
+def prep_options(args: argparse.Namespace) -> PrepOptions:
+    """The :class:`~spec2shape.sources.common.PrepOptions` of the :func:`add_prep_arguments`
+    flags (``--k --order --workers --seed --overwrite --no-progress``, and ``--no-spectra``
+    where the parser has it)."""
+    return PrepOptions(
         K=args.k,
         order=args.order,
         workers=args.workers,
         seed=args.seed,
         overwrite=args.overwrite,
+        spectra=not getattr(args, "no_spectra", False),
         progress=not args.no_progress,
     )
-    if hasattr(args, "no_spectra"):
-        kwargs["spectra"] = not args.no_spectra
-    return kwargs
 
 
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, the shell's status of a command stopped by Ctrl-C

@@ -1,4 +1,11 @@
-"""What the preparation functions share: build-or-resume, seeded splits, provenance checks.
+"""What the preparation functions share: their options, build-or-resume, seeded splits,
+provenance checks.
+
+Every ``prepare_*`` function takes its source's own parameters (shapes, ranges, fractions)
+and one :class:`PrepOptions` for what they all share: how many eigenvalues, of which FEM
+order, with how many processes, from which seed, and whether to rebuild, compute the
+spectra, show progress. Each source states its defaults as a ``PrepOptions`` value (the
+synthetic default stores K = 30 with 2 workers, the real-data sources K = 60).
 
 Each ``prepare_*`` function writes its dataset file once and then fills the spectra; an
 existing file is kept (unless ``overwrite``) so that a re-run after an interruption only
@@ -11,25 +18,83 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from spec2shape.errors import InputError
+from spec2shape.config import check_bool, check_int
+from spec2shape.errors import ConfigError, InputError
 
 log = logging.getLogger(__name__)
 
 SPLIT_NAMES = ("train", "val", "test")
+FEM_ORDERS = (1, 2, 3)
+
+
+@dataclass(frozen=True)
+class PrepOptions:
+    """The options every ``prepare_*`` function shares (validated on construction).
+
+    Attributes
+    ----------
+    K : int or None
+        Eigenvalues λ1..λK stored per shape (≥ 1). None only where a source already holds
+        eigenvalues it can keep (:func:`spec2shape.sources.coma.import_coma_mat`).
+    order : int
+        FEM degree of the spectra: 1, 2 or 3 (cubic, the project's default).
+    workers : int
+        Processes for the spectra (≥ 1); some sources also parse or decimate with them.
+    seed : int
+        Seed of the source's sampling and of its train/val/test split.
+    overwrite : bool
+        Rebuild an existing file from scratch (default: keep it and resume its spectra).
+    spectra : bool
+        Compute the spectra after writing the shapes (False: shapes only).
+    progress : bool
+        Show progress bars.
+    """
+
+    K: int | None = 60
+    order: int = 3
+    workers: int = 1
+    seed: int = 0
+    overwrite: bool = False
+    spectra: bool = True
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        # Command-line and Hydra values arrive as "30" or 30.0 too: store them as ints.
+        if self.K is not None:
+            fix = "the number of eigenvalues stored per shape, e.g. K=60"
+            object.__setattr__(self, "K", check_int(self.K, "K", fix=fix))
+        if self.order not in FEM_ORDERS:
+            raise ConfigError(
+                f"order={self.order!r}: the FEM degree must be one of {FEM_ORDERS} (3 = cubic)."
+            )
+        object.__setattr__(self, "workers", check_int(self.workers, "workers"))
+        object.__setattr__(self, "seed", check_int(self.seed, "seed", minimum=0))
+        for name in ("overwrite", "spectra", "progress"):
+            check_bool(getattr(self, name), name)
+
+    def require_K(self, source: str) -> int:
+        """``K`` as an int, else a :class:`ConfigError` saying that ``source`` needs one."""
+        if self.K is None:
+            raise ConfigError(
+                f"{source}: PrepOptions.K=None; pass the eigenvalues to store, e.g. "
+                "PrepOptions(K=60)."
+            )
+        return int(self.K)
+
+
+# The real-data sources' defaults: 60 cubic eigenvalues, one process, seed 0.
+DEFAULT_OPTIONS = PrepOptions()
 
 
 def build_or_resume(
     out: str | Path,
     build: Callable[[], None],
-    overwrite: bool,
-    order: int,
-    workers: int,
-    progress: bool,
-    spectra: bool = True,
+    options: PrepOptions,
     *,
     reuse: Callable[[Path], bool] | None = None,
 ) -> Path:
@@ -41,14 +106,9 @@ def build_or_resume(
         The dataset ``.h5`` file that ``build`` writes.
     build : callable () -> None
         Writes the whole file (shapes, splits, labels; no spectra).
-    overwrite : bool
-        Call ``build`` even if ``out`` could be kept.
-    order, workers : int
-        FEM order and worker processes of the spectra.
-    progress : bool
-        Show a progress bar for the spectra.
-    spectra : bool
-        Compute the spectra after writing (False: shapes only).
+    options : PrepOptions
+        ``overwrite`` calls ``build`` even if ``out`` could be kept; ``spectra`` (False:
+        shapes only), ``order``, ``workers`` and ``progress`` drive the spectra.
     reuse : callable (Path) -> bool, optional
         Decides whether an existing ``out`` is kept, e.g. only when it was made with the same
         parameters (it may raise ``ValueError`` for a file made differently). Default: any
@@ -60,16 +120,18 @@ def build_or_resume(
         ``out``.
     """
     out = Path(out)
-    if overwrite or not (out.exists() if reuse is None else reuse(out)):
+    if options.overwrite or not (out.exists() if reuse is None else reuse(out)):
         build()
     elif reuse is None:
         log.info("%s exists: resuming its spectra (pass overwrite to rebuild)", out)
     else:
         log.info("%s exists with the same parameters; resuming its spectra", out)
-    if spectra:
+    if options.spectra:
         from spec2shape.data.spectra import compute_spectra
 
-        compute_spectra(out, order=order, workers=workers, progress=progress)
+        compute_spectra(
+            out, order=options.order, workers=options.workers, progress=options.progress
+        )
     return out
 
 

@@ -23,7 +23,7 @@ from tqdm.auto import tqdm
 
 from spec2shape.errors import InputError, MissingFileError
 from spec2shape.geometry.io import load_mesh
-from spec2shape.sources.common import build_or_resume, random_split
+from spec2shape.sources.common import DEFAULT_OPTIONS, PrepOptions, build_or_resume, random_split
 
 __all__ = [
     "find_mesh_files",
@@ -242,13 +242,7 @@ def prepare_mesh_folder(
     test_values: Sequence[str] = (),
     val_values: Sequence[str] = (),
     length_unit: str = "m",
-    K: int = 60,
-    order: int = 3,
-    workers: int = 1,
-    seed: int = 0,
-    overwrite: bool = False,
-    spectra: bool = True,
-    progress: bool = True,
+    options: PrepOptions = DEFAULT_OPTIONS,
 ) -> Path:
     """Build a dataset file from a folder of meshes in correspondence, then its spectra.
 
@@ -257,7 +251,7 @@ def prepare_mesh_folder(
     root : path-like
         Folder of meshes (see :data:`MESH_FOLDER_LAYOUT`).
     out : path-like
-        Output ``.h5`` file. If it exists (and not ``overwrite``) only the missing spectra
+        Output ``.h5`` file. If it exists (and not ``options.overwrite``) only the missing spectra
         are computed, so an interrupted run resumes.
     pattern : str
         Glob relative to ``root``.
@@ -271,15 +265,10 @@ def prepare_mesh_folder(
     length_unit : str
         Unit of the meshes' coordinates (``"m"``, ``"cm"``, ``"mm"``, ``"dm"``), recorded in
         the file; the training objective converts it to metres.
-    K, order, workers : int
-        Eigenvalues stored (λ1..λK), FEM order and spectrum worker processes.
-    seed : int
-        Seed of the random split.
-    overwrite : bool
-        Rebuild the file from the meshes.
-    spectra : bool
-        Compute the spectra after writing.
-    progress : bool
+    options : PrepOptions
+        K (eigenvalues stored), FEM order, spectrum workers, seed (of the random split),
+        overwrite (rebuild the file from the meshes), spectra, progress
+        (:class:`~spec2shape.sources.common.PrepOptions`).
 
     Returns
     -------
@@ -291,6 +280,7 @@ def prepare_mesh_folder(
 
     out = Path(out)
     length_unit_metres(length_unit, "prepare_mesh_folder(length_unit=...)")
+    K, seed, progress = options.require_K("prepare_mesh_folder"), options.seed, options.progress
 
     def build() -> None:
         paths = find_mesh_files(root, pattern)
@@ -335,8 +325,8 @@ def prepare_mesh_folder(
                 },
                 "seed": seed,
             },
-            overwrite=overwrite,
+            overwrite=options.overwrite,
         )
         log.info("mesh_folder: %d shapes of %d vertices -> %s", len(paths), vertices.shape[1], out)
 
-    return build_or_resume(out, build, overwrite, order, workers, progress, spectra)
+    return build_or_resume(out, build, options)

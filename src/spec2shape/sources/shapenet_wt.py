@@ -38,7 +38,7 @@ from spec2shape.geometry.checks import check_manifold, connected_components, val
 from spec2shape.geometry.io import load_mesh
 from spec2shape.geometry.remesh import decimate
 from spec2shape.geometry.sampling import sample_surface
-from spec2shape.sources.common import build_or_resume, random_split
+from spec2shape.sources.common import DEFAULT_OPTIONS, PrepOptions, build_or_resume, random_split
 
 __all__ = [
     "SHAPENET_SYNSETS",
@@ -239,19 +239,13 @@ def prepare_shapenet_wt(
     max_per_class: int | None = None,
     fractions: Sequence[float] = (0.8, 0.1, 0.1),
     outlier_threshold: float | None = DEFAULT_OUTLIER_THRESHOLD,
-    K: int = 60,
-    order: int = 3,
-    workers: int = 1,
-    seed: int = 0,
-    overwrite: bool = False,
-    spectra: bool = True,
-    progress: bool = True,
+    options: PrepOptions = DEFAULT_OPTIONS,
 ) -> Path:
     """Build the ShapeNet-watertight dataset file, its spectra and the training pruning.
 
     Mesh processing results are cached per mesh under ``<out>.parts/`` so an interrupted
     run resumes; the cache is removed once the file is written. An existing ``out`` (and
-    not ``overwrite``) resumes its spectra.
+    not ``options.overwrite``) resumes its spectra.
 
     Parameters
     ----------
@@ -269,9 +263,10 @@ def prepare_shapenet_wt(
     outlier_threshold : float or None
         Run :func:`prune_spectral_outliers` with this threshold after the spectra (None:
         skip).
-    K, order, workers, seed, overwrite, spectra, progress :
-        As for the other preparation functions; ``workers`` also parallelises the mesh
-        processing.
+    options : PrepOptions
+        As for the other preparation functions
+        (:class:`~spec2shape.sources.common.PrepOptions`); ``workers`` also parallelises
+        the mesh processing.
 
     Returns
     -------
@@ -280,6 +275,8 @@ def prepare_shapenet_wt(
     from spec2shape.data.store import write_dataset
 
     out = Path(out)
+    K, seed = options.require_K("prepare_shapenet_wt"), options.seed
+    workers, progress = options.workers, options.progress
 
     def build() -> None:
         pairs = resolve_classes(classes)
@@ -338,12 +335,12 @@ def prepare_shapenet_wt(
                 },
                 "seed": seed,
             },
-            overwrite=overwrite,
+            overwrite=options.overwrite,
         )
         shutil.rmtree(_cache_dir(out), ignore_errors=True)
 
-    build_or_resume(out, build, overwrite, order, workers, progress, spectra)
-    if spectra and outlier_threshold is not None:
+    build_or_resume(out, build, options)
+    if options.spectra and outlier_threshold is not None:
         prune_spectral_outliers(out, threshold=outlier_threshold)
     return out
 

@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 from spec2shape.errors import InputError
 from spec2shape.geometry.sampling import vertex_subset
 from spec2shape.geometry.smal import SMALModel, lbs, load_smal_families, load_smal_model
-from spec2shape.sources.common import build_or_resume, random_split
+from spec2shape.sources.common import DEFAULT_OPTIONS, PrepOptions, build_or_resume, random_split
 
 __all__ = [
     "SMAL_FAMILIES",
@@ -169,13 +169,7 @@ def prepare_smal(
     test_cov_scale: float = 1.0,
     max_angle: float = 0.3,
     point_fraction: float = 0.2,
-    K: int = 60,
-    order: int = 3,
-    workers: int = 1,
-    seed: int = 0,
-    overwrite: bool = False,
-    spectra: bool = True,
-    progress: bool = True,
+    options: PrepOptions = DEFAULT_OPTIONS,
 ) -> Path:
     """Generate the SMAL dataset file with its ``smal_model/`` group, then its spectra.
 
@@ -187,12 +181,13 @@ def prepare_smal(
     model_path, data_path : path-like
         ``smal_CVPR2017.pkl`` and ``smal_CVPR2017_data.pkl``.
     out : path-like
-    n_shapes, fractions, test_cov_scale, max_angle, seed :
-        See :func:`generate_smal`.
+    n_shapes, fractions, test_cov_scale, max_angle :
+        See :func:`generate_smal` (its ``seed``: ``options.seed``).
     point_fraction : float
         Fraction of vertices in the fixed point-cloud subset (``points``, ``point_index``).
-    K, order, workers, overwrite, spectra, progress :
-        As for the other preparation functions.
+    options : PrepOptions
+        K, FEM order, workers, seed, overwrite, spectra, progress
+        (:class:`~spec2shape.sources.common.PrepOptions`).
 
     Returns
     -------
@@ -202,6 +197,7 @@ def prepare_smal(
     from spec2shape.data.store import write_dataset
 
     out = Path(out)
+    K, seed, progress = options.require_K("prepare_smal"), options.seed, options.progress
 
     def build() -> None:
         model = load_smal_model(model_path)
@@ -252,12 +248,12 @@ def prepare_smal(
                 },
                 "seed": seed,
             },
-            overwrite=overwrite,
+            overwrite=options.overwrite,
         )
         write_smal_model(out, model, source=str(Path(model_path).resolve()))
 
-    if out.exists() and not overwrite and not has_smal_model(out):
+    if out.exists() and not options.overwrite and not has_smal_model(out):
         # A file prepared before the model was stored: add it (checked against the shapes).
         log.info("%s: storing the SMAL model (%s) for the SMAL latent", out, model_path)
         write_smal_model(out, load_smal_model(model_path), str(Path(model_path).resolve()))
-    return build_or_resume(out, build, overwrite, order, workers, progress, spectra)
+    return build_or_resume(out, build, options)

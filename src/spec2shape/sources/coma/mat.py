@@ -33,7 +33,7 @@ from spec2shape.errors import InputError, MissingFileError
 from spec2shape.geometry.checks import validate_mesh
 from spec2shape.geometry.io import load_mesh
 from spec2shape.sources.coma.raw import FLAME_NOEYE_N_VERTICES, coma_split, noeye_vertices
-from spec2shape.sources.common import build_or_resume
+from spec2shape.sources.common import PrepOptions, build_or_resume
 
 __all__ = [
     "AUTHORS_PROTOCOL",
@@ -64,6 +64,8 @@ AUTHORS_PROTOCOL: dict[str, object] = {
     "datastep": 10,
 }
 
+# K=None keeps the release's own cubic eigenvalues (import_coma_mat).
+MAT_OPTIONS = PrepOptions(K=None)
 REMESHED_VERTEX_VARS = ("meshes", "all_meshes", "meshes_remeshed", "vertices", "VERT", "X")
 REMESHED_FACE_VARS = ("faces", "all_faces", "TRIV", "F", "f", "tri")
 FEM_FACE_VARS = ("faces", "f", "TRIV", "F", "tri")
@@ -400,12 +402,7 @@ def import_coma_mat(
     protocol: Mapping[str, object] | None = None,
     val_fraction: float = 0.05,
     remeshed: Sequence[int] = (200, 500, 1000),
-    K: int | None = None,
-    order: int = 3,
-    workers: int = 1,
-    seed: int = 0,
-    overwrite: bool = False,
-    progress: bool = True,
+    options: PrepOptions = MAT_OPTIONS,
 ) -> Path:
     """Convert the authors' COMA ``.mat`` release into a dataset file.
 
@@ -421,16 +418,16 @@ def import_coma_mat(
         order (checked: a wrong order gives edges across the face and fails).
     protocol : mapping, optional
         Overrides of :data:`AUTHORS_PROTOCOL`.
-    val_fraction, seed :
-        See :func:`authors_split`.
+    val_fraction :
+        See :func:`authors_split` (its ``seed``: ``options.seed``).
     remeshed : sequence of int
         Resolutions whose ``remeshed_<res>.mat`` are imported when present.
-    K : int, optional
-        None: keep the released eigenvalues (K = columns − 1, cubic FEM). An int larger than
-        the release holds: recompute every spectrum with our FEM (``order``); remeshed files
-        without meshes are then skipped (their spectra cannot be recomputed).
-    order, workers, overwrite, progress :
-        Spectrum recomputation settings.
+    options : PrepOptions
+        ``K`` None (the default, :data:`MAT_OPTIONS`): keep the released eigenvalues (K =
+        columns − 1, cubic FEM). An int larger than the release holds: recompute every
+        spectrum with our FEM (``order``); remeshed files without meshes are then skipped
+        (their spectra cannot be recomputed). ``workers``, ``seed``, ``overwrite``,
+        ``progress`` as for every source.
 
     Returns
     -------
@@ -439,6 +436,7 @@ def import_coma_mat(
     from spec2shape.data.store import write_dataset
 
     mat_dir, out = Path(mat_dir), Path(out)
+    K, order, seed = options.K, options.order, options.seed
 
     def build() -> None:
         fem = mat_dir / "coma_FEM.mat"
@@ -526,7 +524,7 @@ def import_coma_mat(
                 },
                 "seed": seed,
             },
-            overwrite=overwrite,
+            overwrite=options.overwrite,
         )
         log.info(
             "coma (.mat): %d of %d rows (%s), variants %s -> %s",
@@ -537,7 +535,7 @@ def import_coma_mat(
             out,
         )
 
-    return build_or_resume(out, build, overwrite, order, workers, progress)
+    return build_or_resume(out, build, options)
 
 
 def _template_faces(faces_from: str | Path | None, n: int) -> np.ndarray:

@@ -37,7 +37,7 @@ from spec2shape.geometry.checks import connected_components, largest_component, 
 from spec2shape.geometry.io import load_mesh
 from spec2shape.geometry.remesh import decimate
 from spec2shape.geometry.sampling import vertex_subset
-from spec2shape.sources.common import build_or_resume
+from spec2shape.sources.common import DEFAULT_OPTIONS, PrepOptions, build_or_resume
 from spec2shape.sources.mesh_folder import load_shared_connectivity
 
 __all__ = [
@@ -290,13 +290,7 @@ def prepare_coma(
     variant_targets: Sequence[int] = (1000, 500, 200),
     n_variant_shapes: int = 100,
     point_fraction: float = 0.2,
-    K: int = 60,
-    order: int = 3,
-    workers: int = 1,
-    seed: int = 0,
-    overwrite: bool = False,
-    spectra: bool = True,
-    progress: bool = True,
+    options: PrepOptions = DEFAULT_OPTIONS,
 ) -> Path:
     """Build the COMA dataset file from raw registrations, then its spectra.
 
@@ -305,7 +299,8 @@ def prepare_coma(
     root : path-like
         Raw COMA folder (:data:`COMA_LAYOUT`).
     out : path-like
-        Output ``.h5``; if it exists (and not ``overwrite``) only missing spectra are computed.
+        Output ``.h5``; if it exists (and not ``options.overwrite``) only missing spectra are
+        computed.
     every : int
         Stride over each training sequence's frames (paper: 10).
     test_every : int
@@ -323,11 +318,10 @@ def prepare_coma(
         (variants ``res1000``, ``res500``, ``res200``: the paper's Table 1 inputs).
     point_fraction : float
         Fraction of vertices in the fixed point-cloud subset (``points``, ``point_index``).
-    K, order, workers : int
-        Stored eigenvalues, FEM order, spectrum processes.
-    seed : int
-        Seeds the validation draw and the point subset.
-    overwrite, spectra, progress : bool
+    options : PrepOptions
+        K (stored eigenvalues), FEM order, spectrum processes, seed (of the validation draw
+        and the point subset), overwrite, spectra, progress
+        (:class:`~spec2shape.sources.common.PrepOptions`).
 
     Returns
     -------
@@ -336,6 +330,7 @@ def prepare_coma(
     from spec2shape.data.store import write_dataset
 
     out = Path(out)
+    K, seed, progress = options.require_K("prepare_coma"), options.seed, options.progress
 
     def build() -> None:
         frames = scan_coma(root)
@@ -403,7 +398,7 @@ def prepare_coma(
                 },
                 "seed": seed,
             },
-            overwrite=overwrite,
+            overwrite=options.overwrite,
         )
         log.info(
             "coma: %d shapes (%s) of %d vertices -> %s",
@@ -413,4 +408,4 @@ def prepare_coma(
             out,
         )
 
-    return build_or_resume(out, build, overwrite, order, workers, progress, spectra)
+    return build_or_resume(out, build, options)

@@ -14,7 +14,7 @@ import numpy as np
 
 from spec2shape.data.pool import WorkerPool
 from spec2shape.errors import InputError
-from spec2shape.sources.common import build_or_resume
+from spec2shape.sources.common import PrepOptions, build_or_resume
 from spec2shape.sources.ict_facekit.model import (
     LENGTH_UNIT,
     N_IDENTITY_FILES,
@@ -30,9 +30,12 @@ __all__ = [
     "sample_sequence_factors",
     "sample_ood_factors",
     "prepare_ict_face",
+    "ICT_OPTIONS",
 ]
 
 log = logging.getLogger(__name__)
+# 60 cubic eigenvalues per face, 2 processes (parsing, decimation and spectra).
+ICT_OPTIONS = PrepOptions(K=60, workers=2)
 
 
 @dataclass
@@ -490,12 +493,6 @@ def prepare_ict_face(
     point_fraction: float = 0.2,
     nonuniform_strength: float = 3.0,
     fractions=(0.8, 0.1, 0.1),
-    K: int = 60,
-    order: int = 3,
-    seed: int = 0,
-    workers: int = 2,
-    overwrite: bool = False,
-    progress: bool = True,
     ood_identities: int = 0,
     ood_identity_scale: float = 2.0,
     ood_expression_identities: int = 0,
@@ -507,6 +504,7 @@ def prepare_ict_face(
     eval_shapes: int = 100,
     subject_variation: float = 0.3,
     folds: int = 0,
+    options: PrepOptions = ICT_OPTIONS,
 ) -> Path:
     """Build the ICT face dataset file and compute all spectra (resumable).
 
@@ -518,18 +516,17 @@ def prepare_ict_face(
         Output ``.h5`` file.
     region, template_vertices, n_identities, expressions_per_identity, n_expression_types,
     max_active, identity_scale, n_identity_modes, expressions, resolutions, point_fraction,
-    nonuniform_strength, fractions, seed, ood_identities, ood_identity_scale,
+    nonuniform_strength, fractions, ood_identities, ood_identity_scale,
     ood_expression_identities,
     ood_expression_types, ood_max_active, protocol, frames_per_sequence,
     identities_per_split, eval_shapes, subject_variation, folds
         See :class:`ICTFaceConfig` (the ``ood_*`` options add the out-of-distribution splits
         ``ood_identity`` and ``ood_expression`` after the in-distribution rows;
         ``protocol="sequences"`` is COMA's protocol, :func:`sample_sequence_factors`).
-    K, order : int
-        Eigenvalues per shape and FEM order (3 = cubic).
-    workers : int
-        Processes for OBJ parsing, decimation and spectra.
-    overwrite, progress : bool
+    options : PrepOptions
+        K (eigenvalues per shape), FEM order (3 = cubic), workers (processes for OBJ
+        parsing, decimation and spectra), seed (:class:`ICTFaceConfig`'s), overwrite,
+        spectra, progress; default :data:`ICT_OPTIONS` (K = 60, 2 workers).
 
     Returns
     -------
@@ -555,6 +552,8 @@ def prepare_ict_face(
     from spec2shape.sources.common import matches_existing, random_split
 
     path = Path(path)
+    K, seed = options.require_K("prepare_ict_face"), options.seed
+    workers, progress = options.workers, options.progress
     cfg = ICTFaceConfig(
         region=region,
         template_vertices=template_vertices,
@@ -676,7 +675,7 @@ def prepare_ict_face(
     def complete(p: Path) -> bool:
         return matches_existing(p, generator, params) and _has_nonuniform(p)
 
-    return build_or_resume(path, build, overwrite, order, workers, progress, reuse=complete)
+    return build_or_resume(path, build, options, reuse=complete)
 
 
 def _has_nonuniform(path: Path) -> bool:

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from spec2shape.errors import InputError
-from spec2shape.sources.common import matches_existing, random_split
+from spec2shape.sources.common import PrepOptions, matches_existing, random_split
 
 __all__ = [
     "Synthetic2DConfig",
@@ -24,6 +24,7 @@ __all__ = [
     "sample_contour_factors",
     "generate_synthetic2d",
     "prepare_synthetic2d",
+    "SYNTHETIC2D_OPTIONS",
     "polygon_area",
 ]
 
@@ -164,19 +165,18 @@ def _planar_one(boundary: np.ndarray, k: int, order: int, target_triangles: int)
     return planar_spectrum(boundary, k=k, order=order, max_area=max_area)
 
 
+# 60 cubic planar eigenvalues per contour, 2 processes.
+SYNTHETIC2D_OPTIONS = PrepOptions(K=60, workers=2)
+
+
 def prepare_synthetic2d(
     path: str | Path,
     n_shapes: int = 2000,
     n_boundary: int = 128,
     n_harmonics: int = 6,
-    K: int = 60,
-    order: int = 3,
     target_triangles: int = 400,
-    seed: int = 0,
-    workers: int = 2,
-    overwrite: bool = False,
-    progress: bool = True,
     chunk_size: int = 64,
+    options: PrepOptions = SYNTHETIC2D_OPTIONS,
 ) -> Path:
     """Generate the 2D synthetic dataset file and fill its planar-domain spectra (resumable).
 
@@ -192,15 +192,14 @@ def prepare_synthetic2d(
     path : path-like
     n_shapes, n_boundary, n_harmonics : int
         See :class:`Synthetic2DConfig`.
-    K, order : int
-        Eigenvalues per shape and FEM order.
     target_triangles : int
         The spectrum's interior triangles have area at most ``polygon area /
         target_triangles`` (see :class:`Synthetic2DConfig`).
-    seed, workers : int
-    overwrite, progress : bool
     chunk_size : int
         Rows written (and flagged done) together.
+    options : PrepOptions
+        K (eigenvalues per shape), FEM order, workers, seed, overwrite, spectra (False:
+        contours only), progress; default K = 60 with 2 workers.
 
     Returns
     -------
@@ -213,6 +212,8 @@ def prepare_synthetic2d(
     from spec2shape.data.store import spec2shape_version, write_dataset
 
     path = Path(path)
+    K, order, seed = options.require_K("prepare_synthetic2d"), options.order, options.seed
+    workers, progress = options.workers, options.progress
     cfg = Synthetic2DConfig(
         n_shapes=n_shapes,
         n_boundary=n_boundary,
@@ -222,7 +223,7 @@ def prepare_synthetic2d(
     )
     params = {**asdict(cfg), "K": int(K), "order": int(order)}
     generator = "spec2shape.sources.synthetic.prepare_synthetic2d"
-    if overwrite or not matches_existing(path, generator, params):
+    if options.overwrite or not matches_existing(path, generator, params):
         data = generate_synthetic2d(cfg)
         write_dataset(
             path,
@@ -241,6 +242,8 @@ def prepare_synthetic2d(
             },
             overwrite=True,
         )
+    if not options.spectra:
+        return path
     with h5py.File(path, "r") as f:
         todo = np.flatnonzero(~f["evals_done"][()])
         contours = f["vertices"][()].astype(np.float64)

@@ -46,10 +46,11 @@ from pathlib import Path
 import numpy as np
 
 from spec2shape.errors import InputError
-from spec2shape.sources.common import build_or_resume, matches_existing, random_split
+from spec2shape.sources.common import PrepOptions, build_or_resume, matches_existing, random_split
 
 __all__ = [
     "ARTICULATED",
+    "SYNTHETIC_OPTIONS",
     "TubeStyle",
     "TubePose",
     "SyntheticConfig",
@@ -65,6 +66,9 @@ log = logging.getLogger(__name__)
 # eigenvalues of order 10-10^3 like COMA's faces in metres), so the objective in metres
 # weighs their terms as the paper's alpha does on COMA.
 LENGTH_UNIT = "m"
+# The embedded default's shared options: 30 cubic eigenvalues per shape (= model.k of the
+# default run), 2 spectrum processes (the 2 cores the main job is budgeted on).
+SYNTHETIC_OPTIONS = PrepOptions(K=30, order=3, workers=2, seed=0)
 
 # Joint centres as fractions of the tube length, and the joint window width (fraction of L):
 # the windows [f - w/2, f + w/2] must not overlap each other nor the end caps.
@@ -546,10 +550,6 @@ def prepare_synthetic(
     n_rings: int = 32,
     n_around: int = 12,
     variant: str = "closed",
-    K: int = 30,
-    order: int = 3,
-    seed: int = 0,
-    workers: int = 2,
     split_by: str = "shape",
     length_range: tuple[float, float] = (2.5, 7.0),
     radius_range: tuple[float, float] = (0.2, 0.45),
@@ -559,8 +559,7 @@ def prepare_synthetic(
     bump_position_range: tuple[float, float] = (0.15, 0.4),
     bump_width_range: tuple[float, float] = (0.04, 0.1),
     max_bend: float = 0.0,
-    overwrite: bool = False,
-    progress: bool = True,
+    options: PrepOptions = SYNTHETIC_OPTIONS,
 ) -> Path:
     """Generate the 3D synthetic dataset file and compute its spectra (resumable).
 
@@ -576,23 +575,16 @@ def prepare_synthetic(
         Tube resolution (``n_rings * n_around`` vertices, +2 poles when closed).
     variant : {"closed", "open"}
         Capped watertight tubes or open tubes with two boundary loops.
-    K : int
-        Eigenvalues λ1..λK stored per shape.
-    order : int
-        FEM order of the spectra (3 = cubic).
-    seed : int
-        Seed of factors, split and point subset.
-    workers : int
-        Processes for :func:`spec2shape.data.spectra.compute_spectra`.
     split_by : {"shape", "style"}
         Random 80/10/10 split of shapes, or of whole styles (test styles unseen in training).
     length_range, radius_range, ellipticity_range, profile_amplitude, bump_amplitude_range, \
 bump_position_range, bump_width_range, max_bend
         The factor ranges of :class:`SyntheticConfig` (the defaults: the embedded default
         dataset; :data:`ARTICULATED` holds the articulated family's).
-    overwrite : bool
-        Regenerate even if ``path`` exists.
-    progress : bool
+    options : PrepOptions
+        K, FEM order, workers, seed (of factors, split and point subset), overwrite
+        (regenerate even if ``path`` exists), spectra, progress; default
+        :data:`SYNTHETIC_OPTIONS` (K = 30, cubic, 2 workers).
 
     Returns
     -------
@@ -607,6 +599,7 @@ bump_position_range, bump_width_range, max_bend
     from spec2shape.data.store import write_dataset
 
     path = Path(path)
+    K, seed = options.require_K("prepare_synthetic"), options.seed
     n_styles = -(-int(n_shapes) // int(poses_per_style))
     cfg = SyntheticConfig(
         n_styles=n_styles,
@@ -629,7 +622,7 @@ bump_position_range, bump_width_range, max_bend
     generator = "spec2shape.sources.synthetic.prepare_synthetic"
 
     def build() -> None:
-        data = generate_synthetic(cfg, n_shapes=n_shapes, progress=progress)
+        data = generate_synthetic(cfg, n_shapes=n_shapes, progress=options.progress)
         write_dataset(
             path,
             vertices=data["vertices"],
@@ -656,4 +649,4 @@ bump_position_range, bump_width_range, max_bend
     def same(p: Path) -> bool:
         return matches_existing(p, generator, params)
 
-    return build_or_resume(path, build, overwrite, order, workers, progress, reuse=same)
+    return build_or_resume(path, build, options, reuse=same)

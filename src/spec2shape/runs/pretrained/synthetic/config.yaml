@@ -15,10 +15,6 @@ data:
     n_rings: 32
     n_around: 12
     variant: closed
-    K: 30
-    order: 3
-    seed: 0
-    workers: 2
     length_range:
     - 2.5
     - 7.0
@@ -39,6 +35,15 @@ data:
     - 0.04
     - 0.1
     max_bend: 0.0
+    options:
+      _target_: spec2shape.sources.common.PrepOptions
+      K: 30
+      order: 3
+      seed: 0
+      workers: 2
+      overwrite: false
+      spectra: true
+      progress: true
   prepare_path: /work/wt-synthetic-default/data/synthetic.h5
   prepare_hint: run `python data_prep/synthetic.py --out /work/wt-synthetic-default/data/synthetic.h5`
   k: 30
