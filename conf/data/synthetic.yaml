@@ -5,9 +5,9 @@
 # tubes (pose, for style transfer): data=synthetic_articulated.
 # The file is generated on first use (prepare_data calls `prepare`) and cached under
 # paths.data_dir; same as `python data_prep/synthetic.py --out <path>`. Its cost is the 1,500
-# cubic-FEM spectra (K=30, 386 vertices): ~0.1 CPU-s per shape, 127 s with 2 workers on the
-# nearly idle 2 cores, proportionally longer on a shared machine. See docs/benchmarks.md "Synthetic
-# default". An interrupted preparation is resumed by the next `python src/train.py`.
+# cubic-FEM spectra (K=30, 386 vertices): ~0.1 CPU-s per shape, 59 s with 2 workers on 2 idle
+# cores (the whole main job 3 min 21 s), proportionally longer on a shared machine. See
+# docs/benchmarks.md "Synthetic default". An interrupted preparation is resumed by the next `python src/train.py`.
 _target_: spec2shape.data.datamodules.SpectralDataModule
 path: ${paths.data_dir}/synthetic.h5
 mode: mesh            # mesh | points (points: the stored 20% vertex subset)
