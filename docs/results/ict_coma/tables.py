@@ -9,7 +9,9 @@ spec2shape.evaluation.callbacks.record): one line per run × metric × resolutio
 configuration is a run's overrides without the seeds, the fold and the output paths; for
 each, the model's D(π(λ)) error is the mean ± std (ddof 1) over its runs (folds × seeds) and
 each training-free baseline (ridge, NN, mean shape, PCA-k floor: deterministic per fold) the
-mean ± std over its folds. A second table gives the full-resolution error per fold.
+mean ± std over its folds. A second table gives the full-resolution error per fold, a third
+the verdict: per configuration, resolution and baseline, on how many folds ours (averaged
+over that fold's seeds) is lower, and the paired difference ours − baseline over the folds.
 ``--update`` rewrites the block between the markers in the given Markdown file
 (``tests/test_run_record.py`` fails when a committed block differs from this output).
 All errors ×1e-5 m², the paper's unit.
@@ -134,9 +136,39 @@ def tables(paths: list[str | Path]) -> str:
     for f in sorted(fold_rows, key=lambda f: (f == "", int(f) if f.isdigit() else f)):
         out.append(f"| {labels[f]} | " + " | ".join(_fmt(fold_rows[f][k]) for k in keys) + " |")
     out.append("")
+    out.extend(_verdict(configs, by_config, runs, values, cols))
     out.extend(f"config {n + 1} = `{c}`" + ("  " if n + 1 < len(configs) else "")
                for n, c in enumerate(configs))  # fmt: skip
     return "\n".join(out) + "\n"
+
+
+def _verdict(configs, by_config, runs, values, cols) -> list[str]:
+    """Per configuration and resolution, against each training-free baseline: on how many
+    folds ours (mean over that fold's seeds) is lower, and the paired difference ours −
+    baseline over the folds (mean ± std)."""
+    out = [
+        "Verdict per configuration: folds where ours is lower than the baseline / folds, and "
+        "the paired difference ours − baseline over the folds (mean ± std; < 0: ours better):\n"
+    ]
+    out.append("| config | baseline | " + " | ".join(cols) + " |")
+    out.append("|---|---|" + "---:|" * len(cols))
+    for n, config in enumerate(configs):
+        folds = sorted({runs[i]["fold"] for i in by_config[config]})
+        for metric, name in (("ridge", "ridge"), ("nn_spectrum", "NN"), ("mean_shape", "mean")):
+            cells = []
+            for c in cols:
+                diffs = []
+                for fold in folds:
+                    ids = [i for i in by_config[config] if runs[i]["fold"] == fold]
+                    ours = [values[i, "model", c] for i in ids if (i, "model", c) in values]
+                    base = [values[i, metric, c] for i in ids if (i, metric, c) in values]
+                    if ours and base:
+                        diffs.append(statistics.fmean(ours) - base[0])
+                wins = sum(d < 0 for d in diffs)
+                cells.append(f"{wins}/{len(diffs)} ({_fmt(diffs)})" if diffs else "")
+            out.append(f"| {n + 1} | {name} | " + " | ".join(cells) + " |")
+    out.append("")
+    return out
 
 
 def block(paths: list[str | Path], relative_to: str | Path | None = None) -> str:
