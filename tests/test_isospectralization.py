@@ -8,7 +8,7 @@ import torch
 import trimesh
 
 from spec2shape.baselines import IsospectralizationConfig, isospectralize
-from spec2shape.baselines.isospectralization import _MeshOperators, cosine_decay
+from spec2shape.baselines.isospectralization import MeshOperators, cosine_decay
 from spec2shape.spectral.autograd import fem_eigenvalues, fem_pencil
 
 
@@ -32,7 +32,7 @@ def test_cosine_decay_endpoints():
 
 def test_regulariser_operators_match_independent_formulas(ellipsoid):
     v, f, _ = ellipsoid
-    ops = _MeshOperators(f, len(v))
+    ops = MeshOperators(f, len(v))
     x = torch.tensor(v)
     u = torch.tensor(np.random.default_rng(2).standard_normal(v.shape))
     K, M = fem_pencil(v, f, order=1, mass="lumped")  # cotangent stiffness, vertex areas

@@ -12,7 +12,7 @@ from spec2shape.baselines import (
     isospectralize,
     isospectralize_planar,
 )
-from spec2shape.baselines.isospectralization import _MeshOperators
+from spec2shape.baselines.isospectralization import MeshOperators
 from spec2shape.baselines.planar_isospectralization import signed_areas
 from spec2shape.sources.synthetic.contours import star_contour
 from spec2shape.spectral.autograd import fem_eigenvalues
@@ -112,7 +112,7 @@ def test_volume_term_is_oriented_and_off_on_open_meshes():
     s = trimesh.creation.icosphere(2)
     v, f = np.asarray(s.vertices), np.asarray(s.faces)
     for faces in (f, f[:, ::-1]):  # outward and inward face order
-        ops = _MeshOperators(faces, len(v))
+        ops = MeshOperators(faces, len(v))
         x = torch.tensor(v)
         ops.orient_volume(x)
         assert float(ops.volume(x)) == pytest.approx(s.volume, rel=1e-12)
@@ -126,7 +126,7 @@ def test_volume_term_is_oriented_and_off_on_open_meshes():
     used = np.unique(cap)
     remap = np.full(len(v), -1)
     remap[used] = np.arange(used.size)
-    ops = _MeshOperators(remap[cap], used.size)
+    ops = MeshOperators(remap[cap], used.size)
     for shift in (0.0, 5.0):
         x = torch.tensor(v[used] + shift)
         ops.orient_volume(x)

@@ -70,6 +70,7 @@ __all__ = [
     "EIGENSOLVE_ERRORS",
     "IsospectralizationConfig",
     "IsospectralizationResult",
+    "MeshOperators",
     "cosine_decay",
     "isospectral_terms",
     "isospectralize",
@@ -141,7 +142,7 @@ class IsospectralizationConfig:
             raise InputError(f"mass must be one of {MASS_TYPES}, got {self.mass!r}.")
 
 
-class _MeshOperators:
+class MeshOperators:
     """Fixed connectivity data and the shape-dependent operators of the regularisers."""
 
     def __init__(self, faces: np.ndarray, n: int):
@@ -289,7 +290,7 @@ def isospectralize(
         )
     scale = cfg.length_unit_m
     target = torch.as_tensor(mu / scale**2)
-    ops = _MeshOperators(f, v.shape[0])
+    ops = MeshOperators(f, v.shape[0])
     x_cur = torch.as_tensor(v * scale)
     ops.orient_volume(x_cur)
     if not ops.closed and cfg.volume_reg > 0:
