@@ -182,6 +182,29 @@ def test_zero_edit_returns_shape_from_spectrum(run):
     assert np.abs(edited["vertices"] - out["vertices"]).max() > 1e-4
 
 
+def test_refined_edit_through_apply_reports_the_ablation(run, tmp_path):
+    root, _, _ = run
+    app = {
+        "name": "editing", "input": "test:0", "decimate": None, "preset": "low_pass", "n": 2,
+        "gain": 0.8, "bands": [], "order": "sort", "sweep_gains": [], "evaluate_shapes": 2,
+        "refine": True, "refine_target": "relative", "refine_vertices": True,
+        "refine_latent_steps": 3, "refine_vertex_steps": 4, "refine_order": 1,
+    }  # fmt: skip
+    cfg = OmegaConf.create({"ckpt_path": str(root / "checkpoints" / "last.ckpt"), "app": app})
+    paths = apply(cfg, tmp_path)
+    assert "refined.ply" in {p.name for p in paths}
+    numbers = json.loads(paths[-1].read_text())
+    refined = numbers["refined"]
+    assert refined["steps"] == 7 and refined["misfit"]["end"] <= refined["misfit"]["start"]
+    assert [b["band"] for b in refined["bands_realised"]] == [[1, 2]]
+    assert numbers["units"]["refined.rest_drift"] == "unit-free (|Δλ|/λ)"
+    methods = numbers["evaluation"]["methods"]
+    assert list(methods) == ["D(π(μ))", "latent refinement", "latent + vertex correction"]
+    assert methods["latent refinement"]["steps"] == 3
+    assert methods["latent + vertex correction"]["steps"] == 7
+    assert numbers["evaluation"]["bands"] == methods["D(π(μ))"]["bands"]
+
+
 # ------------------------------------------------------------- 5. point-cloud spectrum
 def test_mesh_checkpoint_refuses_point_clouds(run, tmp_path):
     _, data, model = run

@@ -225,3 +225,53 @@ def test_bench_report_only_remakes_the_tables_from_logs(tmp_path, capsys):
         )
     with pytest.raises(SystemExit, match="no such result log"):
         module.main(["--report-only", "--log", str(tmp_path / "none.jsonl")])
+
+
+def test_vertex_correction_lowers_the_misfit_smoothly(tiny):
+    from spec2shape.baselines.latent_refinement import correct_vertices
+
+    _, v, f = tiny
+    # Target: the spectrum of the template scaled by 1.1 (λ / 1.21), a smooth displacement.
+    target = mesh_spectrum(1.1 * v, f, k=6, order=1)
+    start = correct_vertices(v, f, target, steps=0, order=1, mass="consistent")
+    np.testing.assert_array_equal(start.vertices, v)
+    lam = mesh_spectrum(v, f, k=6, order=1)  # the misfit checked independently
+    assert start.misfits == [pytest.approx(np.mean(((lam - target) / target) ** 2), rel=1e-6)]
+    out = correct_vertices(v, f, target, steps=60, lr=5e-3, order=1, mass="consistent")
+    assert min(out.misfits) < 0.1 * out.misfits[0]
+    lam = mesh_spectrum(out.vertices, f, k=6, order=1)
+    assert np.mean(((lam - target) / target) ** 2) == pytest.approx(min(out.misfits), rel=1e-6)
+
+
+def test_refined_edit_starts_at_the_plain_decode_and_honours_the_edit_better(tiny):
+    from spec2shape.apps import editing
+    from spec2shape.apps.shape_from_spectrum import decode_spectrum
+
+    model, v, f = tiny
+    lam = mesh_spectrum(v, f, k=6, order=1)
+    band = (1, 3, 0.8)
+    kw = dict(fem_order=1, lr=0.05, vertex_lr=5e-3)
+    still = editing.refine_edit(model, lam, [band], f, latent_steps=0, vertex_steps=0, **kw)
+    np.testing.assert_allclose(still["vertices"], decode_spectrum(model, still["mu"]), atol=1e-6)
+    # "relative": the unedited decode's own spectrum times the requested gains.
+    own = mesh_spectrum(decode_spectrum(model, lam), f, k=6, order=1)
+    np.testing.assert_allclose(still["target"], own * [0.8, 0.8, 0.8, 1, 1, 1], rtol=1e-6)
+    out = editing.refine_edit(model, lam, [band], f, latent_steps=20, vertex_steps=40, **kw)
+    assert min(out["misfits_vertex"]) < 0.5 * out["misfits_latent"][0]
+    plain = editing.check_edit(mesh_spectrum(out["plain"], f, k=6, order=1), own, [band])[0]
+    refined = editing.check_edit(mesh_spectrum(out["vertices"], f, k=6, order=1), own, [band])[0]
+    assert abs(refined.share - 1) < abs(plain.share - 1)
+    absolute = editing.refine_edit(model, lam, [band], f, target="absolute", latent_steps=0,
+                                   vertex_steps=0, **kw)  # fmt: skip
+    np.testing.assert_array_equal(absolute["target"], absolute["mu"])
+    with pytest.raises(ValueError, match="target must be one of"):
+        editing.refine_edit(model, lam, [band], f, target="exact", **kw)
+
+
+def test_rest_drift_hand_computed():
+    from spec2shape.apps.editing import rest_drift
+
+    edited, unedited = np.array([0.8, 0.8, 1.1, 1.0]), np.ones(4)
+    assert rest_drift(edited, unedited, [(1, 2, 0.8)]) == pytest.approx(0.05)
+    assert rest_drift(edited, unedited, [(1, 2, 0.8), (3, 3, 1.0)]) == pytest.approx(0.05)
+    assert np.isnan(rest_drift(edited, unedited, [(1, 4, 1.2)]))

@@ -10,3 +10,11 @@ bands: []             # with preset=null: [[start, stop, gain], ...], 1-based in
 order: sort           # sort | keep | error (edits that break monotonicity)
 sweep_gains: [0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4]   # realised vs requested gain plot
 evaluate_shapes: 0    # > 0: the edit on this many test shapes, realised / requested per band by FEM
+# The exact spectrum in the loop (issue 31): refine D(π(μ)) so that its own FEM spectrum
+# matches the edit on all k eigenvalues — the band and the unedited rest (apps/editing.py).
+refine: false
+refine_target: relative   # relative: the unedited decode's spectrum × μ/λ | absolute: μ itself
+refine_vertices: true     # after the latent refinement, a smooth vertex-space correction
+refine_latent_steps: 40
+refine_vertex_steps: 60
+refine_order: 3           # Lagrange degree of the spectrum in the loop (1 | 2 | 3)

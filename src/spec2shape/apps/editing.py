@@ -22,6 +22,20 @@ baseline that isolates the edit from the model's own error: per band the realise
 ``(r − 1) / (g − 1)``. The verdict is ``"honoured"`` for a share in [0.8, 1.2], ``"too weak"``
 below, ``"overshoot"`` above, and ``"wrong direction"`` for a share ≤ 0 (the band moved the
 other way, or not at all).
+
+The decoder alone mostly does not honour an edit (``docs/applications.md``): ``D(π(μ))``
+stays on the learnt shape space, whose spectra rarely include a band scaled on its own.
+:func:`refine_edit` puts the exact spectrum in the loop. It starts at ``π(μ)``, refines the
+code so that the decoded mesh's own FEM spectrum matches a target on all ``k`` eigenvalues —
+the edited band *and* the unedited rest
+(:func:`~spec2shape.baselines.latent_refinement.refine_latent`, on the decoder's manifold) —
+and then, optionally, leaves the manifold with a small smooth vertex displacement
+(:func:`~spec2shape.baselines.latent_refinement.correct_vertices`) where the manifold cannot
+reach the target. The target is ``"relative"`` by default: the unedited decode's own
+spectrum ``s(D(π(λ)))`` times ``μ / λ``, i.e. the edit applied to the shape the user sees,
+which is what :func:`check_edit` measures; ``"absolute"`` targets ``μ`` itself (and so also
+removes the model's own error on the unedited rest, which :func:`check_edit` then counts as
+drift).
 """
 
 from __future__ import annotations
@@ -34,9 +48,10 @@ import numpy as np
 from spec2shape.errors import InputError
 
 __all__ = ["Band", "BandCheck", "band_pass", "check_edit", "decode_edit", "edit_spectrum"]
-__all__ += ["low_pass"]
+__all__ += ["low_pass", "refine_edit", "rest_drift"]
 
 ORDERS = ("sort", "keep", "error")
+REFINE_TARGETS = ("relative", "absolute")
 # Realised share of the requested change counted as honouring the edit.
 HONOURED = (0.8, 1.2)
 
@@ -147,6 +162,115 @@ def decode_edit(model, evals, bands: Iterable[Band | tuple], order: str = "sort"
         "error_rho": None if rho is None else spectral_error(rho, mu),
         "error_unedited": None if rho is None else spectral_error(rho, evals),
     }
+
+
+def refine_edit(
+    model,
+    evals,
+    bands: Iterable[Band | tuple],
+    faces,
+    *,
+    order: str = "sort",
+    target: str = "relative",
+    vertex: bool = True,
+    latent_steps: int = 40,
+    vertex_steps: int = 60,
+    lr: float = 1e-2,
+    vertex_lr: float = 2e-3,
+    smoothness: float = 1e2,
+    fem_order: int = 3,
+) -> dict:
+    """Edit a spectrum, decode it, then refine the decode with the exact spectrum in the loop.
+
+    Parameters
+    ----------
+    model : SpectralAutoencoder (eval mode), a mesh model
+    evals : (k,) float
+        λ of the shape to edit (the model's k).
+    bands, order
+        As :func:`edit_spectrum`.
+    faces : (m, 3) int
+        The decoder's template triangles.
+    target : {"relative", "absolute"}
+        What the decoded mesh's spectrum is made to match (module docstring).
+    vertex : bool
+        After the latent refinement, the smooth vertex-space correction.
+    latent_steps, vertex_steps : int
+        Adam steps of the two stages.
+    lr, vertex_lr, smoothness
+        :func:`refine_latent`'s ``lr``; :func:`correct_vertices`' ``lr`` and ``smoothness``.
+    fem_order : {1, 2, 3}
+        Lagrange degree of the spectrum in the loop (consistent mass).
+
+    Returns
+    -------
+    dict with ``mu`` (k,), ``target`` (k,), ``plain`` = D(π(μ)), ``latent`` = the refined
+    code's decode, ``vertices`` = the result (``latent`` when ``vertex`` is False),
+    ``misfits_latent`` / ``misfits_vertex`` (per step, dimensionless), ``seconds`` and
+    ``steps`` (both stages) and ``seconds_latent`` (the first stage).
+    """
+    import torch
+
+    from spec2shape.apps.shape_from_spectrum import decode_spectrum
+    from spec2shape.baselines.latent_refinement import correct_vertices, refine_latent
+    from spec2shape.spectral.autograd import fem_eigenvalues
+
+    if target not in REFINE_TARGETS:
+        raise InputError(f"target must be one of {REFINE_TARGETS}, got {target!r}.")
+    lam = np.asarray(evals, dtype=np.float64)
+    mu = edit_spectrum(lam, bands, order=order)
+    goal = mu
+    if target == "relative":
+        with torch.no_grad():
+            unedited = torch.as_tensor(decode_spectrum(model, lam), dtype=torch.float64)
+            own = fem_eigenvalues(unedited, faces, lam.size, order=fem_order).numpy()
+        goal = own * mu / lam
+    plain = decode_spectrum(model, mu)
+    with torch.no_grad():  # start at π(μ), the code of D(π(μ)), whatever the target
+        start = model.spectrum_to_latent(torch.as_tensor(mu[None], dtype=model.dtype))[0]
+    latent = refine_latent(
+        model, goal, faces, init=start.numpy(), steps=latent_steps, lr=lr, order=fem_order,
+        mass="consistent",
+    )  # fmt: skip
+    out = {
+        "mu": mu,
+        "target": goal,
+        "plain": plain,
+        "latent": latent.vertices,
+        "vertices": latent.vertices,
+        "misfits_latent": latent.misfits,
+        "misfits_vertex": [],
+        "seconds": latent.seconds,
+        "seconds_latent": latent.seconds,
+        "steps": latent_steps,
+    }
+    if vertex:
+        corr = correct_vertices(
+            latent.vertices, faces, goal, steps=vertex_steps, lr=vertex_lr,
+            smoothness=smoothness, order=fem_order, mass="consistent",
+        )  # fmt: skip
+        out.update(
+            vertices=corr.vertices,
+            misfits_vertex=corr.misfits,
+            seconds=latent.seconds + corr.seconds,
+            steps=latent_steps + vertex_steps,
+        )
+    return out
+
+
+def rest_drift(edited, unedited, bands: Iterable[Band | tuple]) -> float:
+    """Mean ``|s_edited / s_unedited − 1|`` over the eigenvalues no band with a gain ≠ 1
+    touches: how far an edit moved the rest of the spectrum (0: not at all); NaN when the
+    bands cover all of it."""
+    edited, unedited = np.asarray(edited, np.float64), np.asarray(unedited, np.float64)
+    rest = np.ones(edited.shape[-1], dtype=bool)
+    for band in bands:
+        band = band if isinstance(band, Band) else Band(*band)
+        if band.gain != 1.0:
+            rest[band.start - 1 : band.stop] = False
+    if not rest.any():
+        return float("nan")
+    return float(np.mean(np.abs(edited[rest] / unedited[rest] - 1.0)))
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,8 @@ from those names, in one table (:data:`UNIT_RULES`):
 * unit-free — spectral errors ``Σ_i |λ̂_i − λ_i| / λ_i`` (``spectral_error*``,
   ``error_rho*``, ``error_fem*``, ``distance_style_to_*``, ``spectral_distance/*``, the
   point-spectrum ``errors``), relative eigenvalue errors (``rel_error``), geodesic matching
-  errors divided by √area (``mean_error``), ratios;
+  errors divided by √area (``mean_error``), ratios, the edit refinement's ``rest_drift``
+  (mean ``|Δλ|/λ`` off the edited bands) and ``misfit`` (mean squared relative misfit);
 * ``%``, ``s`` — ``percent_under``, ``seconds*``.
 
 :func:`with_units` adds ``length_unit`` and this ``units`` map to ``numbers.json``;
@@ -43,7 +44,8 @@ UNIT_RULES: tuple[tuple[str, str | None], ...] = (
         r"fem_distance_to_mu|errors$)",
         "unit-free (Σ|Δλ|/λ)",
     ),
-    (r"^(rel_error|start_rel_error|max_rel_error)", "unit-free (|Δλ|/λ)"),
+    (r"^(rel_error|start_rel_error|max_rel_error|rest_drift)", "unit-free (|Δλ|/λ)"),
+    (r"^misfit", "unit-free (mean ((λ−μ)/μ)²)"),
     (r"^mean_error$", "unit-free (geodesic / √area)"),
     (r"^(signal_over_autoencoder_error|realised_gain|share_of_requested_change)", "unit-free"),
 )

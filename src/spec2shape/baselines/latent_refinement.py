@@ -13,6 +13,15 @@ weights are fixed). The relative misfit (rather than the plain ``‖λ − μ‖
 dominated by the largest eigenvalues, which are also the least accurate (discretisation
 and decimation errors grow with ``i``). The returned code is the best one seen (lowest
 misfit), so the refinement never ends worse than ``π(μ)`` by its own criterion.
+
+When the decoder's manifold cannot reach ``μ`` (an edit no training shape shows),
+:func:`correct_vertices` leaves it with a small, smooth displacement of the refined mesh:
+
+    dX* = argmin_dX  (1/k) Σ_i ((λ_i(X₀ + dX) − μ_i) / μ_i)²  +  w · mean_v ‖(B dX)_v‖² / ℓ²,
+
+``B = D⁻¹A − I`` the umbrella operator (a displacement minus the mean of its neighbours, so
+only non-smooth displacements pay), ``ℓ`` the bounding-box diagonal of ``X₀`` (the penalty
+and Adam's step, ``lr · ℓ``, are then unit-free), ``dX₀ = 0``; again the best step is kept.
 """
 
 from __future__ import annotations
@@ -23,10 +32,17 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from spec2shape.baselines.isospectralization import MeshOperators
 from spec2shape.errors import InputError
 from spec2shape.spectral.autograd import fem_eigenvalues
 
-__all__ = ["LatentRefinement", "refine_latent", "relative_misfit"]
+__all__ = [
+    "LatentRefinement",
+    "VertexCorrection",
+    "correct_vertices",
+    "refine_latent",
+    "relative_misfit",
+]
 
 
 def relative_misfit(evals: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -53,6 +69,31 @@ class LatentRefinement:
     vertices: np.ndarray
     misfits: list[float] = field(default_factory=list)
     seconds: float = 0.0
+
+
+@dataclass
+class VertexCorrection:
+    """Output of :func:`correct_vertices`.
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (n, 3)
+        ``X₀ + dX`` at the best step.
+    misfits : list of float
+        Relative misfit at every step (step 0 = ``X₀``).
+    seconds : float
+    """
+
+    vertices: np.ndarray
+    misfits: list[float] = field(default_factory=list)
+    seconds: float = 0.0
+
+
+def _positive_target(target_evals, name: str) -> torch.Tensor:
+    mu = torch.as_tensor(np.asarray(target_evals, dtype=np.float64).ravel())
+    if not torch.all(mu > 0):
+        raise InputError(f"{name}: target_evals must be positive (λ_1..λ_k, no zero mode).")
+    return mu
 
 
 def refine_latent(
@@ -90,9 +131,7 @@ def refine_latent(
     -------
     LatentRefinement
     """
-    mu = torch.as_tensor(np.asarray(target_evals, dtype=np.float64).ravel())
-    if not torch.all(mu > 0):
-        raise InputError("refine_latent: target_evals must be positive (λ_1..λ_k, no zero mode).")
+    mu = _positive_target(target_evals, "refine_latent")
     start = time.perf_counter()
     with torch.no_grad():
         if init is None:
@@ -123,4 +162,65 @@ def refine_latent(
         vertices=verts,
         misfits=misfits,
         seconds=time.perf_counter() - start,
+    )
+
+
+def correct_vertices(
+    vertices,
+    faces,
+    target_evals,
+    *,
+    steps: int = 60,
+    lr: float = 2e-3,
+    smoothness: float = 1e2,
+    order: int = 1,
+    mass: str = "lumped",
+    eig_tol: float = 1e-6,
+) -> VertexCorrection:
+    """A smooth vertex displacement that lowers the relative misfit (module docstring).
+
+    Parameters
+    ----------
+    vertices : array_like, float, shape (n, 3)
+        ``X₀``, e.g. the decode of :func:`refine_latent`'s code.
+    faces : array_like, int, shape (m, 3)
+    target_evals : array_like, float, shape (k,)
+        ``μ_1..μ_k`` > 0 in 1 / (the vertices' unit)².
+    steps : int
+        Adam steps (0: ``X₀`` and its misfit).
+    lr : float
+        Adam learning rate as a fraction of the bounding-box diagonal.
+    smoothness : float
+        ``w``, the weight of the umbrella penalty.
+    order, mass, eig_tol
+        Discretisation of ``λ`` and eigensolver tolerance (see :func:`fem_eigenvalues`).
+
+    Returns
+    -------
+    VertexCorrection
+    """
+    mu = _positive_target(target_evals, "correct_vertices")
+    start = time.perf_counter()
+    x0 = torch.as_tensor(np.asarray(vertices, dtype=np.float64))
+    f = np.asarray(faces, dtype=np.int64)
+    ops = MeshOperators(f, x0.shape[0])
+    diag = float((x0.max(0).values - x0.min(0).values).norm())
+    dx = torch.zeros_like(x0, requires_grad=True)
+    opt = torch.optim.Adam([dx], lr=lr * diag)
+    best = (float("inf"), torch.zeros_like(x0))
+    misfits = []
+    for step in range(steps + 1):
+        lam = fem_eigenvalues(x0 + dx, f, mu.numel(), order=order, mass=mass, tol=eig_tol)
+        misfit = relative_misfit(lam, mu)
+        misfits.append(misfit.item())
+        if misfits[-1] < best[0]:
+            best = (misfits[-1], dx.detach().clone())
+        if step == steps:
+            break
+        penalty = ops.umbrella(dx).pow(2).sum(1).mean() / diag**2
+        opt.zero_grad()
+        (misfit + smoothness * penalty).backward()
+        opt.step()
+    return VertexCorrection(
+        vertices=(x0 + best[1]).numpy(), misfits=misfits, seconds=time.perf_counter() - start
     )
