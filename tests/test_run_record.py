@@ -135,3 +135,25 @@ def test_committed_tables_are_what_the_script_prints():
     # The committed record CSV is a record CSV (header checked).
     with open(ROOT / "docs" / "results" / "ict_coma" / "runs.csv", newline="") as f:
         assert tuple(next(csv.reader(f))) == RECORD_FIELDS
+
+
+def test_dirty_ignores_the_record_file_only(tmp_path):
+    import subprocess
+
+    from spec2shape.evaluation.callbacks.record import git_state
+
+    def git(*args):
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "runs.csv").write_text("header\n")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "init")
+    assert git_state(tmp_path, ignore=tmp_path / "runs.csv")[1] is False
+    (tmp_path / "runs.csv").write_text("header\nrow\n")  # an earlier run's record
+    assert git_state(tmp_path)[1] is True
+    assert git_state(tmp_path, ignore=tmp_path / "runs.csv")[1] is False
+    (tmp_path / "code.py").write_text("x = 2\n")  # the code itself changed
+    assert git_state(tmp_path, ignore=tmp_path / "runs.csv")[1] is True
+    assert git_state(tmp_path, ignore="/elsewhere/runs.csv")[1] is True

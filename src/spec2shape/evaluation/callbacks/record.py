@@ -61,14 +61,27 @@ def _git(root: Path, *args: str) -> str | None:
     return out.stdout.strip() if out.returncode == 0 else None
 
 
-def git_state(root: str | os.PathLike | None = None) -> tuple[str, bool | None]:
+def git_state(
+    root: str | os.PathLike | None = None, ignore: str | os.PathLike | None = None
+) -> tuple[str, bool | None]:
     """(commit, dirty) of the repository holding ``root`` (default: this package's source);
-    ("unknown", None) outside git. Dirty = tracked files modified."""
+    ("unknown", None) outside git. Dirty = tracked files modified, apart from ``ignore``
+    (the record file itself: the records earlier runs appended to it do not make the code
+    that a later run starts with differ from the commit)."""
     root = Path(root) if root is not None else Path(__file__).resolve().parent
     commit = _git(root, "rev-parse", "HEAD")
     if commit is None:
         return "unknown", None
-    status = _git(root, "status", "--porcelain", "--untracked-files=no")
+    pathspec = []
+    top = _git(root, "rev-parse", "--show-toplevel")
+    if ignore is not None and top is not None:
+        try:
+            rel = Path(ignore).resolve().relative_to(Path(top).resolve())
+        except ValueError:  # the record file is outside this repository
+            rel = None
+        if rel is not None:
+            pathspec = ["--", ":(top)", f":(top,exclude){rel.as_posix()}"]
+    status = _git(root, "status", "--porcelain", "--untracked-files=no", *pathspec)
     return commit, bool(status)
 
 
@@ -180,7 +193,7 @@ class RunRecord(pl.Callback):
     def setup(self, trainer, pl_module, stage: str) -> None:
         self._t0 = min(self._t0, time.time())
         if self._git is None:  # the code the run starts with (a later commit is not it)
-            self._git = git_state(self.root_dir)
+            self._git = git_state(self.root_dir, ignore=self.path)
 
     def on_train_start(self, trainer, pl_module) -> None:
         self._train_t0 = time.time()
@@ -228,7 +241,7 @@ class RunRecord(pl.Callback):
         if not trainer.is_global_zero:
             return
         dm = attached_datamodule(trainer, "RunRecord")
-        commit, dirty = self._git or git_state(self.root_dir)
+        commit, dirty = self._git or git_state(self.root_dir, ignore=self.path)
         info = getattr(dm, "fold_info", None) or {}
         run_dir = self.output_dir or Path(trainer.default_root_dir)
         root = self.root_dir or Path(__file__).resolve().parents[4]
