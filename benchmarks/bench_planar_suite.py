@@ -19,8 +19,9 @@ boundary)`` — the defaults, no per-target tuning — and records the mean rela
 error at the start and at the end (in the optimiser's discretisation and re-checked with P3
 on the result mesh), the flipped triangles, the steps and the seconds. One JSON line per
 pair is appended to ``--out`` as soon as it is done, so an interrupted run resumes where it
-stopped. ``--report`` prints the table and the fraction of pairs that meet the target of
-issue 30: P3 mean relative error ≤ 2e-3, no flipped triangle, ≤ 300 s.
+stopped. ``--set name=value ...`` runs an ablation (config overrides, recorded in the row's
+``config``). ``--report`` prints the table and the fraction of the default's pairs that meet
+the target of issue 30: P3 mean relative error ≤ 2e-3, no flipped triangle, ≤ 300 s.
 """
 
 from __future__ import annotations
@@ -144,14 +145,17 @@ def target_spectrum(name: str, k: int, boundary: str) -> np.ndarray:
                            max_area=1.0 / 4000)  # fmt: skip
 
 
-def run_pair(target: str, start: str, boundary: str, k: int, triangles: int) -> dict:
+def run_pair(
+    target: str, start: str, boundary: str, k: int, triangles: int, overrides: dict | None = None
+) -> dict:
     from spec2shape.baselines import PlanarIsospectralizationConfig, isospectralize_planar
     from spec2shape.spectral import mesh_spectrum
     from spec2shape.spectral.planar import triangulate_polygon
 
     mu = target_spectrum(target, k, boundary)
     v, f = triangulate_polygon(STARTS[start](), max_area=1.0 / triangles)
-    cfg = PlanarIsospectralizationConfig(k=k, boundary=boundary)
+    overrides = dict(overrides or {})
+    cfg = PlanarIsospectralizationConfig(k=k, boundary=boundary, **overrides)
     start_p3 = mesh_spectrum(v, f, k=k, order=3, boundary=boundary)
     t = time.perf_counter()
     out = isospectralize_planar(v, f, mu, cfg)
@@ -166,7 +170,7 @@ def run_pair(target: str, start: str, boundary: str, k: int, triangles: int) -> 
         "k": k,
         "vertices": int(v.shape[0]),
         "faces": int(f.shape[0]),
-        "config": "PlanarIsospectralizationConfig defaults",
+        "config": overrides or "PlanarIsospectralizationConfig defaults",
         "start_rel_error_p3": float(np.mean(np.abs(start_p3 / mu - 1))),
         "rel_error_optimised": float(out.rel_error),
         "rel_error_p3": error,
@@ -182,33 +186,59 @@ def run_pair(target: str, start: str, boundary: str, k: int, triangles: int) -> 
     }
 
 
-def done_pairs(path: Path) -> set[tuple[str, str, str]]:
+def _key(row: dict) -> tuple[str, str, str, str]:
+    config = row["config"]
+    return (row["target"], row["start"], row["boundary"],
+            json.dumps(config, sort_keys=True) if isinstance(config, dict) else "")  # fmt: skip
+
+
+def done_pairs(path: Path) -> set[tuple[str, str, str, str]]:
     if not path.is_file():
         return set()
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    return {(r["target"], r["start"], r["boundary"]) for r in rows}
+    return {_key(r) for r in rows}
+
+
+def _overrides(items: list[str]) -> dict:
+    """``--set name=value`` pairs as config overrides (numbers parsed)."""
+    out = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        try:
+            out[name] = int(value) if value.lstrip("-").isdigit() else float(value)
+        except ValueError:
+            out[name] = value
+    return out
 
 
 def report(path: Path) -> str:
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     lines = [
-        "| target | kind | start | boundary | vertices | start error | final error (P3) | "
-        "flips | steps | s | meets |",
-        "|---|---|---|---|---:|---:|---:|---:|---:|---:|---|",
+        "| target | kind | start | boundary | config | vertices | start error | "
+        "final error (P3) | flips | steps | s | meets |",
+        "|---|---|---|---|---|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['target']} | {r['kind']} | {r['start']} | {r['boundary']} | {r['vertices']} "
+            f"| {r['target']} | {r['kind']} | {r['start']} | {r['boundary']} | "
+            f"{_config_text(r['config'])} | {r['vertices']} "
             f"| {r['start_rel_error_p3']:.2e} | {r['rel_error_p3']:.2e} | {r['flipped']} | "
             f"{r['steps']} | {r['seconds']:.0f} | {'yes' if r['meets_target'] else 'no'} |"
         )
-    met = sum(r["meets_target"] for r in rows)
+    default = [r for r in rows if not isinstance(r["config"], dict)]
+    met = sum(r["meets_target"] for r in default)
     lines.append("")
     lines.append(
-        f"{met} / {len(rows)} pairs meet the target (P3 mean relative error ≤ {TARGET_ERROR:g}, "
-        f"no flipped triangle, ≤ {TARGET_SECONDS:g} s)."
+        f"defaults: {met} / {len(default)} pairs meet the target (P3 mean relative error "
+        f"≤ {TARGET_ERROR:g}, no flipped triangle, ≤ {TARGET_SECONDS:g} s)."
     )
     return "\n".join(lines)
+
+
+def _config_text(config) -> str:
+    if not isinstance(config, dict):
+        return "defaults"
+    return ", ".join(f"{k}={v}" for k, v in sorted(config.items()))
 
 
 def main(argv=None) -> int:
@@ -220,6 +250,10 @@ def main(argv=None) -> int:
     parser.add_argument("--k", type=int, default=20)
     parser.add_argument("--triangles", type=int, default=650, help="start mesh: 1/max area")
     parser.add_argument("--out", type=Path, default=Path("docs/results/planar_suite/rows.jsonl"))
+    parser.add_argument(
+        "--set", nargs="*", default=[], metavar="NAME=VALUE",
+        help="PlanarIsospectralizationConfig overrides (an ablation row)",
+    )  # fmt: skip
     parser.add_argument("--report", action="store_true", help="print the table of --out only")
     args = parser.parse_args(argv)
     if args.report:
@@ -230,12 +264,15 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     done = done_pairs(args.out)
+    overrides = _overrides(args.set)
     for boundary in args.boundaries:
         for start in args.starts:
             for target in args.targets:
-                if (target, start, boundary) in done:
+                key = (target, start, boundary,
+                       json.dumps(overrides, sort_keys=True) if overrides else "")  # fmt: skip
+                if key in done:
                     continue
-                row = run_pair(target, start, boundary, args.k, args.triangles)
+                row = run_pair(target, start, boundary, args.k, args.triangles, overrides)
                 with args.out.open("a") as f:
                     f.write(json.dumps(row) + "\n")
                 print(json.dumps(row), flush=True)
