@@ -174,6 +174,7 @@ def run_pair(
         "start_rel_error_p3": float(np.mean(np.abs(start_p3 / mu - 1))),
         "rel_error_optimised": float(out.rel_error),
         "rel_error_p3": error,
+        "final_ratio_p3": (lam_p3 / mu - 1).tolist(),
         "flipped": int(out.flipped),
         "restarts": int(out.restarts),
         "steps": len(out.history),
