@@ -139,26 +139,17 @@ def refine_latent(
         else:
             z0 = torch.as_tensor(np.asarray(init), dtype=model.dtype)
     z = z0.detach().clone().requires_grad_(True)
-    opt = torch.optim.Adam([z], lr=lr)
-    k = mu.numel()
-    best = (float("inf"), z0.detach().clone())
-    misfits = []
-    for step in range(steps + 1):
+
+    def misfit(z):
         x = model.decode(z[None])[0].double()
-        lam = fem_eigenvalues(x, faces, k, order=order, mass=mass, tol=eig_tol)
-        loss = relative_misfit(lam, mu)
-        misfits.append(loss.item())
-        if misfits[-1] < best[0]:
-            best = (misfits[-1], z.detach().clone())
-        if step == steps:
-            break
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+        return relative_misfit(fem_eigenvalues(x, faces, mu.numel(), order=order, mass=mass,
+                                               tol=eig_tol), mu)  # fmt: skip
+
+    best, misfits = _minimise(z, misfit, steps=steps, lr=lr)
     with torch.no_grad():
-        verts = model.decode(best[1][None])[0].double().numpy()
+        verts = model.decode(best[None])[0].double().numpy()
     return LatentRefinement(
-        latent=best[1].numpy().astype(np.float64),
+        latent=best.numpy().astype(np.float64),
         vertices=verts,
         misfits=misfits,
         seconds=time.perf_counter() - start,
@@ -206,21 +197,35 @@ def correct_vertices(
     ops = MeshOperators(f, x0.shape[0])
     diag = float((x0.max(0).values - x0.min(0).values).norm())
     dx = torch.zeros_like(x0, requires_grad=True)
-    opt = torch.optim.Adam([dx], lr=lr * diag)
-    best = (float("inf"), torch.zeros_like(x0))
+
+    def misfit(dx):
+        lam = fem_eigenvalues(x0 + dx, f, mu.numel(), order=order, mass=mass, tol=eig_tol)
+        return relative_misfit(lam, mu)
+
+    def penalty(dx):
+        return smoothness * ops.umbrella(dx).pow(2).sum(1).mean() / diag**2
+
+    best, misfits = _minimise(dx, misfit, steps=steps, lr=lr * diag, penalty=penalty)
+    return VertexCorrection(
+        vertices=(x0 + best).numpy(), misfits=misfits, seconds=time.perf_counter() - start
+    )
+
+
+def _minimise(param, misfit, *, steps: int, lr: float, penalty=None):
+    """Adam on ``param`` for ``steps`` steps on ``misfit(param)`` (+ ``penalty(param)``);
+    ``(best param, misfit at every step)``, step 0 = the start, the best by the misfit alone."""
+    opt = torch.optim.Adam([param], lr=lr)
+    best = (float("inf"), param.detach().clone())
     misfits = []
     for step in range(steps + 1):
-        lam = fem_eigenvalues(x0 + dx, f, mu.numel(), order=order, mass=mass, tol=eig_tol)
-        misfit = relative_misfit(lam, mu)
-        misfits.append(misfit.item())
+        value = misfit(param)
+        misfits.append(value.item())
         if misfits[-1] < best[0]:
-            best = (misfits[-1], dx.detach().clone())
+            best = (misfits[-1], param.detach().clone())
         if step == steps:
             break
-        penalty = ops.umbrella(dx).pow(2).sum(1).mean() / diag**2
+        loss = value if penalty is None else value + penalty(param)
         opt.zero_grad()
-        (misfit + smoothness * penalty).backward()
+        loss.backward()
         opt.step()
-    return VertexCorrection(
-        vertices=(x0 + best[1]).numpy(), misfits=misfits, seconds=time.perf_counter() - start
-    )
+    return best[1], misfits
