@@ -10,7 +10,9 @@
 # blocks the preparation writing it).
 #   NICE (default 19), PYTHON (default .venv/bin/python), SPEC2SHAPE_DATA_DIR (default data/),
 #   FOLDS (default "0 1 2 3 4 5"), CONFIGS (default "def_rho def_norho auth_rho auth_norho"),
-#   WAIT (seconds to wait for the file to become complete, polling every 5 min; default 0).
+#   WAIT (seconds to wait for the file to become complete, polling every 5 min; default 0),
+#   ALPHA (model.alpha for every run of the queue, e.g. 1.6e-6 for the α sweep; default unset:
+#   the experiment's balance value 1.6e-5; the run name gets the suffix _a$ALPHA).
 #   setsid nohup docs/results/ict_coma/scripts/queue_folds.sh > outputs/i29/logs/queue.log 2>&1 &
 cd "$(dirname "$0")/../../../.." || exit 1
 ROOT=$PWD
@@ -47,7 +49,8 @@ for fold in ${FOLDS:-0 1 2 3 4 5}; do
   for c in ${CONFIGS:-def_rho def_norho auth_rho auth_norho}; do
     extra=(); case $c in auth_*) extra=(model=mesh_mlp_authors);; esac
     u=true; case $c in *_norho) u=false;; esac
-    s=1; name=f${fold}_${c}_s$s; dir=$OUT/runs/$name
+    s=1; name=f${fold}_${c}_s$s${ALPHA:+_a$ALPHA}; dir=$OUT/runs/$name
+    [ -n "$ALPHA" ] && extra+=(model.alpha="$ALPHA")
     [ -f "$dir/record.csv" ] && continue
     rm -rf "$dir"
     start=$(date -u +%FT%TZ); t0=$(date +%s); rev=$(git rev-parse --short HEAD)
