@@ -33,6 +33,12 @@ explore:
   # Extra buttons in the page's Actions folder: name -> Hydra object of a callable
   # fn(session) (ExplorerSession: edit session.edit, add/select inputs with add_shape).
   # Style transfer (Eq. 8): pose = the current input, style = Interpolation's "to shape".
+  # "make it exact" (mesh models): the current edit refined with the exact FEM spectrum in
+  # the loop (ExplorerSession.make_exact -> apps.editing.refine_edit keywords).
+  exact:
+    fem_order: 2           # Lagrange degree in the loop (the check uses the dataset's own)
+    latent_steps: 40
+    vertex_steps: 60
   actions:
     style transfer:
       _target_: spec2shape.explorer.actions.style_transfer

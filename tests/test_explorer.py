@@ -490,3 +490,94 @@ def test_shipped_face_model_page_without_a_checkpoint(tmp_path):
                 page.inner_text("body"),
             )
             assert status and status.group(1) == status.group(2), status
+
+
+def test_make_exact_refines_with_the_fem_spectrum_and_cancels(session):
+    """"make it exact": the refined mesh's spectrum, recomputed independently, is what the
+    session reports, is closer to μ than the preview's, and a callback's False cancels."""
+    from spec2shape.apps.editing import check_edit
+
+    with pytest.raises(ValueError, match="no edit yet"):
+        session.make_exact()
+    session.edit.low_pass = 0.8
+    preview = session.decode()
+    opts = {"fem_order": 1, "latent_steps": 10, "vertex_steps": 20}
+    calls = []
+    out = session.make_exact(callback=lambda d, t, m: calls.append((d, t)), **opts)
+    assert not out.cancelled and out.steps == 30 and calls[-1] == (30, 30)
+    settings = session.settings
+    spectrum = lambda v: mesh_spectrum(  # noqa: E731
+        v, session.faces, k=K, order=settings.order, normalize=settings.normalize
+    )
+    np.testing.assert_allclose(out.fem, spectrum(out.decoded.vertices), rtol=1e-6)
+    with torch.no_grad():
+        base = session.model.shape_from_spectrum(torch.tensor(session.current.evals[None]).float())
+    np.testing.assert_allclose(out.fem_unedited, spectrum(base[0].double().numpy()), rtol=1e-6)
+    (check,) = out.checks
+    assert check.verdict == check_edit(out.fem, out.fem_unedited, [low_pass(K, gain=0.8)])[0].verdict
+    mu = preview.mu
+    target = out.fem_unedited * mu / session.current.evals  # the "relative" target
+    before = np.abs(spectrum(preview.vertices) / target - 1).mean()
+    assert np.abs(out.fem / target - 1).mean() < before
+    stopped = session.make_exact(callback=lambda d, t, m: d < 3, **opts)
+    assert stopped.cancelled and stopped.steps == 3
+    session.edit.other, session.edit.t = list(session.shapes)[1], 0.5
+    with pytest.raises(ValueError, match="interpolation"):
+        session.make_exact(**opts)
+
+
+def test_app_make_exact_shows_the_result_until_the_next_edit(session, tmp_path):
+    opts = {"fem_order": 1, "latent_steps": 5, "vertex_steps": 10}
+    app = ExplorerApp(session, port=_free_port(), save_dir=tmp_path, exact=opts)
+    try:
+        assert np.isnan(app.plot.data[4]).all()  # no exact result yet
+        app.low.value = 0.8
+        app.start_exact().join(timeout=120)
+        exact = app.exact_result
+        assert exact is not None and app.last_decoded is exact.decoded
+        np.testing.assert_allclose(app.plot.data[4], exact.fem)
+        assert "**exact** (15 steps" in app.status.content
+        app.low.value = 0.85  # an edit drops the result: the preview again
+        assert app.exact_result is None and np.isnan(app.plot.data[4]).all()
+        np.testing.assert_allclose(app.last_decoded.vertices, session.decode().vertices)
+        app.exact_options = {"fem_order": 1, "latent_steps": 5, "vertex_steps": 100000}
+        thread = app.start_exact()
+        with pytest.raises(ValueError, match="already running"):
+            app.start_exact()
+        deadline = time.monotonic() + 60
+        while "step" not in app.exact_status.content and time.monotonic() < deadline:
+            time.sleep(0.05)
+        app.cancel_exact()
+        thread.join(timeout=60)
+        assert not thread.is_alive() and app.exact_result is None
+        assert "cancelled after" in app.exact_status.content
+    finally:
+        app.stop()
+
+
+@pytest.mark.slow
+def test_make_exact_in_headless_chromium(run_dir, tmp_path):
+    """The page's "make it exact": request, progress, result (the FEM checks; the plot's FEM
+    series is checked on the server, test_app_make_exact_…), then a request cancelled from
+    the page."""
+    if find_chromium() is None:
+        pytest.skip(CHROMIUM_HINT)
+    ckpt = run_dir / "checkpoints" / "last.ckpt"
+    args = [f"ckpt_path={ckpt}", "explore.exact.fem_order=1", "explore.exact.latent_steps=5",
+            "explore.exact.vertex_steps=300"]  # fmt: skip  (≈ 6 s on the tiny run)
+    with _explorer_server(args, tmp_path) as server:
+        with headless_page(server.url, 1200, 800) as page:
+            n = status_update(page)
+            slider(page, "low-pass gain").press("Home")  # λ1..λ8 × 0.5
+            page.get_by_text(f"update {n + 1}").first.wait_for()
+            page.get_by_role("button", name="make it exact").click()
+            page.get_by_text(re.compile(r"exact step \d+ / 305")).first.wait_for()  # progress
+            page.get_by_text(re.compile(r"exact \(305 steps")).first.wait_for()  # the result
+            body = page.inner_text("body")
+            assert re.search(r"λ1\.\.λ8 × 0\.5: realised × [\d.]+ by the FEM spectrum", body), body
+            page.get_by_role("button", name="make it exact").click()
+            page.get_by_text(re.compile(r"exact step \d+ / 305")).first.wait_for()
+            page.get_by_role("button", name="cancel exact").click()
+            page.get_by_text(re.compile(r"cancelled after \d+ steps")).first.wait_for()
+    log = server.log_path.read_text()
+    assert server.exit_code == 0 and "explorer stopped" in log, log

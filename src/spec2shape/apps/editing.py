@@ -179,6 +179,7 @@ def refine_edit(
     vertex_lr: float = 2e-3,
     smoothness: float = 1e2,
     fem_order: int = 3,
+    callback=None,
 ) -> dict:
     """Edit a spectrum, decode it, then refine the decode with the exact spectrum in the loop.
 
@@ -201,13 +202,17 @@ def refine_edit(
         :func:`refine_latent`'s ``lr``; :func:`correct_vertices`' ``lr`` and ``smoothness``.
     fem_order : {1, 2, 3}
         Lagrange degree of the spectrum in the loop (consistent mass).
+    callback : callable, optional
+        ``callback(done, total, misfit)`` after every misfit evaluation, ``done`` counting the
+        steps of both stages (``total`` = ``latent_steps + vertex_steps``); returning
+        ``False`` cancels: the best result so far is returned, with ``cancelled`` True.
 
     Returns
     -------
     dict with ``mu`` (k,), ``target`` (k,), ``plain`` = D(π(μ)), ``latent`` = the refined
     code's decode, ``vertices`` = the result (``latent`` when ``vertex`` is False),
     ``misfits_latent`` / ``misfits_vertex`` (per step, dimensionless), ``seconds`` and
-    ``steps`` (both stages) and ``seconds_latent`` (the first stage).
+    ``steps`` (both stages, as run) and ``seconds_latent`` (the first stage), ``cancelled``.
     """
     import torch
 
@@ -225,12 +230,27 @@ def refine_edit(
             unedited = torch.as_tensor(decode_spectrum(model, lam), dtype=torch.float64)
             own = fem_eigenvalues(unedited, faces, lam.size, order=fem_order).numpy()
         goal = own * mu / lam
+    total = latent_steps + (vertex_steps if vertex else 0)
+    cancelled = []
+
+    def stage(offset: int):
+        if callback is None:
+            return None
+
+        def report(step: int, misfit: float):
+            if callback(offset + step, total, misfit) is False:
+                cancelled.append(offset + step)
+                return False
+            return None
+
+        return report
+
     plain = decode_spectrum(model, mu)
     with torch.no_grad():  # start at π(μ), the code of D(π(μ)), whatever the target
         start = model.spectrum_to_latent(torch.as_tensor(mu[None], dtype=model.dtype))[0]
     latent = refine_latent(
         model, goal, faces, init=start.numpy(), steps=latent_steps, lr=lr, order=fem_order,
-        mass="consistent",
+        mass="consistent", callback=stage(0),
     )  # fmt: skip
     out = {
         "mu": mu,
@@ -242,18 +262,21 @@ def refine_edit(
         "misfits_vertex": [],
         "seconds": latent.seconds,
         "seconds_latent": latent.seconds,
-        "steps": latent_steps,
+        "steps": len(latent.misfits) - 1,
+        "cancelled": bool(cancelled),
     }
-    if vertex:
+    if vertex and not cancelled:
         corr = correct_vertices(
             latent.vertices, faces, goal, steps=vertex_steps, lr=vertex_lr,
             smoothness=smoothness, order=fem_order, mass="consistent",
+            callback=stage(latent_steps),
         )  # fmt: skip
         out.update(
             vertices=corr.vertices,
             misfits_vertex=corr.misfits,
             seconds=latent.seconds + corr.seconds,
-            steps=latent_steps + vertex_steps,
+            steps=out["steps"] + len(corr.misfits) - 1,
+            cancelled=bool(cancelled),
         )
     return out
 

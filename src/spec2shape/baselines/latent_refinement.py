@@ -22,11 +22,16 @@ When the decoder's manifold cannot reach ``μ`` (an edit no training shape shows
 ``B = D⁻¹A − I`` the umbrella operator (a displacement minus the mean of its neighbours, so
 only non-smooth displacements pay), ``ℓ`` the bounding-box diagonal of ``X₀`` (the penalty
 and Adam's step, ``lr · ℓ``, are then unit-free), ``dX₀ = 0``; again the best step is kept.
+
+Both take ``callback(step, misfit)``, called after every evaluation of the misfit (step 0 =
+the start); returning ``False`` stops the loop there (a user's cancel, e.g. the explorer's),
+and the best step so far is returned with the misfits up to that step.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +48,9 @@ __all__ = [
     "refine_latent",
     "relative_misfit",
 ]
+
+# callback(step, misfit) -> False to stop (module docstring).
+StepCallback = Callable[[int, float], "bool | None"]
 
 
 def relative_misfit(evals: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
@@ -107,6 +115,7 @@ def refine_latent(
     order: int = 1,
     mass: str = "lumped",
     eig_tol: float = 1e-6,
+    callback: StepCallback | None = None,
 ) -> LatentRefinement:
     """Refine the latent code so that ``λ(D(v))`` matches ``target_evals`` (module docstring).
 
@@ -126,6 +135,8 @@ def refine_latent(
         Adam learning rate in latent units (the codes are tanh outputs in [−1, 1]).
     order, mass, eig_tol
         Discretisation of ``λ`` and eigensolver tolerance (see :func:`fem_eigenvalues`).
+    callback : callable, optional
+        ``callback(step, misfit)``; ``False`` stops the loop (module docstring).
 
     Returns
     -------
@@ -145,7 +156,7 @@ def refine_latent(
         return relative_misfit(fem_eigenvalues(x, faces, mu.numel(), order=order, mass=mass,
                                                tol=eig_tol), mu)  # fmt: skip
 
-    best, misfits = _minimise(z, misfit, steps=steps, lr=lr)
+    best, misfits = _minimise(z, misfit, steps=steps, lr=lr, callback=callback)
     with torch.no_grad():
         verts = model.decode(best[None])[0].double().numpy()
     return LatentRefinement(
@@ -167,6 +178,7 @@ def correct_vertices(
     order: int = 1,
     mass: str = "lumped",
     eig_tol: float = 1e-6,
+    callback: StepCallback | None = None,
 ) -> VertexCorrection:
     """A smooth vertex displacement that lowers the relative misfit (module docstring).
 
@@ -185,6 +197,8 @@ def correct_vertices(
         ``w``, the weight of the umbrella penalty.
     order, mass, eig_tol
         Discretisation of ``λ`` and eigensolver tolerance (see :func:`fem_eigenvalues`).
+    callback : callable, optional
+        ``callback(step, misfit)``; ``False`` stops the loop (module docstring).
 
     Returns
     -------
@@ -205,15 +219,18 @@ def correct_vertices(
     def penalty(dx):
         return smoothness * ops.umbrella(dx).pow(2).sum(1).mean() / diag**2
 
-    best, misfits = _minimise(dx, misfit, steps=steps, lr=lr * diag, penalty=penalty)
+    best, misfits = _minimise(
+        dx, misfit, steps=steps, lr=lr * diag, penalty=penalty, callback=callback
+    )
     return VertexCorrection(
         vertices=(x0 + best).numpy(), misfits=misfits, seconds=time.perf_counter() - start
     )
 
 
-def _minimise(param, misfit, *, steps: int, lr: float, penalty=None):
+def _minimise(param, misfit, *, steps: int, lr: float, penalty=None, callback=None):
     """Adam on ``param`` for ``steps`` steps on ``misfit(param)`` (+ ``penalty(param)``);
-    ``(best param, misfit at every step)``, step 0 = the start, the best by the misfit alone."""
+    ``(best param, misfit at every step)``, step 0 = the start, the best by the misfit alone;
+    ``callback(step, misfit) is False`` stops after that step's evaluation."""
     opt = torch.optim.Adam([param], lr=lr)
     best = (float("inf"), param.detach().clone())
     misfits = []
@@ -222,7 +239,8 @@ def _minimise(param, misfit, *, steps: int, lr: float, penalty=None):
         misfits.append(value.item())
         if misfits[-1] < best[0]:
             best = (misfits[-1], param.detach().clone())
-        if step == steps:
+        cancelled = callback is not None and callback(step, misfits[-1]) is False
+        if step == steps or cancelled:
             break
         loss = value if penalty is None else value + penalty(param)
         opt.zero_grad()

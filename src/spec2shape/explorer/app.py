@@ -11,7 +11,13 @@ uploaded file. *Bands*: the paper's low-pass (λ1..λ12) and band-pass (λ(k−1
 (Fig. 8) and a free band (index range and gain). *Per eigenvalue*: one gain each.
 *Interpolation*: towards a second shape, in latent or eigenvalue space. *Actions*: reset,
 save (PLY + μ as ``.npy`` into ``save_dir``) and any extra actions passed in ``actions``
-(name → ``fn(session)``; e.g. the applications' style transfer), each a button. The scene
+(name → ``fn(session)``; e.g. the applications' style transfer), each a button. For mesh
+models, "make it exact" refines the current edit with the exact FEM spectrum in the loop
+(:meth:`ExplorerSession.make_exact`, seconds rather than milliseconds) in a background
+thread, with a progress bar and a "cancel exact" button; the result replaces the preview
+until the next edit, its FEM spectrum is drawn beside μ ("FEM exact") and the status says,
+per band, whether the FEM spectrum honours the edit. Any edit, input change or reset
+cancels a running refinement and returns to the fast D(π(μ)) preview. The scene
 shows the input (grey, left) and D(π(μ)) (right) coloured by displacement from the input
 (viridis). The top of the colour map is fitted to the first decoded shape of each input (its
 largest displacement, so the first view is neither saturated nor flat), unless
@@ -42,7 +48,7 @@ from matplotlib import colormaps
 
 from spec2shape.config import check_int
 from spec2shape.errors import InputError
-from spec2shape.explorer.session import SPACES, Decoded, ExplorerSession, as_3d
+from spec2shape.explorer.session import SPACES, Decoded, ExactEdit, ExplorerSession, as_3d
 
 log = logging.getLogger(__name__)
 
@@ -94,6 +100,9 @@ class ExplorerApp:
     actions : mapping of str to callable, optional
         Extra buttons in *Actions*: ``fn(session)`` may edit ``session.edit`` or add and
         select inputs (``session.add_shape``); the page is refreshed afterwards.
+    exact : mapping, optional
+        Keywords of :meth:`ExplorerSession.make_exact` for "make it exact" (``fem_order``,
+        ``latent_steps``, ``vertex_steps``, …); default its own.
     """
 
     def __init__(
@@ -108,6 +117,7 @@ class ExplorerApp:
         up: str = "+y",
         environment_map: bool = True,
         actions: Mapping[str, Callable[[ExplorerSession], None]] | None = None,
+        exact: Mapping | None = None,
     ):
         if up not in _CAMERA:
             raise InputError(f"explore.up must be one of {sorted(_CAMERA)}, got {up!r}.")
@@ -120,6 +130,11 @@ class ExplorerApp:
         self.note = SYNTHETIC_NOTE if session.source in _SYNTHETIC_GENERATORS else ""
         self.up = up
         self.actions = dict(actions or {})
+        self.exact_options = dict(exact or {})
+        self.exact_result: ExactEdit | None = None  # shown instead of the preview while set
+        self._exact_thread: threading.Thread | None = None
+        self._exact_cancel = threading.Event()
+        self._generation = 0  # bumped by every edit / input change: stale results are dropped
         self.updates = 0  # decodes pushed to the page
         self.last_decoded: Decoded | None = None
         self.last_ms = float("nan")
@@ -151,7 +166,8 @@ class ExplorerApp:
         return f"http://{self.server.get_host()}:{self.server.get_port()}"
 
     def stop(self) -> None:
-        """Stop the server and remove uploaded files."""
+        """Stop the server (and a running "make it exact") and remove uploaded files."""
+        self._exact_cancel.set()
         self.server.stop()
         self._upload_dir.cleanup()
 
@@ -165,14 +181,16 @@ class ExplorerApp:
             return gui.add_slider(label, lo, hi, step=0.01, initial_value=1.0, hint=hint)
 
         self.status = gui.add_markdown("")
+        self.exact_status = gui.add_markdown("")  # progress and outcome of "make it exact"
         x = np.arange(1, k + 1, dtype=np.float64)
         self.plot = gui.add_uplot(
-            (x, s.current.evals, s.current.evals, s.current.evals),
+            (x, s.current.evals, s.current.evals, s.current.evals, np.full(k, np.nan)),
             (
                 viser.uplot.Series(label="i"),
                 viser.uplot.Series(label="λ input", stroke="gray", width=2),
                 viser.uplot.Series(label="μ edited", stroke="#1f77b4", width=2),
                 viser.uplot.Series(label="ρ(decoded)", stroke="#d62728", width=1, dash=[4, 4]),
+                viser.uplot.Series(label="FEM exact", stroke="#2ca02c", width=2),
             ),
             title="eigenvalues λi",
             # x is the eigenvalue index: not uPlot's default time axis, integer ticks only.
@@ -205,6 +223,13 @@ class ExplorerApp:
             self.save_button = gui.add_button("save")
             # Further applications (e.g. style transfer) register here as buttons.
             self.action_buttons = {name: gui.add_button(name) for name in self.actions}
+            self.exact_button = self.cancel_button = self.progress = None
+            if s.faces is not None:
+                self.exact_button = gui.add_button(
+                    "make it exact", hint="refine the decode so that its own FEM spectrum is μ"
+                )
+                self.cancel_button = gui.add_button("cancel exact", disabled=True)
+                self.progress = gui.add_progress_bar(0.0, visible=False)
         with gui.add_folder("View"):
             self.color = gui.add_slider(
                 "colour max",
@@ -226,6 +251,9 @@ class ExplorerApp:
         self.save_button.on_click(self._guard(self._on_save))
         for name, button in self.action_buttons.items():
             button.on_click(self._guard(lambda _e, fn=self.actions[name]: self._run_action(fn)))
+        if self.exact_button is not None:
+            self.exact_button.on_click(self._guard(lambda _e: self.start_exact()))
+            self.cancel_button.on_click(self._guard(lambda _e: self.cancel_exact()))
 
     def _guard(self, callback):
         """Run ``callback(event)``; log an error and show it on the page instead of raising."""
@@ -253,6 +281,7 @@ class ExplorerApp:
         e.gains = np.array([float(g.value) for g in self.gains])
         e.other = None if self.other.value == NONE else self.other.value
         e.space, e.t = self.space.value, float(self.t.value)
+        self._drop_exact()
         self.refresh()
 
     def _on_color(self, _event) -> None:
@@ -260,6 +289,7 @@ class ExplorerApp:
         self.refresh()
 
     def _on_shape(self, _event) -> None:
+        self._drop_exact()
         self.session.select(self.shape.value)
         self._show_input()
         self.refresh()
@@ -277,6 +307,7 @@ class ExplorerApp:
         self._load(str(path), name=f"upload {upload.name}")
 
     def _run_action(self, fn: Callable[[ExplorerSession], None]) -> None:
+        self._drop_exact()
         with self._lock:
             fn(self.session)
         self._sync_inputs()
@@ -292,6 +323,7 @@ class ExplorerApp:
     def _sync_inputs(self) -> None:
         """Show the session's inputs in the dropdowns and its current input on the page."""
         names = list(self.session.shapes)
+        self._drop_exact()
         with self._controls_quiet():
             self.shape.options = names
             self.other.options = [NONE, *names]
@@ -306,8 +338,81 @@ class ExplorerApp:
                 control.value = 1.0
             self.start.value, self.stop_.value = 1, self.session.k
             self.other.value, self.space.value, self.t.value = NONE, "latent", 0.0
+        self._drop_exact()
         self.session.reset()
         self.refresh()
+
+    # -- make it exact -----------------------------------------------------------------------
+    @property
+    def exact_running(self) -> bool:
+        return self._exact_thread is not None and self._exact_thread.is_alive()
+
+    def start_exact(self) -> threading.Thread:
+        """Start "make it exact" on the current edit in a background thread (module
+        docstring); returns the thread. Refused while one runs or for point-cloud models."""
+        if self.exact_button is None:
+            raise InputError("make it exact needs a mesh model (the FEM spectrum of the mesh).")
+        with self._lock:
+            if self.exact_running:
+                raise InputError("make it exact is already running; wait or press cancel exact.")
+            self.exact_result = None
+            self._exact_cancel = cancel = threading.Event()
+            generation = self._generation
+            self.exact_button.disabled, self.cancel_button.disabled = True, False
+            self.progress.value, self.progress.visible = 0.0, True
+            self._exact_thread = threading.Thread(
+                target=self._exact_worker, args=(cancel, generation), daemon=True,
+                name="explorer-exact",
+            )  # fmt: skip
+            self._exact_thread.start()
+            return self._exact_thread
+
+    def cancel_exact(self) -> None:
+        """Stop a running "make it exact"; the fast preview stays on the page."""
+        self._exact_cancel.set()
+
+    def _drop_exact(self) -> None:
+        """The edit changed: cancel a running refinement, forget a shown result."""
+        self._generation += 1
+        self._exact_cancel.set()
+        self.exact_result = None
+
+    def _exact_worker(self, cancel: threading.Event, generation: int) -> None:
+        progress, status = self.progress, self.exact_status
+
+        def report(done: int, total: int, misfit: float):
+            progress.value = 100.0 * done / max(total, 1)
+            status.content = f"**exact** step {done} / {total}, misfit {misfit:.3g}"
+            return not cancel.is_set()
+
+        status.content = "**exact** starting (FEM spectrum in the loop)"
+        try:
+            result = self.session.make_exact(callback=report, **self.exact_options)
+        except Exception as err:  # shown on the page; the server keeps running
+            log.warning("explorer: make it exact: %s: %s", type(err).__name__, err)
+            status.content = f"**exact** failed: {err}"
+            self._notify(type(err).__name__, str(err), color="red")
+            result = None
+        finally:
+            self.exact_button.disabled, self.cancel_button.disabled = False, True
+            progress.visible = False
+        if result is None:
+            return
+        if result.cancelled or cancel.is_set():
+            status.content = (
+                f"**exact** cancelled after {result.steps} steps; the preview D(π(μ)) stays"
+            )
+            return
+        with self._lock:
+            if generation != self._generation:
+                return  # the edit moved on while it ran
+            self.exact_result = result
+            status.content = ""
+            self.refresh()
+
+    def _notify(self, title: str, body: str, color: str | None = None) -> None:
+        for client in self.server.get_clients().values():
+            client.add_notification(title, body, color=color, auto_close_seconds=15.0)
 
     @contextlib.contextmanager
     def _controls_quiet(self):
@@ -359,7 +464,8 @@ class ExplorerApp:
         """Decode the current edit and push mesh, colours, plot and status to the page."""
         with self._lock:
             start = time.perf_counter()
-            decoded = self.session.decode()
+            exact = self.exact_result
+            decoded = exact.decoded if exact is not None else self.session.decode()
             if self._fit_pending:
                 self._fit_colour_scale(decoded.displacement)
             self._push(decoded)
@@ -367,14 +473,26 @@ class ExplorerApp:
             self.last_decoded = decoded
             self.updates += 1
             d = decoded.displacement
-            unmet = [c for c in self.session.edit_checks(decoded) if c.verdict != "honoured"]
             self.status.content = (
                 f"**update {self.updates}** · {self.last_ms:.1f} ms · input "
                 f"`{self.session.current.name}` · displacement max {d.max():.3g}, mean "
                 f"{d.mean():.3g} (colour 0 → {self.color_max:.3g})"
-            ) + "".join(f"  \n**⚠ edit** {c.describe('ρ')}" for c in unmet)
+            ) + self._edit_lines(decoded)
             log.debug("update %d decoded in %.1f ms", self.updates, self.last_ms)
             return decoded
+
+    def _edit_lines(self, decoded: Decoded) -> str:
+        """Status lines on the edit: the exact result's per-band FEM checks, or the bands ρ
+        says the preview misses."""
+        exact = self.exact_result
+        if exact is not None:
+            head = f"  \n**exact** ({exact.steps} steps, {exact.seconds:.1f} s, FEM in the loop)"
+            return head + "".join(
+                f"  \n{'✓' if c.verdict == 'honoured' else '⚠'} {c.describe()}"
+                for c in exact.checks
+            )
+        unmet = [c for c in self.session.edit_checks(decoded) if c.verdict != "honoured"]
+        return "".join(f"  \n**⚠ edit** {c.describe('ρ')}" for c in unmet)
 
     def _fit_colour_scale(self, displacement: np.ndarray) -> None:
         """Top of the colour map := the largest displacement (as a fraction of the diagonal)."""
@@ -414,4 +532,6 @@ class ExplorerApp:
             self._mesh.points, self._mesh.colors = v.astype(np.float16), colors
         rho = decoded.rho if decoded.rho is not None else np.full(self.session.k, np.nan)
         x = np.arange(1, self.session.k + 1, dtype=np.float64)
-        self.plot.data = (x, self.session.current.evals, decoded.mu, rho)
+        exact = self.exact_result
+        fem = exact.fem if exact is not None else np.full(self.session.k, np.nan)
+        self.plot.data = (x, self.session.current.evals, decoded.mu, rho, fem)

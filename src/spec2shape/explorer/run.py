@@ -69,6 +69,7 @@ def build_app(cfg: DictConfig, overrides: list[str] | None = None) -> ExplorerAp
         up=ex.up,
         environment_map=bool(ex.environment_map),
         actions=actions,
+        exact=dict(ex.get("exact") or {}),
     )
 
 

@@ -27,6 +27,12 @@ changes). Units must match the training data (a mesh in millimetres for a model 
 centimetres gives eigenvalues 100× too small); a spectrum far outside the training range is
 warned about (:func:`~spec2shape.runs.inputs.range_warning`, as in ``src/apply.py``).
 
+"Make it exact" (:meth:`ExplorerSession.make_exact`, mesh models) replaces the one forward
+pass by the refinement with the exact spectrum in the loop
+(:func:`~spec2shape.apps.editing.refine_edit`): the decoded mesh's own FEM spectrum is made
+to match the edit, and the result is checked by the dataset's FEM settings — the check of
+``src/apply.py app=editing`` — against the unedited decode D(π(λ)).
+
 Everything here is plain numpy/torch so it is tested and benchmarked without a browser;
 :mod:`spec2shape.explorer.app` puts it on a page.
 """
@@ -42,7 +48,15 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from spec2shape.apps.editing import Band, BandCheck, band_pass, check_edit, edit_spectrum, low_pass
+from spec2shape.apps.editing import (
+    Band,
+    BandCheck,
+    band_pass,
+    check_edit,
+    edit_spectrum,
+    low_pass,
+    refine_edit,
+)
 from spec2shape.data.batch import batch_shapes
 from spec2shape.errors import InputError
 from spec2shape.geometry.io import save_mesh
@@ -51,7 +65,7 @@ from spec2shape.spectral.settings import SpectrumSettings
 
 log = logging.getLogger(__name__)
 
-__all__ = ["Decoded", "Edit", "ExplorerSession", "Shape"]
+__all__ = ["Decoded", "Edit", "ExactEdit", "ExplorerSession", "Shape"]
 
 SPACES = ("latent", "eigenvalue")
 
@@ -136,6 +150,36 @@ class Decoded:
     faces: np.ndarray | None
     rho: np.ndarray | None
     displacement: np.ndarray
+
+
+@dataclass(frozen=True)
+class ExactEdit:
+    """The result of :meth:`ExplorerSession.make_exact`.
+
+    Attributes
+    ----------
+    decoded : Decoded
+        The refined mesh (``mu`` = the edit; ``latent`` = E and ``rho`` = ρ(E(·)) of the
+        refined mesh, which the vertex correction may have moved off the decoder's manifold).
+    fem : (k,) float64
+        Its spectrum by the dataset's FEM settings (what was realised).
+    fem_unedited : (k,) float64
+        The same spectrum of the unedited decode D(π(λ)), the baseline of the checks.
+    checks : list of BandCheck
+        Per band with gain ≠ 1, by the FEM spectrum.
+    steps : int
+        Refinement steps run (fewer than asked when cancelled).
+    seconds : float
+    cancelled : bool
+    """
+
+    decoded: Decoded
+    fem: np.ndarray
+    fem_unedited: np.ndarray
+    checks: list
+    steps: int
+    seconds: float
+    cancelled: bool
 
 
 class ExplorerSession:
@@ -335,6 +379,69 @@ class ExplorerSession:
             lam = torch.as_tensor(self.current.evals[None]).float()
             base = self.model.spectrum_from_shape(self.model.shape_from_spectrum(lam))
         return check_edit(decoded.rho, base[0].double().numpy(), self.edit.bands())
+
+    def make_exact(self, callback=None, **options) -> ExactEdit:
+        """Refine the current edit with the exact spectrum in the loop (module docstring).
+
+        Parameters
+        ----------
+        callback : callable, optional
+            ``callback(done, total, misfit)`` after every step; ``False`` cancels (the best
+            result so far is returned, ``cancelled`` True).
+        **options
+            Keywords of :func:`~spec2shape.apps.editing.refine_edit` (``fem_order``,
+            ``latent_steps``, ``vertex_steps``, ``target``, ``vertex``, …).
+
+        Raises
+        ------
+        InputError
+            A point-cloud model, an interpolation in progress, or no band with a gain ≠ 1.
+        """
+        if self.faces is None:
+            raise InputError(
+                "make it exact needs a mesh model: the FEM spectrum of the decoded mesh is in "
+                "the loop, and a point-cloud decoder has no mesh."
+            )
+        if self.edit.other and self.edit.t > 0:
+            raise InputError(
+                "make it exact refines an edit of the input's spectrum; set the interpolation's "
+                "t to 0 first."
+            )
+        bands = [b for b in self.edit.bands() if b.gain != 1.0]
+        if not bands:
+            raise InputError("make it exact: there is no edit yet; move a gain slider first.")
+        lam = self.current.evals
+        out = refine_edit(
+            self.model, lam, bands, self.faces, order=self.order, callback=callback, **options
+        )
+        vertices = np.asarray(out["vertices"], dtype=np.float64)
+        with torch.no_grad():
+            x = torch.as_tensor(vertices[None]).float()
+            z = self.model.encode(x)[0].numpy()
+            rho = self.model.spectrum_from_shape(x)[0].double().numpy() if self.model.rho else None
+            base = self.model.shape_from_spectrum(torch.as_tensor(lam[None]).float())[0]
+        name = self.current.name
+        fem = self.settings.spectrum(vertices, self.faces, self.k, source=f"exact edit of {name}")
+        fem_base = self.settings.spectrum(
+            base.double().numpy(), self.faces, self.k, source=f"D(π(λ)) of {name}"
+        )
+        decoded = Decoded(
+            mu=out["mu"],
+            latent=z,
+            vertices=vertices.astype(np.float32),
+            faces=self.faces,
+            rho=rho,
+            displacement=self.displacement(vertices),
+        )
+        return ExactEdit(
+            decoded=decoded,
+            fem=fem,
+            fem_unedited=fem_base,
+            checks=check_edit(fem, fem_base, bands),
+            steps=int(out["steps"]),
+            seconds=float(out["seconds"]),
+            cancelled=bool(out["cancelled"]),
+        )
 
     def displacement(self, vertices: np.ndarray) -> np.ndarray:
         """(n,) distance of each decoded vertex from the current input (module docstring)."""
