@@ -124,6 +124,33 @@ def test_style_transfer_lowers_the_distance_to_the_style(run):
     assert out.objective[-1] < out.objective[0]
 
 
+def test_style_transfer_with_the_fem_spectrum_in_the_loop(run):
+    """spectrum="fem": the objective at the start is the FEM residual of D(E(X_pose)),
+    checked against mesh_spectrum; the descent lowers the result's own FEM distance to the
+    style; it needs faces, and a batch is solved as each pair alone."""
+    _, data, model = run
+    style, pose = data.evals[data.test_row(0)], data.vertices[data.test_row(3)]
+    with pytest.raises(ValueError, match="needs the decoder's faces"):
+        style_transfer(model, style, pose, spectrum="fem")
+    kw = {"spectrum": "fem", "faces": data.faces, "fem_order": 1, "w": 0.01, "lr": 0.02}
+    out = style_transfer(model, style, pose, steps=40, **kw)
+    z, _ = encode_shape(model, pose)
+    with torch.no_grad():
+        start = model.decode(torch.as_tensor(z[None]).float())[0].double().numpy()
+    fem = lambda v: mesh_spectrum(v, data.faces, k=K, order=1, normalize="none")  # noqa: E731
+    std = model.spectrum_std.double().numpy()
+    np.testing.assert_allclose(
+        out.objective[0], (((style - fem(start)) / std) ** 2).sum(), rtol=1e-4
+    )
+    assert out.objective[-1] < 0.5 * out.objective[0]
+    before = np.abs(fem(start) - style).sum()
+    assert np.abs(fem(out.vertices) - style).sum() < before
+    rows = data.rows("test")
+    batch = style_transfer(model, data.evals[rows[:2]], data.vertices[rows[3:5]], steps=5, **kw)
+    alone = style_transfer(model, data.evals[rows[1]], data.vertices[rows[4]], steps=5, **kw)
+    np.testing.assert_allclose(batch.latent[1], alone.latent, atol=1e-5)
+
+
 def test_a_batch_of_pairs_is_solved_as_each_pair_alone(run):
     _, data, model = run
     rows = data.rows("test")

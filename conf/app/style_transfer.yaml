@@ -20,6 +20,10 @@ window: 20
 weighting: std        # std (residual / training std per eigenvalue) | none (Eq. 8 as written)
 optimizer: adam       # adam | lbfgs
 init: pose            # start the descent at E(X_pose) (pose, Eq. 8) | π(λ_style) (spectrum)
+# The spectrum of v in Eq. 8 (issue 31): rho (ρ(v), the paper's) | fem (the exact FEM
+# eigenvalues of the decoded mesh D(v), one eigensolve per step and pair; mesh models).
+spectrum: rho
+fem_order: 2          # Lagrange degree of spectrum=fem
 # On ICT faces init=spectrum with w=0.1 was best on validation triples (4 models); it beats
 # D(π(λ_style)) only for identities out of the training spread (docs/applications.md § 2).
 # Evaluation against exact ground truth (datasets with generating factors: synthetic tubes,

@@ -30,6 +30,15 @@ starts from the shape-from-spectrum code ``π(λ_style)`` instead, so the descen
 style's identity and the proximity term pulls it towards the pose; the objective is the same
 (with ``steps=0`` it returns ``D(π(λ_style))``; ``init="pose"`` then returns ``D(E(X_pose))``).
 
+Choice: the spectrum in the loop (``spectrum``). ``"rho"`` (the paper's) is ρ(v), one MLP
+evaluation per step, but ρ is only fitted where the training codes lie: the decoded mesh's own
+spectrum can stay far from the style's while ρ(v*) matches it (docs/applications.md § 2).
+``"fem"`` replaces ρ(v) by the exact FEM eigenvalues of the decoded mesh,
+``λ(D(v))`` (:func:`spec2shape.spectral.autograd.fem_eigenvalues`, Lagrange degree
+``fem_order``, consistent mass; gradients through the eigenvalue layer and the decoder), with
+the same ``W`` and proximity term — one sparse eigensolve per pair and step, so it needs the
+decoder's ``faces`` and no ρ. ``ρ(v*)`` is still reported when the model has one (else NaN).
+
 Stopping rule (:func:`stop_reason`). Adam runs until the objective f of a pair stops
 decreasing: after step t ≥ ``window`` it stops when the relative decrease over the last
 ``window`` steps, ``(f_{t−window} − f_t) / |f_{t−window}|``, is below ``tol``
@@ -50,6 +59,7 @@ import torch
 
 from spec2shape.apps.shape_from_spectrum import check_spectrum
 from spec2shape.errors import InputError
+from spec2shape.spectral.autograd import fem_eigenvalues
 
 log = logging.getLogger(__name__)
 
@@ -58,6 +68,7 @@ __all__ = ["StyleTransferResult", "stop_reason", "style_transfer"]
 WEIGHTINGS = ("std", "none")
 OPTIMIZERS = ("adam", "lbfgs")
 INITS = ("pose", "spectrum")
+SPECTRA = ("rho", "fem")
 
 
 @dataclass
@@ -89,6 +100,13 @@ class StyleTransferResult:
     steps: np.ndarray | int = 0
     final_objective: np.ndarray | float = np.nan
     stop: np.ndarray | str = "max_steps"
+
+
+def _rho(model, codes: torch.Tensor) -> torch.Tensor:
+    """ρ(codes), NaN for a model without ρ."""
+    if model.rho is None:
+        return torch.full((codes.shape[0], int(model.hparams.k)), float("nan"))
+    return model.latent_to_spectrum(codes)
 
 
 def stop_reason(history, tol: float | None, window: int) -> str | None:
@@ -128,6 +146,9 @@ def style_transfer(
     tol: float | None = None,
     window: int = 20,
     init: str = "pose",
+    spectrum: str = "rho",
+    faces=None,
+    fem_order: int = 2,
 ) -> StyleTransferResult:
     """Solve Eq. 8 for one (style spectrum, pose shape) pair.
 
@@ -155,15 +176,29 @@ def style_transfer(
     init : {"pose", "spectrum"}
         Starting code: ``E(X_pose)`` or ``π(style_evals)`` (module docstring). The proximity
         term always pulls towards ``E(X_pose)``.
+    spectrum : {"rho", "fem"}
+        The spectrum of ``v`` in the loop: ρ(v) or the FEM eigenvalues of D(v) (module
+        docstring).
+    faces : (m, 3) int, optional
+        The decoder's template triangles (needed by ``spectrum="fem"``).
+    fem_order : {1, 2, 3}
+        Lagrange degree of ``spectrum="fem"``.
 
     Returns
     -------
     StyleTransferResult
     """
-    if model.rho is None:
+    if spectrum not in SPECTRA:
+        raise InputError(f"spectrum must be one of {SPECTRA}, got {spectrum!r}.")
+    if spectrum == "rho" and model.rho is None:
         raise InputError(
             "style transfer needs ρ (latent → spectrum); this checkpoint was trained with "
-            "model.use_rho=false."
+            "model.use_rho=false (spectrum='fem' puts the FEM spectrum in its place)."
+        )
+    if spectrum == "fem" and faces is None:
+        raise InputError(
+            "spectrum='fem' needs the decoder's faces (a mesh model); point-cloud decoders "
+            "have no mesh to compute the spectrum of."
         )
     if weighting not in WEIGHTINGS:
         raise InputError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}.")
@@ -197,14 +232,31 @@ def style_transfer(
     try:
         with torch.no_grad():
             z0 = model.encode(poses)
-            pose_rho = model.latent_to_spectrum(z0)
+            pose_rho = _rho(model, z0)
             v0 = z0 if init == "pose" else model.spectrum_to_latent(lam)
         v = v0.clone().requires_grad_(True)
 
-        def objective() -> torch.Tensor:
+        k = lam.shape[1]
+
+        held_evals: dict[int, torch.Tensor] = {}
+
+        def spectrum_of(codes: torch.Tensor, active=None) -> torch.Tensor:
+            if spectrum == "rho":
+                return model.latent_to_spectrum(codes)
+            rows = []
+            for i, x in enumerate(model.decode(codes).double()):
+                if active is not None and not active[i] and i in held_evals:
+                    rows.append(held_evals[i])  # a stopped pair's code, hence λ, is held
+                    continue
+                evals = fem_eigenvalues(x, faces, k, order=fem_order, tol=1e-6)
+                held_evals[i] = evals.detach()
+                rows.append(evals)
+            return torch.stack(rows).to(lam.dtype)
+
+        def objective(active=None) -> torch.Tensor:
             # Per pair: rows are independent (batch norm in eval mode) and Adam's update is
             # elementwise, so a batch of pairs is solved exactly as each pair alone.
-            residual = (lam - model.latent_to_spectrum(v)) / scale
+            residual = (lam - spectrum_of(v, active)) / scale
             return (residual**2).sum(1) + w * ((v - z0) ** 2).sum(1)
 
         n_pairs = lam.shape[0]
@@ -215,7 +267,7 @@ def style_transfer(
             done = torch.zeros(n_pairs, dtype=torch.bool)
             opt = torch.optim.Adam([v], lr=lr)
             for t in range(steps + 1):
-                loss = objective()
+                loss = objective(~done)
                 rows.append(loss.detach().double().numpy())
                 for i in np.flatnonzero(~done.numpy()):
                     reason = stop_reason([r[i] for r in rows], tol, window)
@@ -260,7 +312,7 @@ def style_transfer(
             history.append(float(final.sum()))
         with torch.no_grad():
             latent = v.detach()
-            rho = model.latent_to_spectrum(latent)
+            rho = _rho(model, latent)
             vertices = model.decode(latent)
     finally:
         for p, flag in zip(params, flags, strict=True):

@@ -21,13 +21,16 @@ from spec2shape.runs.inputs import load_shape, load_spectrum
 
 log = logging.getLogger(__name__)
 
-OPTIONS = ("w", "steps", "lr", "weighting", "optimizer", "tol", "window", "init")
+OPTIONS = ("w", "steps", "lr", "weighting", "optimizer", "tol", "window", "init", "spectrum")
+OPTIONS += ("fem_order",)
 
 
 def run_style_transfer(ctx: Context, cfg: DictConfig) -> dict:
     """Application 2: Eq. 8, and the ground-truth evaluation over triples."""
     options = {key: cfg[key] for key in OPTIONS if key in cfg}
-    numbers: dict = {"options": options}
+    numbers: dict = {"options": dict(options)}
+    if options.get("spectrum") == "fem":
+        options["faces"] = ctx.faces  # None for point-cloud models: refused by style_transfer
     if cfg.get("style") is not None and cfg.get("pose") is not None:
         numbers.update(_one_pair(ctx, cfg, options))
     n_pairs = int(cfg.get("evaluate_pairs") or 0)
