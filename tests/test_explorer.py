@@ -493,7 +493,7 @@ def test_shipped_face_model_page_without_a_checkpoint(tmp_path):
 
 
 def test_make_exact_refines_with_the_fem_spectrum_and_cancels(session):
-    """"make it exact": the refined mesh's spectrum, recomputed independently, is what the
+    """ "make it exact": the refined mesh's spectrum, recomputed independently, is what the
     session reports, is closer to μ than the preview's, and a callback's False cancels."""
     from spec2shape.apps.editing import check_edit
 
@@ -514,7 +514,8 @@ def test_make_exact_refines_with_the_fem_spectrum_and_cancels(session):
         base = session.model.shape_from_spectrum(torch.tensor(session.current.evals[None]).float())
     np.testing.assert_allclose(out.fem_unedited, spectrum(base[0].double().numpy()), rtol=1e-6)
     (check,) = out.checks
-    assert check.verdict == check_edit(out.fem, out.fem_unedited, [low_pass(K, gain=0.8)])[0].verdict
+    (want,) = check_edit(out.fem, out.fem_unedited, [low_pass(K, gain=0.8)])
+    assert check.verdict == want.verdict
     mu = preview.mu
     target = out.fem_unedited * mu / session.current.evals  # the "relative" target
     before = np.abs(spectrum(preview.vertices) / target - 1).mean()
@@ -563,8 +564,12 @@ def test_make_exact_in_headless_chromium(run_dir, tmp_path):
     if find_chromium() is None:
         pytest.skip(CHROMIUM_HINT)
     ckpt = run_dir / "checkpoints" / "last.ckpt"
-    args = [f"ckpt_path={ckpt}", "explore.exact.fem_order=1", "explore.exact.latent_steps=5",
-            "explore.exact.vertex_steps=300"]  # fmt: skip  (≈ 6 s on the tiny run)
+    args = [
+        f"ckpt_path={ckpt}",
+        "explore.exact.fem_order=1",
+        "explore.exact.latent_steps=5",
+        "explore.exact.vertex_steps=300",
+    ]  # fmt: skip  (≈ 6 s on the tiny run)
     with _explorer_server(args, tmp_path) as server:
         with headless_page(server.url, 1200, 800) as page:
             n = status_update(page)
