@@ -6,20 +6,20 @@
 
 ``--model`` is a shipped model's name (``ict_face``, ``synthetic``) or a checkpoint path
 (``--label`` names it in the table). For each of the first ``--shapes`` test shapes of the
-model's data and each preset of ``docs/applications.md`` (the paper's low-pass λ1..λ12 × 0.8
-and band-pass λ19..λ30 × 1.2) the runner edits λ, runs
-:func:`spec2shape.apps.editing.refine_edit` with the given options (``--set name=value``:
-any keyword of ``refine_edit``; ``fem_order`` is the Lagrange degree *in the loop*) and
-checks the result with the data's own spectrum (cubic FEM for every shipped dataset,
-:func:`~spec2shape.apps.shape_from_spectrum.recomputed_spectrum`) against the unedited decode
-``D(π(λ))``'s — the check of ``app=editing``, whatever degree ran in the loop. Per row: the
-band's realised share of the requested change and verdict, whether the refined mesh's
-spectrum is closer to μ than the unedited decode's (Σ|Δλ|/λ), the rest-of-spectrum drift
-and the unedited decode's own error on the same eigenvalues (mean |s_i/λ_i − 1| over the
-unedited indices: the drift must stay below it), the steps and seconds. Rows are appended
-to ``--out`` as soon as each is done, so an interrupted run resumes. ``--report`` prints,
-per (model, preset, options), the fractions that meet issue 31's three criteria and the
-median seconds per edit.
+model's data (every ``--every``-th, to spread them over a test subject's sequences) and each
+preset of ``docs/applications.md`` (the paper's low-pass λ1..λ12 × 0.8 and band-pass
+λ19..λ30 × 1.2) the runner edits λ, runs :func:`spec2shape.apps.editing.refine_edit` with the
+given options (``--set name=value``: any keyword of ``refine_edit``; ``fem_order`` is the
+Lagrange degree *in the loop*) and checks the result with the data's own spectrum (cubic FEM
+for every shipped dataset, :func:`~spec2shape.apps.shape_from_spectrum.recomputed_spectrum`)
+against the unedited decode ``D(π(λ))``'s — the check of ``app=editing``, whatever degree ran
+in the loop. Per row: the band's realised share of the requested change and verdict, whether
+the refined mesh's spectrum is closer to μ than the unedited decode's (Σ|Δλ|/λ), the
+rest-of-spectrum drift and the unedited decode's own error on the same eigenvalues (mean
+|s_i/λ_i − 1| over the unedited indices: the drift must stay below it), the steps and
+seconds. Rows are appended to ``--out`` as soon as each is done, so an interrupted run
+resumes. ``--report`` prints, per (model, preset, options), the fractions that meet issue
+31's three criteria and the median seconds per edit.
 """
 
 from __future__ import annotations
@@ -156,6 +156,8 @@ def main(argv=None) -> int:
     parser.add_argument("--label", help="the model's name in the rows (default: --model)")
     parser.add_argument("--presets", nargs="+", default=list(PRESETS), choices=PRESETS)
     parser.add_argument("--shapes", type=int, default=8, help="first N test shapes")
+    parser.add_argument("--every", type=int, default=1,
+                        help="take every n-th test shape (spread over sequences)")  # fmt: skip
     parser.add_argument("--set", nargs="*", default=[], metavar="NAME=VALUE",
                         help="refine_edit keywords, e.g. fem_order=1 latent_steps=40")  # fmt: skip
     parser.add_argument(
@@ -174,7 +176,7 @@ def main(argv=None) -> int:
     run, data = _open(args.model)
     done = done_keys(args.out)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    rows = data.rows("test")[: args.shapes]
+    rows = data.rows("test")[:: args.every][: args.shapes]
     for preset in args.presets:
         for row in rows:
             meta = {"model": label, "preset": preset, "row": int(row), "options": options}

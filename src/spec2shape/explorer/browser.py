@@ -115,9 +115,17 @@ def status_update(page) -> int:
     return int(match.group(1))
 
 
-def screenshot(url: str, path: str, low_pass: float = 1.0, width: int = 1400, height: int = 900):
+def screenshot(
+    url: str,
+    path: str,
+    low_pass: float = 1.0,
+    width: int = 1400,
+    height: int = 900,
+    exact: bool = False,
+):
     """Save a screenshot of the explorer at ``url`` after setting the low-pass gain (slider
-    steps of 0.01 through the keyboard, as a user would) and letting the page settle."""
+    steps of 0.01 through the keyboard, as a user would) and letting the page settle; with
+    ``exact``, after pressing "make it exact" and waiting for its result."""
     import time
 
     with headless_page(url, width, height) as page:
@@ -130,6 +138,9 @@ def screenshot(url: str, path: str, low_pass: float = 1.0, width: int = 1400, he
             thumb.press("ArrowLeft" if steps > 0 else "ArrowRight")
         if steps:
             page.get_by_text(f"update {n + abs(steps)}").first.wait_for()
+        if exact:
+            page.get_by_role("button", name="make it exact").click()
+            page.get_by_text(re.compile(r"exact \(\d+ steps")).first.wait_for()
         time.sleep(5.0)
         page.screenshot(path=path)
 
@@ -141,5 +152,6 @@ if __name__ == "__main__":
     parser.add_argument("url")
     parser.add_argument("out", help="PNG path")
     parser.add_argument("--low-pass", type=float, default=1.0, help="low-pass gain to set")
+    parser.add_argument("--exact", action="store_true", help='then press "make it exact"')
     args = parser.parse_args()
-    screenshot(args.url, args.out, args.low_pass)
+    screenshot(args.url, args.out, args.low_pass, exact=args.exact)
