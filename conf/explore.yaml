@@ -35,10 +35,12 @@ explore:
   # Style transfer (Eq. 8): pose = the current input, style = Interpolation's "to shape".
   # "make it exact" (mesh models): the current edit refined with the exact FEM spectrum in
   # the loop (ExplorerSession.make_exact -> apps.editing.refine_edit keywords).
-  exact:
+  exact:                   # the app=editing refinement defaults (conf/app/editing.yaml)
     fem_order: 2           # Lagrange degree in the loop (the check uses the dataset's own)
-    latent_steps: 40
-    vertex_steps: 60
+    latent_steps: 20
+    vertex_steps: 50
+    vertex_lr: 0.004
+    smoothness: 10.0
   actions:
     style transfer:
       _target_: spec2shape.explorer.actions.style_transfer

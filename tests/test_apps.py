@@ -216,6 +216,7 @@ def test_refined_edit_through_apply_reports_the_ablation(run, tmp_path):
         "gain": 0.8, "bands": [], "order": "sort", "sweep_gains": [], "evaluate_shapes": 2,
         "refine": True, "refine_target": "relative", "refine_vertices": True,
         "refine_latent_steps": 3, "refine_vertex_steps": 4, "refine_order": 1,
+        "refine_vertex_lr": 0.004, "refine_smoothness": 10.0,
     }  # fmt: skip
     cfg = OmegaConf.create({"ckpt_path": str(root / "checkpoints" / "last.ckpt"), "app": app})
     paths = apply(cfg, tmp_path)
@@ -384,3 +385,28 @@ def _scalar_leaves(tree, prefix=""):
             yield from _scalar_leaves(value, path + ".")
         elif value is None or (isinstance(value, int | float) and not isinstance(value, bool)):
             yield path, value
+
+
+def test_refinement_defaults_are_the_same_in_the_api_and_the_configs():
+    """refine_edit's keyword defaults, app=editing's refine_* keys and the explorer's
+    "make it exact" options state one choice (docs/applications.md § 4)."""
+    import inspect
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    api = {k: p.default for k, p in inspect.signature(editing.refine_edit).parameters.items()}
+    app = OmegaConf.load(root / "conf/app/editing.yaml")
+    pairs = {
+        "latent_steps": "refine_latent_steps",
+        "vertex_steps": "refine_vertex_steps",
+        "vertex_lr": "refine_vertex_lr",
+        "smoothness": "refine_smoothness",
+        "fem_order": "refine_order",
+        "target": "refine_target",
+        "vertex": "refine_vertices",
+    }
+    for name, key in pairs.items():
+        assert app[key] == api[name], (key, app[key], api[name])
+    exact = OmegaConf.load(root / "conf/explore.yaml").explore.exact
+    for name, value in exact.items():
+        assert value == api[name], (name, value, api[name])

@@ -15,6 +15,10 @@ evaluate_shapes: 0    # > 0: the edit on this many test shapes, realised / reque
 refine: false
 refine_target: relative   # relative: the unedited decode's spectrum × μ/λ | absolute: μ itself
 refine_vertices: true     # after the latent refinement, a smooth vertex-space correction
-refine_latent_steps: 40
-refine_vertex_steps: 60
-refine_order: 3           # Lagrange degree of the spectrum in the loop (1 | 2 | 3)
+refine_latent_steps: 20
+refine_vertex_steps: 50
+refine_vertex_lr: 0.004   # Adam step of the vertex correction / bounding-box diagonal
+refine_smoothness: 10.0   # weight of its umbrella (smoothness) penalty
+refine_order: 2           # Lagrange degree of the spectrum in the loop (1 | 2 | 3); the check
+                          # uses the dataset's own (cubic). Defaults chosen by
+                          # benchmarks/bench_edit_refinement.py (docs/applications.md § 4).

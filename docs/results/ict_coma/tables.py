@@ -137,6 +137,7 @@ def tables(paths: list[str | Path]) -> str:
         out.append(f"| {labels[f]} | " + " | ".join(_fmt(fold_rows[f][k]) for k in keys) + " |")
     out.append("")
     out.extend(_verdict(configs, by_config, runs, values, cols))
+    out.extend(_alpha_sweep(by_config, runs, values, cols))
     out.extend(f"config {n + 1} = `{c}`" + ("  " if n + 1 < len(configs) else "")
                for n, c in enumerate(configs))  # fmt: skip
     return "\n".join(out) + "\n"
@@ -167,6 +168,81 @@ def _verdict(configs, by_config, runs, values, cols) -> list[str]:
                 wins = sum(d < 0 for d in diffs)
                 cells.append(f"{wins}/{len(diffs)} ({_fmt(diffs)})" if diffs else "")
             out.append(f"| {n + 1} | {name} | " + " | ".join(cells) + " |")
+    out.append("")
+    return out
+
+
+def _split_alpha(config: str) -> tuple[str, str | None]:
+    """(the configuration without ``model.alpha=…``, that α or None)."""
+    parts = config.split()
+    alpha = [p.split("=", 1)[1] for p in parts if p.startswith("model.alpha=")]
+    return " ".join(p for p in parts if not p.startswith("model.alpha=")), (alpha or [None])[0]
+
+
+def _experiment_alpha() -> str:
+    """model.alpha of conf/experiment/ict_coma_mesh.yaml (the runs without an α override)."""
+    from omegaconf import OmegaConf
+
+    return str(OmegaConf.load(ROOT / "conf/experiment/ict_coma_mesh.yaml").model.alpha)
+
+
+def _alpha_sweep(by_config, runs, values, cols) -> list[str]:
+    """Configurations that differ only in ``model.alpha``: per α, on the folds every α of that
+    family ran, ours (mean over each fold's seeds) mean ± std over those folds, the folds where
+    ours beats ridge, and — for ρ — the paired ρ − no-ρ difference at the same α."""
+    families: dict[str, dict[str | None, list[str]]] = defaultdict(dict)
+    for config, ids in by_config.items():
+        rest, alpha = _split_alpha(config)
+        families[rest][alpha] = ids
+    families = {rest: a for rest, a in families.items() if len(a) > 1}
+    if not families:
+        return []
+    default = _experiment_alpha()
+
+    def per_fold(ids, metric, col, folds):
+        out = {}
+        for fold in folds:
+            v = [values[i, metric, col] for i in ids if runs[i]["fold"] == fold
+                 and (i, metric, col) in values]  # fmt: skip
+            if v:
+                out[fold] = statistics.fmean(v) if metric == "model" else v[0]
+        return out
+
+    out = [
+        "α sweep (configurations that differ only in `model.alpha`; no override = the "
+        f"experiment's {default}), on the folds where every α of the configuration ran: ours "
+        "mean ± std over those folds; folds where ours < ridge; for ρ runs the paired "
+        "difference ρ − no ρ at the same α over the same folds (mean ± std; folds where ρ is "
+        "lower):\n"
+    ]
+    out.append("| configuration | α | folds | " + " | ".join(cols)
+               + " | < ridge (full / " + cols[-1] + ") | ρ − no ρ (full) | ρ − no ρ ("
+               + cols[-1] + ") |")  # fmt: skip
+    out.append("|---|---|---|" + "---:|" * (len(cols) + 3))
+    for rest in sorted(families):
+        alphas = families[rest]
+        folds = sorted(set.intersection(*({runs[i]["fold"] for i in ids}
+                                          for ids in alphas.values())))  # fmt: skip
+        partner = families.get(rest.replace("model.use_rho=true", "model.use_rho=false"))
+        if "model.use_rho=true" not in rest:
+            partner = None
+        for alpha in sorted(alphas, key=lambda a: float(a if a is not None else default)):
+            ids = alphas[alpha]
+            cells = [_fmt(list(per_fold(ids, "model", c, folds).values())) for c in cols]
+            wins = []
+            for c in ("full", cols[-1]):
+                ours, ridge = per_fold(ids, "model", c, folds), per_fold(ids, "ridge", c, folds)
+                wins.append(f"{sum(ours[f] < ridge[f] for f in ours if f in ridge)}/{len(ours)}")
+            paired = ["", ""]
+            if partner is not None and alpha in partner:
+                for n, c in enumerate(("full", cols[-1])):
+                    a = per_fold(ids, "model", c, folds)
+                    b = per_fold(partner[alpha], "model", c, folds)
+                    d = [a[f] - b[f] for f in a if f in b]
+                    paired[n] = f"{_fmt(d)} ({sum(x < 0 for x in d)}/{len(d)})" if d else ""
+            label = alpha if alpha is not None else f"{default} (experiment)"
+            out.append(f"| `{rest}` | {label} | {', '.join(folds)} | " + " | ".join(cells)
+                       + f" | {' / '.join(wins)} | {paired[0]} | {paired[1]} |")  # fmt: skip
     out.append("")
     return out
 

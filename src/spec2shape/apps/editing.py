@@ -173,12 +173,12 @@ def refine_edit(
     order: str = "sort",
     target: str = "relative",
     vertex: bool = True,
-    latent_steps: int = 40,
-    vertex_steps: int = 60,
+    latent_steps: int = 20,
+    vertex_steps: int = 50,
     lr: float = 1e-2,
-    vertex_lr: float = 2e-3,
-    smoothness: float = 1e2,
-    fem_order: int = 3,
+    vertex_lr: float = 4e-3,
+    smoothness: float = 10.0,
+    fem_order: int = 2,
     callback=None,
 ) -> dict:
     """Edit a spectrum, decode it, then refine the decode with the exact spectrum in the loop.
@@ -201,7 +201,10 @@ def refine_edit(
     lr, vertex_lr, smoothness
         :func:`refine_latent`'s ``lr``; :func:`correct_vertices`' ``lr`` and ``smoothness``.
     fem_order : {1, 2, 3}
-        Lagrange degree of the spectrum in the loop (consistent mass).
+        Lagrange degree of the spectrum in the loop (consistent mass). The defaults (P2,
+        20 + 50 steps, vertex lr 4e-3, smoothness 10) were chosen on the shipped models'
+        test shapes (``benchmarks/bench_edit_refinement.py``, docs/applications.md § 4):
+        P1 in the loop drifts the rest of the spectrum, smoothness 1e2 blocks band-pass edits.
     callback : callable, optional
         ``callback(done, total, misfit)`` after every misfit evaluation, ``done`` counting the
         steps of both stages (``total`` = ``latent_steps + vertex_steps``); returning

@@ -157,6 +157,7 @@ def _refine(ctx: Context, cfg: DictConfig, evals, bands, vertex: bool | None = N
         ctx.model, evals, bands, ctx.faces, order=cfg.order, target=cfg.refine_target,
         vertex=bool(cfg.refine_vertices) if vertex is None else vertex,
         latent_steps=int(cfg.refine_latent_steps), vertex_steps=int(cfg.refine_vertex_steps),
+        vertex_lr=float(cfg.refine_vertex_lr), smoothness=float(cfg.refine_smoothness),
         fem_order=int(cfg.refine_order),
     )  # fmt: skip
 
