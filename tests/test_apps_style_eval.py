@@ -185,6 +185,24 @@ def test_evaluation_reports_baselines_and_win_counts(tubes):
     assert np.all(per["shape_error/autoencoder_limit"] > 0)
 
 
+def test_evaluation_with_fem_recomputes_the_spectra_of_result_and_truth(tubes):
+    """fem=True: Σ|Δλ|/λ of the truth's and the result's own spectra (the dataset's FEM
+    settings) to the style spectrum, as mesh_spectrum computes them."""
+    from spec2shape.spectral import mesh_spectrum
+
+    model = _tiny_model(tubes.vertices.shape[1])
+    out = evaluate_style_transfer(model, tubes, n_pairs=2, seed=1, steps=2, fem=True)
+    st = tubes.settings
+    for i, s in enumerate(out["triples"][:, 0]):
+        lam = tubes.evals[s, :K]
+        for name, v in (("truth_fem", out["truth"][i]), ("result_fem", out["result"][i])):
+            own = mesh_spectrum(v, tubes.faces, k=K, order=st.order, normalize=st.normalize)
+            want = np.sum(np.abs(own - lam) / lam)
+            np.testing.assert_allclose(
+                out["per_triple"][f"spectral_distance/{name}"][i], want, rtol=1e-6
+            )
+
+
 # ------------------------------------------------------------------ the stopping rule
 def test_stop_reason_on_a_hand_computed_sequence():
     # f_t = 1 + 2^-t: relative decrease over one step 0.25, 0.167, 0.1, 0.056 at t = 1..4;

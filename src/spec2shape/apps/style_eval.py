@@ -227,7 +227,7 @@ def evaluate_style_transfer(
 
 def _fem_distances(data: RunData, vertices: np.ndarray, lam: np.ndarray) -> np.ndarray:
     k = lam.shape[1]
-    spectra = [recomputed_spectrum(v, data.faces, k, data.order, data.normalize) for v in vertices]
+    spectra = [recomputed_spectrum(v, data.faces, k, data.settings) for v in vertices]
     return np.asarray(
         [np.nan if s is None else spectral_error(s, lam[i]) for i, s in enumerate(spectra)]
     )
