@@ -15,11 +15,12 @@ for every shipped dataset, :func:`~spec2shape.apps.shape_from_spectrum.recompute
 against the unedited decode ``D(π(λ))``'s — the check of ``app=editing``, whatever degree ran
 in the loop. Per row: the band's realised share of the requested change and verdict, whether
 the refined mesh's spectrum is closer to μ than the unedited decode's (Σ|Δλ|/λ), the
-rest-of-spectrum drift and the unedited decode's own error on the same eigenvalues (mean
+triangles folded over against D(π(μ)) (normal turned by more than 90°: the spectrum cannot
+see them), the rest-of-spectrum drift and the unedited decode's own error on the same eigenvalues (mean
 |s_i/λ_i − 1| over the unedited indices: the drift must stay below it), the steps and
 seconds. Rows are appended to ``--out`` as soon as each is done, so an interrupted run
 resumes. ``--report`` prints, per (model, preset, options), the fractions that meet issue
-31's three criteria and the median seconds per edit.
+31's three criteria, the unfolded results and the median seconds per edit.
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ def run_case(run, data, row: int, preset: str, options: dict) -> dict:
     t0 = time.perf_counter()
     ref = editing.refine_edit(run.model, lam, [band], data.faces, **options)
     seconds = time.perf_counter() - t0
-    out = {}
+    out = {"flipped_vs_plain": flipped(ref["plain"], ref["vertices"], data.faces)}
     for name, verts in (("plain", ref["plain"]), ("refined", ref["vertices"])):
         s = exact(verts)
         check = editing.check_edit(s, base, [band])[0]
@@ -103,6 +104,16 @@ def run_case(run, data, row: int, preset: str, options: dict) -> dict:
     }
 
 
+def flipped(reference, vertices, faces) -> int:
+    """Triangles whose normal turned by more than 90° from ``reference``'s (folded over)."""
+
+    def normals(v):
+        t = np.asarray(v, dtype=np.float64)[faces]
+        return np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+
+    return int(((normals(reference) * normals(vertices)).sum(1) < 0).sum())
+
+
 def _key(row: dict) -> tuple:
     return (row["model"], row["preset"], row["row"], json.dumps(row["options"], sort_keys=True))
 
@@ -113,12 +124,13 @@ def done_keys(path: Path) -> set:
     return {_key(json.loads(line)) for line in path.read_text().splitlines() if line.strip()}
 
 
-def _meets(r: dict) -> tuple[bool, bool, bool]:
+def _meets(r: dict) -> tuple[bool, bool, bool, bool]:
     ref = r["refined"]
     return (
         ref["verdict"] == "honoured",
         ref["distance_to_mu"] < r["unedited_distance_to_mu"],
         ref["rest_drift"] < r["unedited_own_error_rest"],
+        r.get("flipped_vs_plain", -1) == 0,  # rows from before the count: unknown, not met
     )
 
 
@@ -129,8 +141,9 @@ def report(path: Path) -> str:
         groups.setdefault((r["model"], r["preset"], _options_text(r["options"])), []).append(r)
     lines = [
         "| model | preset | options | shapes | plain honoured | refined honoured | closer to μ "
-        "| drift < own error | all three | share (median) | drift (median) | s / edit (median) |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| drift < own error | no flipped triangle | all four | share (median) | drift (median) "
+        "| s / edit (median) |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for (model, preset, opts), rs in sorted(groups.items()):
         n = len(rs)
@@ -138,12 +151,20 @@ def report(path: Path) -> str:
         plain = sum(r["plain"]["verdict"] == "honoured" for r in rs)
         lines.append(
             f"| {model} | {preset} | {opts} | {n} | {plain}/{n} | {meets[:, 0].sum()}/{n} "
-            f"| {meets[:, 1].sum()}/{n} | {meets[:, 2].sum()}/{n} | {meets.all(1).sum()}/{n} "
+            f"| {meets[:, 1].sum()}/{n} | {meets[:, 2].sum()}/{n} | {_flips(rs)} "
+            f"| {meets.all(1).sum()}/{n} "
             f"| {statistics.median(r['refined']['share'] for r in rs):.2f} "
             f"| {statistics.median(r['refined']['rest_drift'] for r in rs):.4f} "
             f"| {statistics.median(r['seconds'] for r in rs):.1f} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _flips(rs: list[dict]) -> str:
+    known = [r["flipped_vs_plain"] for r in rs if "flipped_vs_plain" in r]
+    if not known:
+        return "not counted"
+    return f"{sum(k == 0 for k in known)}/{len(known)}"
 
 
 def _options_text(options: dict) -> str:

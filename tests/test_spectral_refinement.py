@@ -243,6 +243,36 @@ def test_vertex_correction_lowers_the_misfit_smoothly(tiny):
     assert np.mean(((lam - target) / target) ** 2) == pytest.approx(min(out.misfits), rel=1e-6)
 
 
+def test_vertex_correction_never_returns_a_folded_triangle(tiny):
+    """A large step would fold triangles (the spectrum cannot see it): the returned mesh has
+    none turned by more than 90°; the diffused parametrisation solves (I + τL) dX = U."""
+    import torch
+
+    from spec2shape.baselines.latent_refinement import _diffusion, correct_vertices
+
+    _, v, f = tiny
+    target = mesh_spectrum(1.1 * v, f, k=6, order=1)
+
+    def normals(x):
+        t = np.asarray(x)[f]
+        return np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+
+    for kw in ({"lr": 0.2, "flip_barrier": 0.0}, {"lr": 5e-3, "diffusion": 3.0}):
+        out = correct_vertices(v, f, target, steps=20, order=1, mass="consistent", **kw)
+        assert ((normals(out.vertices) * normals(v)).sum(1) >= 0).all(), kw
+    u = torch.as_tensor(np.random.default_rng(0).normal(size=v.shape))
+    dx = _diffusion(np.asarray(f), len(v), 2.0)(u).numpy()
+    edges = {
+        tuple(sorted(e)) for t in np.asarray(f) for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))
+    }
+    lap = np.zeros((len(v), len(v)))
+    for i, j in edges:  # the graph Laplacian D − A, built by hand
+        lap[i, j] = lap[j, i] = -1.0
+        lap[i, i] += 1.0
+        lap[j, j] += 1.0
+    np.testing.assert_allclose((np.eye(len(v)) + 2.0 * lap) @ dx, u.numpy(), atol=1e-10)
+
+
 def test_refined_edit_starts_at_the_plain_decode_and_honours_the_edit_better(tiny):
     from spec2shape.apps import editing
     from spec2shape.apps.shape_from_spectrum import decode_spectrum

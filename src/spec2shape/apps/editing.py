@@ -178,6 +178,8 @@ def refine_edit(
     lr: float = 1e-2,
     vertex_lr: float = 4e-3,
     smoothness: float = 10.0,
+    flip_barrier: float = 1.0,
+    diffusion: float = 0.0,
     fem_order: int = 2,
     callback=None,
 ) -> dict:
@@ -198,8 +200,10 @@ def refine_edit(
         After the latent refinement, the smooth vertex-space correction.
     latent_steps, vertex_steps : int
         Adam steps of the two stages.
-    lr, vertex_lr, smoothness
-        :func:`refine_latent`'s ``lr``; :func:`correct_vertices`' ``lr`` and ``smoothness``.
+    lr, vertex_lr, smoothness, flip_barrier, diffusion
+        :func:`refine_latent`'s ``lr``; :func:`correct_vertices`' ``lr``, ``smoothness``,
+        ``diffusion`` and ``flip_barrier`` (the result never has a triangle turned by more
+        than 90° from the latent decode's: the FEM spectrum cannot see a folded triangle).
     fem_order : {1, 2, 3}
         Lagrange degree of the spectrum in the loop (consistent mass). The defaults (P2,
         20 + 50 steps, vertex lr 4e-3, smoothness 10) were chosen on the shipped models'
@@ -271,8 +275,9 @@ def refine_edit(
     if vertex and not cancelled:
         corr = correct_vertices(
             latent.vertices, faces, goal, steps=vertex_steps, lr=vertex_lr,
-            smoothness=smoothness, order=fem_order, mass="consistent",
-            callback=stage(latent_steps),
+            smoothness=smoothness, flip_barrier=flip_barrier, diffusion=diffusion,
+            order=fem_order,
+            mass="consistent", callback=stage(latent_steps),
         )  # fmt: skip
         out.update(
             vertices=corr.vertices,

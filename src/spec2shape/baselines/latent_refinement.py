@@ -21,7 +21,27 @@ When the decoder's manifold cannot reach ``μ`` (an edit no training shape shows
 
 ``B = D⁻¹A − I`` the umbrella operator (a displacement minus the mean of its neighbours, so
 only non-smooth displacements pay), ``ℓ`` the bounding-box diagonal of ``X₀`` (the penalty
-and Adam's step, ``lr · ℓ``, are then unit-free), ``dX₀ = 0``; again the best step is kept.
+and Adam's step, ``lr · ℓ``, are then unit-free), ``dX₀ = 0``.
+
+Parametrisation. Adam on ``dX`` directly moves every vertex by about ``lr`` per step in the
+sign of its own gradient — noise at the scale of an edge, which folds small triangles
+within a step. With ``diffusion = τ > 0`` the optimiser works on ``U`` with
+
+    dX = (I + τ L)⁻¹ U,        L = D − A   (the mesh graph's combinatorial Laplacian),
+
+the "large steps" parametrisation of Nicolet et al. (2021, "Large Steps in Inverse
+Rendering of Geometry"): a gradient in ``U`` is the vertex gradient diffused over about √τ
+rings, so each update is smooth. ``(I + τL)`` is sparse, symmetric positive definite and
+fixed, factorised once (``scipy.sparse.linalg.factorized``); the backward pass is the same
+solve.
+
+The FEM spectrum cannot see a folded triangle (its area element is √det g ≥ 0), so nothing
+in the misfit stops the displacement from crumpling the mesh while the eigenvalues match.
+Two guards: a barrier ``f · mean_t max(0, c₀ − cos θ_t)²`` on the angle θ_t between each
+triangle's normal and its normal in ``X₀`` (``c₀ = cos 60°``: free up to 60°, then a
+quadratic wall), and the returned step is the best *among the steps with no triangle turned
+by more than 90°* (``cos θ_t < 0``: flipped) — ``X₀`` itself when no step is — so the result
+never has a flipped triangle relative to the decoder's own orientation.
 
 Both take ``callback(step, misfit)``, called after every evaluation of the misfit (step 0 =
 the start); returning ``False`` stops the loop there (a user's cancel, e.g. the explorer's),
@@ -175,6 +195,8 @@ def correct_vertices(
     steps: int = 60,
     lr: float = 2e-3,
     smoothness: float = 1e2,
+    flip_barrier: float = 1.0,
+    diffusion: float = 0.0,
     order: int = 1,
     mass: str = "lumped",
     eig_tol: float = 1e-6,
@@ -195,6 +217,12 @@ def correct_vertices(
         Adam learning rate as a fraction of the bounding-box diagonal.
     smoothness : float
         ``w``, the weight of the umbrella penalty.
+    flip_barrier : float
+        ``f``, the weight of the normal-turning barrier (module docstring; 0: none — the
+        result still has no flipped triangle, but fewer steps may qualify).
+    diffusion : float
+        ``τ`` of the smooth parametrisation ``dX = (I + τL)⁻¹ U`` (module docstring; 0: Adam
+        on ``dX`` itself).
     order, mass, eig_tol
         Discretisation of ``λ`` and eigensolver tolerance (see :func:`fem_eigenvalues`).
     callback : callable, optional
@@ -210,26 +238,76 @@ def correct_vertices(
     f = np.asarray(faces, dtype=np.int64)
     ops = MeshOperators(f, x0.shape[0])
     diag = float((x0.max(0).values - x0.min(0).values).norm())
-    dx = torch.zeros_like(x0, requires_grad=True)
+    u = torch.zeros_like(x0, requires_grad=True)
+    to_dx = _diffusion(f, x0.shape[0], diffusion) if diffusion > 0 else (lambda u: u)
 
-    def misfit(dx):
-        lam = fem_eigenvalues(x0 + dx, f, mu.numel(), order=order, mass=mass, tol=eig_tol)
+    def misfit(u):
+        lam = fem_eigenvalues(x0 + to_dx(u), f, mu.numel(), order=order, mass=mass, tol=eig_tol)
         return relative_misfit(lam, mu)
 
-    def penalty(dx):
-        return smoothness * ops.umbrella(dx).pow(2).sum(1).mean() / diag**2
+    n0 = _unit_normals(x0, f)
+
+    def turning(dx):  # cos of each triangle's normal against its normal in X₀
+        return (_unit_normals(x0 + dx, f) * n0).sum(1)
+
+    def penalty(u):
+        dx = to_dx(u)
+        smooth = smoothness * ops.umbrella(dx).pow(2).sum(1).mean() / diag**2
+        wall = torch.clamp(_FREE_TURN - turning(dx), min=0.0).pow(2).mean()
+        return smooth + flip_barrier * wall
 
     best, misfits = _minimise(
-        dx, misfit, steps=steps, lr=lr * diag, penalty=penalty, callback=callback
-    )
-    return VertexCorrection(
-        vertices=(x0 + best).numpy(), misfits=misfits, seconds=time.perf_counter() - start
-    )
+        u, misfit, steps=steps, lr=lr * diag, penalty=penalty, callback=callback,
+        feasible=lambda u: bool((turning(to_dx(u)) >= 0).all()),
+    )  # fmt: skip
+    with torch.no_grad():
+        vertices = (x0 + to_dx(best)).numpy()
+    return VertexCorrection(vertices=vertices, misfits=misfits, seconds=time.perf_counter() - start)
 
 
-def _minimise(param, misfit, *, steps: int, lr: float, penalty=None, callback=None):
+def _diffusion(faces: np.ndarray, n: int, tau: float):
+    """``U ↦ (I + τL)⁻¹ U`` as a differentiable map (symmetric: the backward is the same
+    solve), ``L = D − A`` of the mesh graph, factorised once."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import factorized
+
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    a = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    a = (a + a.T).tocsr()
+    lap = sp.diags(np.asarray(a.sum(1)).ravel()) - a
+    solve = factorized((sp.identity(n) + tau * lap).tocsc())
+
+    def apply(x: torch.Tensor) -> torch.Tensor:
+        cols = [solve(c) for c in x.detach().numpy().T]
+        return torch.as_tensor(np.stack(cols, axis=1), dtype=x.dtype)
+
+    class _Solve(torch.autograd.Function):
+        @staticmethod
+        def forward(ctx, x):
+            return apply(x)
+
+        @staticmethod
+        def backward(ctx, grad):
+            return apply(grad)
+
+    return _Solve.apply
+
+
+# Normals may turn freely up to 60° (cos = 0.5) before the barrier acts.
+_FREE_TURN = 0.5
+
+
+def _unit_normals(x: torch.Tensor, faces: np.ndarray) -> torch.Tensor:
+    t = x[torch.as_tensor(faces)]
+    n = torch.linalg.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0], dim=1)
+    return n / n.norm(dim=1, keepdim=True).clamp_min(1e-300)
+
+
+def _minimise(param, misfit, *, steps: int, lr: float, penalty=None, callback=None, feasible=None):
     """Adam on ``param`` for ``steps`` steps on ``misfit(param)`` (+ ``penalty(param)``);
-    ``(best param, misfit at every step)``, step 0 = the start, the best by the misfit alone;
+    ``(best param, misfit at every step)``, step 0 = the start (always a candidate), the best
+    by the misfit alone among the steps where ``feasible(param)`` holds (all without it);
     ``callback(step, misfit) is False`` stops after that step's evaluation."""
     opt = torch.optim.Adam([param], lr=lr)
     best = (float("inf"), param.detach().clone())
@@ -237,7 +315,7 @@ def _minimise(param, misfit, *, steps: int, lr: float, penalty=None, callback=No
     for step in range(steps + 1):
         value = misfit(param)
         misfits.append(value.item())
-        if misfits[-1] < best[0]:
+        if misfits[-1] < best[0] and (step == 0 or feasible is None or feasible(param.detach())):
             best = (misfits[-1], param.detach().clone())
         cancelled = callback is not None and callback(step, misfits[-1]) is False
         if step == steps or cancelled:
