@@ -38,9 +38,11 @@ explore:
   exact:                   # the app=editing refinement defaults (conf/app/editing.yaml)
     fem_order: 2           # Lagrange degree in the loop (the check uses the dataset's own)
     latent_steps: 20
-    vertex_steps: 50
-    vertex_lr: 0.004
-    smoothness: 10.0
+    vertex_steps: 100
+    vertex_lr: 0.01
+    smoothness: 0.0
+    diffusion: 10.0
+    flip_barrier: 1.0
   actions:
     style transfer:
       _target_: spec2shape.explorer.actions.style_transfer

@@ -216,7 +216,8 @@ def test_refined_edit_through_apply_reports_the_ablation(run, tmp_path):
         "gain": 0.8, "bands": [], "order": "sort", "sweep_gains": [], "evaluate_shapes": 2,
         "refine": True, "refine_target": "relative", "refine_vertices": True,
         "refine_latent_steps": 3, "refine_vertex_steps": 4, "refine_order": 1,
-        "refine_vertex_lr": 0.004, "refine_smoothness": 10.0,
+        "refine_vertex_lr": 0.004, "refine_smoothness": 10.0, "refine_diffusion": 10.0,
+        "refine_flip_barrier": 1.0,
     }  # fmt: skip
     cfg = OmegaConf.create({"ckpt_path": str(root / "checkpoints" / "last.ckpt"), "app": app})
     paths = apply(cfg, tmp_path)

@@ -16,9 +16,11 @@ refine: false
 refine_target: relative   # relative: the unedited decode's spectrum × μ/λ | absolute: μ itself
 refine_vertices: true     # after the latent refinement, a smooth vertex-space correction
 refine_latent_steps: 20
-refine_vertex_steps: 50
-refine_vertex_lr: 0.004   # Adam step of the vertex correction / bounding-box diagonal
-refine_smoothness: 10.0   # weight of its umbrella (smoothness) penalty
+refine_vertex_steps: 100
+refine_vertex_lr: 0.01    # Adam step of the vertex correction / bounding-box diagonal
+refine_smoothness: 0.0    # weight of its umbrella (smoothness) penalty
+refine_diffusion: 10.0    # τ of dX = (I + τL)⁻¹U, the smooth ("large steps") parametrisation
+refine_flip_barrier: 1.0  # barrier on triangle normals turning > 60° (none is ever > 90°)
 refine_order: 2           # Lagrange degree of the spectrum in the loop (1 | 2 | 3); the check
                           # uses the dataset's own (cubic). Defaults chosen by
                           # benchmarks/bench_edit_refinement.py (docs/applications.md § 4).

@@ -174,12 +174,12 @@ def refine_edit(
     target: str = "relative",
     vertex: bool = True,
     latent_steps: int = 20,
-    vertex_steps: int = 50,
+    vertex_steps: int = 100,
     lr: float = 1e-2,
-    vertex_lr: float = 4e-3,
-    smoothness: float = 10.0,
+    vertex_lr: float = 1e-2,
+    smoothness: float = 0.0,
     flip_barrier: float = 1.0,
-    diffusion: float = 0.0,
+    diffusion: float = 10.0,
     fem_order: int = 2,
     callback=None,
 ) -> dict:
@@ -206,9 +206,11 @@ def refine_edit(
         than 90° from the latent decode's: the FEM spectrum cannot see a folded triangle).
     fem_order : {1, 2, 3}
         Lagrange degree of the spectrum in the loop (consistent mass). The defaults (P2,
-        20 + 50 steps, vertex lr 4e-3, smoothness 10) were chosen on the shipped models'
-        test shapes (``benchmarks/bench_edit_refinement.py``, docs/applications.md § 4):
-        P1 in the loop drifts the rest of the spectrum, smoothness 1e2 blocks band-pass edits.
+        20 latent + 100 vertex steps, vertex lr 1e-2, diffusion τ = 10, no umbrella
+        penalty) were chosen on the shipped models' test shapes
+        (``benchmarks/bench_edit_refinement.py``, docs/applications.md § 4): P1 in the loop
+        drifts the rest of the spectrum; without the diffused parametrisation every
+        vertex step folds triangles.
     callback : callable, optional
         ``callback(done, total, misfit)`` after every misfit evaluation, ``done`` counting the
         steps of both stages (``total`` = ``latent_steps + vertex_steps``); returning

@@ -141,6 +141,8 @@ def screenshot(
         if exact:
             page.get_by_role("button", name="make it exact").click()
             page.get_by_text(re.compile(r"exact \(\d+ steps")).first.wait_for()
+            # The click scrolled the control panel down to the button: back to its top.
+            page.evaluate("() => document.querySelectorAll('*').forEach(e => { e.scrollTop = 0; })")
         time.sleep(5.0)
         page.screenshot(path=path)
 

@@ -158,6 +158,7 @@ def _refine(ctx: Context, cfg: DictConfig, evals, bands, vertex: bool | None = N
         vertex=bool(cfg.refine_vertices) if vertex is None else vertex,
         latent_steps=int(cfg.refine_latent_steps), vertex_steps=int(cfg.refine_vertex_steps),
         vertex_lr=float(cfg.refine_vertex_lr), smoothness=float(cfg.refine_smoothness),
+        diffusion=float(cfg.refine_diffusion), flip_barrier=float(cfg.refine_flip_barrier),
         fem_order=int(cfg.refine_order),
     )  # fmt: skip
 
