@@ -109,3 +109,27 @@ def test_fold_config():
     assert cfg.data.fold == 3 and cfg.data.path.endswith("ict_coma_folds.h5")
     assert "--folds 6" in cfg.data.prepare_hint
     assert compose_train("experiment=ict_coma_mesh").data.fold is None
+
+
+def test_applications_read_the_runs_fold_not_the_split_field(tmp_path):
+    """RunData (apply.py, the explorer, the benchmarks) takes a fold run's splits from its
+    data.fold, the rows the training run had — not the file's fold-0 ``split`` field."""
+    from omegaconf import OmegaConf
+
+    from spec2shape.runs.inputs import RunData
+
+    path, _ = fold_file(tmp_path / "folds.h5")
+    for i in (0, 3):
+        dm = SpectralDataModule(path, k=4, batch_size=4, fold=i)
+        dm.setup()
+        data = RunData.open(path, 4, config=OmegaConf.create({"path": str(path), "fold": i}))
+        for name in ("train", "val", "test"):
+            assert data.rows(name).tolist() == dm.split_indices(name).tolist(), (i, name)
+    plain = RunData.open(path, 4, config=OmegaConf.create({"path": str(path), "fold": None}))
+    assert plain.rows("test").tolist() == data_rows_fold0(path)
+
+
+def data_rows_fold0(path):
+    dm = SpectralDataModule(path, k=4, batch_size=4, fold=0)
+    dm.setup()
+    return dm.split_indices("test").tolist()

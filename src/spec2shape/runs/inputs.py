@@ -226,7 +226,12 @@ class RunData:
     @classmethod
     def open(cls, path: str | os.PathLike, k: int, config: DictConfig | None = None) -> RunData:
         """Read ``path`` (HDF5, shapes in correspondence) with the first k eigenvalues;
-        ``config`` is the data config it comes from (kept for :meth:`datamodule`)."""
+        ``config`` is the data config it comes from (kept for :meth:`datamodule`). With a
+        ``fold`` in ``config`` (``data.fold=i`` of a leave-one-subject-out file) the splits
+        are that fold's, as training had them, not the file's ``split`` field."""
+        from spec2shape.data.datamodules import read_fold
+
+        fold = None if config is None else config.get("fold")
         with open_dataset(path) as ds:
             if not ds.shared_faces:
                 raise InputError(
@@ -238,7 +243,11 @@ class RunData:
                 vertices=np.asarray(ds.load_vertices(), dtype=np.float64),
                 faces=np.asarray(ds.load_faces(), dtype=np.int64),
                 evals=np.asarray(ds.evals_for(int(k)), dtype=np.float64),
-                splits={name: ds.split_indices(name) for name in ds.split_names},
+                splits=(
+                    {name: ds.split_indices(name) for name in ds.split_names}
+                    if fold is None
+                    else read_fold(path, int(fold))[0]
+                ),
                 labels=dict(ds.labels),
                 factors=dict(ds.factors),
                 points=None if ds.points is None else np.asarray(ds.points, dtype=np.float64),
