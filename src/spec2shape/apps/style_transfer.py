@@ -9,8 +9,8 @@ starting from ``v = E(X_pose)`` (``init="pose"``, the paper's choice) or from
 ``v = π(Spec(X_style))`` (``init="spectrum"``), and decode ``D(v*)``. Gradients flow
 through ρ only (its weights frozen, batch norm in eval mode); the first term pulls the
 intrinsic geometry towards the style's spectrum, the second keeps the code near the pose
-shape's, so the extrinsic pose survives. ``w → ∞`` returns ``E(X_pose)``; ``w = 0`` is pure spectrum
-matching in the latent space.
+shape's, so the extrinsic pose survives. ``w → ∞`` returns ``E(X_pose)``; ``w = 0`` is pure
+spectrum matching in the latent space.
 
 Choice: ``W``. Eq. 8 compares eigenvalues in the data's units (``weighting="none"``,
 ``W = I``), where λ30 dominates λ1 by two orders of magnitude and the scale of ``w``
@@ -30,14 +30,10 @@ starts from the shape-from-spectrum code ``π(λ_style)`` instead, so the descen
 style's identity and the proximity term pulls it towards the pose; the objective is the same
 (with ``steps=0`` it returns ``D(π(λ_style))``; ``init="pose"`` then returns ``D(E(X_pose))``).
 
-Choice: the spectrum in the loop (``spectrum``). ``"rho"`` (the paper's) is ρ(v), one MLP
-evaluation per step, but ρ is only fitted where the training codes lie: the decoded mesh's own
-spectrum can stay far from the style's while ρ(v*) matches it (docs/applications.md § 2).
-``"fem"`` replaces ρ(v) by the exact FEM eigenvalues of the decoded mesh,
-``λ(D(v))`` (:func:`spec2shape.spectral.autograd.fem_eigenvalues`, Lagrange degree
-``fem_order``, consistent mass; gradients through the eigenvalue layer and the decoder), with
-the same ``W`` and proximity term — one sparse eigensolve per pair and step, so it needs the
-decoder's ``faces`` and no ρ. ``ρ(v*)`` is still reported when the model has one (else NaN).
+Choice: the spectrum in the loop. ``spectrum="rho"`` (the paper's) is ρ(v), fitted only
+where training codes lie (the decoded mesh's own spectrum can stay far from the style's while
+ρ(v*) matches it); ``"fem"`` uses the FEM eigenvalues of D(v) (:func:`fem_eigenvalues`,
+degree ``fem_order``; one eigensolve per pair and step, needs ``faces``, not ρ).
 
 Stopping rule (:func:`stop_reason`). Adam runs until the objective f of a pair stops
 decreasing: after step t ≥ ``window`` it stops when the relative decrease over the last

@@ -1,51 +1,36 @@
 """Test-time latent refinement: make the decoded shape's own spectrum match the target.
 
-The network's prediction ``D(π(μ))`` is one forward pass; its spectrum ``λ(D(π(μ)))`` need
-not equal ``μ``. With the differentiable FEM eigenvalues
-(:func:`spec2shape.spectral.autograd.fem_eigenvalues`) the latent code can be refined so
-that it does, staying on the decoder's shape manifold:
+``D(π(μ))`` is one forward pass; its spectrum ``λ(D(π(μ)))`` need not equal ``μ``. Through
+the differentiable FEM eigenvalues (:func:`spec2shape.spectral.autograd.fem_eigenvalues`)
+the code is refined so that it does, staying on the decoder's manifold:
 
     v* = argmin_v  (1/k) Σ_i ((λ_i(D(v)) − μ_i) / μ_i)²,     v₀ = π(μ),
 
-by Adam on ``v`` (gradient through the eigenvalue layer and the decoder; the network's
-weights are fixed). The relative misfit (rather than the plain ``‖λ − μ‖²``) weighs all
-``k`` eigenvalues alike and does not depend on the length unit — the plain squared misfit is
-dominated by the largest eigenvalues, which are also the least accurate (discretisation
-and decimation errors grow with ``i``). The returned code is the best one seen (lowest
-misfit), so the refinement never ends worse than ``π(μ)`` by its own criterion.
+by Adam on ``v`` (the weights fixed). The relative misfit weighs all ``k`` eigenvalues alike
+and does not depend on the length unit (a plain ``‖λ − μ‖²`` is dominated by the largest,
+least accurate eigenvalues). The best code seen is returned.
 
-When the decoder's manifold cannot reach ``μ`` (an edit no training shape shows),
-:func:`correct_vertices` leaves it with a small, smooth displacement of the refined mesh:
+Where the manifold cannot reach ``μ``, :func:`correct_vertices` leaves it with a smooth
+displacement of the refined mesh:
 
     dX* = argmin_dX  (1/k) Σ_i ((λ_i(X₀ + dX) − μ_i) / μ_i)²  +  w · mean_v ‖(B dX)_v‖² / ℓ²,
 
-``B = D⁻¹A − I`` the umbrella operator (a displacement minus the mean of its neighbours, so
-only non-smooth displacements pay), ``ℓ`` the bounding-box diagonal of ``X₀`` (the penalty
-and Adam's step, ``lr · ℓ``, are then unit-free), ``dX₀ = 0``.
-
-Parametrisation. Adam on ``dX`` directly moves every vertex by about ``lr`` per step in the
-sign of its own gradient — noise at the scale of an edge, which folds small triangles
-within a step. With ``diffusion = τ > 0`` the optimiser works on ``U`` with
-
-    dX = (I + τ L)⁻¹ U,        L = D − A   (the mesh graph's combinatorial Laplacian),
-
-the "large steps" parametrisation of Nicolet et al. (2021, "Large Steps in Inverse
-Rendering of Geometry"): a gradient in ``U`` is the vertex gradient diffused over about √τ
-rings, so each update is smooth. ``(I + τL)`` is sparse, symmetric positive definite and
-fixed, factorised once (``scipy.sparse.linalg.factorized``); the backward pass is the same
-solve.
+``B = D⁻¹A − I`` the umbrella operator, ``ℓ`` the bounding-box diagonal of ``X₀`` (penalty
+and Adam's step ``lr · ℓ`` unit-free), ``dX₀ = 0``. Adam on ``dX`` itself moves every vertex
+by about ``lr`` in the sign of its own gradient, which folds small triangles within a step;
+with ``diffusion = τ > 0`` it works on ``U``, ``dX = (I + τL)⁻¹ U`` (``L = D − A`` the mesh
+graph's Laplacian; the "large steps" parametrisation of Nicolet et al. 2021): a gradient in
+``U`` is the vertex gradient diffused over about √τ rings. ``I + τL`` is sparse SPD and
+fixed, factorised once; the backward pass is the same solve.
 
 The FEM spectrum cannot see a folded triangle (its area element is √det g ≥ 0), so nothing
-in the misfit stops the displacement from crumpling the mesh while the eigenvalues match.
-Two guards: a barrier ``f · mean_t max(0, c₀ − cos θ_t)²`` on the angle θ_t between each
-triangle's normal and its normal in ``X₀`` (``c₀ = cos 60°``: free up to 60°, then a
-quadratic wall), and the returned step is the best *among the steps with no triangle turned
-by more than 90°* (``cos θ_t < 0``: flipped) — ``X₀`` itself when no step is — so the result
-never has a flipped triangle relative to the decoder's own orientation.
+in the misfit stops the mesh from crumpling while the eigenvalues match. Two guards: a
+barrier ``f · mean_t max(0, ½ − cos θ_t)²`` on the angle θ_t between each triangle's normal
+and its normal in ``X₀`` (free up to 60°), and the returned step is the best among the steps
+with no triangle turned by more than 90° (``X₀`` when none is).
 
-Both take ``callback(step, misfit)``, called after every evaluation of the misfit (step 0 =
-the start); returning ``False`` stops the loop there (a user's cancel, e.g. the explorer's),
-and the best step so far is returned with the misfits up to that step.
+Both take ``callback(step, misfit)``, called after every misfit evaluation (step 0 = the
+start); ``False`` stops the loop (a user's cancel) and the best step so far is returned.
 """
 
 from __future__ import annotations
