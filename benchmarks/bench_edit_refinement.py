@@ -16,9 +16,9 @@ against the unedited decode ``D(π(λ))``'s — the check of ``app=editing``, wh
 in the loop. Per row: the band's realised share of the requested change and verdict, whether
 the refined mesh's spectrum is closer to μ than the unedited decode's (Σ|Δλ|/λ), the
 triangles folded over against D(π(μ)) (normal turned by more than 90°: the spectrum cannot
-see them), the rest-of-spectrum drift and the unedited decode's own error on the same eigenvalues (mean
-|s_i/λ_i − 1| over the unedited indices: the drift must stay below it), the steps and
-seconds. Rows are appended to ``--out`` as soon as each is done, so an interrupted run
+see them), the rest-of-spectrum drift and the unedited decode's own error on the same
+eigenvalues (mean |s_i/λ_i − 1| over the unedited indices: the drift must stay below it),
+the steps and seconds. Rows are appended to ``--out`` as soon as each is done, so an interrupted run
 resumes. ``--report`` prints, per (model, preset, options), the fractions that meet issue
 31's three criteria, the unfolded results and the median seconds per edit.
 """

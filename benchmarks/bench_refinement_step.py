@@ -21,13 +21,7 @@ import time
 
 import numpy as np
 
-
-def _open(model: str):
-    from spec2shape.runs import open_run
-    from spec2shape.runs.pretrained import PRETRAINED
-
-    run = open_run(pretrained=model) if model in PRETRAINED else open_run(ckpt_path=model)
-    return run, run.data()
+from bench_edit_refinement import _open  # shipped name or checkpoint → (run, data)
 
 
 def step_times(run, data, repeats: int) -> list[dict]:

@@ -243,25 +243,37 @@ def test_vertex_correction_lowers_the_misfit_smoothly(tiny):
     assert np.mean(((lam - target) / target) ** 2) == pytest.approx(min(out.misfits), rel=1e-6)
 
 
-def test_vertex_correction_never_returns_a_folded_triangle(tiny):
-    """A large step would fold triangles (the spectrum cannot see it): the returned mesh has
-    none turned by more than 90°; the diffused parametrisation solves (I + τL) dX = U."""
+def test_vertex_correction_never_returns_a_folded_triangle(tiny, monkeypatch):
+    """A large step folds triangles (the spectrum cannot see it): without the guard this
+    setting returns folded ones, with it none is turned by more than 90°; the diffused
+    parametrisation solves (I + τL) dX = U."""
     import torch
 
+    from spec2shape.baselines import latent_refinement
+    from spec2shape.baselines.isospectralization import MeshOperators
     from spec2shape.baselines.latent_refinement import _diffusion, correct_vertices
 
     _, v, f = tiny
     target = mesh_spectrum(1.1 * v, f, k=6, order=1)
 
-    def normals(x):
-        t = np.asarray(x)[f]
-        return np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    def folded(x):
+        t, t0 = np.asarray(x)[f], np.asarray(v)[f]
+        n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+        n0 = np.cross(t0[:, 1] - t0[:, 0], t0[:, 2] - t0[:, 0])
+        return int(((n * n0).sum(1) < 0).sum())
 
-    for kw in ({"lr": 0.2, "flip_barrier": 0.0}, {"lr": 5e-3, "diffusion": 3.0}):
-        out = correct_vertices(v, f, target, steps=20, order=1, mass="consistent", **kw)
-        assert ((normals(out.vertices) * normals(v)).sum(1) >= 0).all(), kw
+    wild = {"lr": 0.1, "smoothness": 0.0, "flip_barrier": 0.0}
+    kw = {"steps": 20, "order": 1, "mass": "consistent"}
+    for opts in (wild, {"lr": 5e-3, "diffusion": 3.0}):
+        out = correct_vertices(v, f, target, **kw, **opts)
+        assert folded(out.vertices) == 0, opts
+    minimise = latent_refinement._minimise
+    monkeypatch.setattr(latent_refinement, "_minimise",
+                        lambda *a, feasible=None, **k: minimise(*a, **k))  # fmt: skip
+    assert folded(correct_vertices(v, f, target, **kw, **wild).vertices) > 0  # the guard's job
+    monkeypatch.undo()
     u = torch.as_tensor(np.random.default_rng(0).normal(size=v.shape))
-    dx = _diffusion(np.asarray(f), len(v), 2.0)(u).numpy()
+    dx = _diffusion(MeshOperators(np.asarray(f), len(v)), 2.0)(u).numpy()
     edges = {
         tuple(sorted(e)) for t in np.asarray(f) for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))
     }

@@ -224,7 +224,7 @@ def correct_vertices(
     ops = MeshOperators(f, x0.shape[0])
     diag = float((x0.max(0).values - x0.min(0).values).norm())
     u = torch.zeros_like(x0, requires_grad=True)
-    to_dx = _diffusion(f, x0.shape[0], diffusion) if diffusion > 0 else (lambda u: u)
+    to_dx = _diffusion(ops, diffusion) if diffusion > 0 else (lambda u: u)
 
     def misfit(u):
         lam = fem_eigenvalues(x0 + to_dx(u), f, mu.numel(), order=order, mass=mass, tol=eig_tol)
@@ -250,17 +250,16 @@ def correct_vertices(
     return VertexCorrection(vertices=vertices, misfits=misfits, seconds=time.perf_counter() - start)
 
 
-def _diffusion(faces: np.ndarray, n: int, tau: float):
+def _diffusion(ops: MeshOperators, tau: float):
     """``U ↦ (I + τL)⁻¹ U`` as a differentiable map (symmetric: the backward is the same
-    solve), ``L = D − A`` of the mesh graph, factorised once."""
+    solve), ``L = D − A`` of the mesh graph (``ops``' edges and degrees), factorised once."""
     import scipy.sparse as sp
     from scipy.sparse.linalg import factorized
 
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    e = np.unique(np.sort(e, axis=1), axis=0)
+    e = ops.edges.numpy()
+    n = ops.degree.shape[0]
     a = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    a = (a + a.T).tocsr()
-    lap = sp.diags(np.asarray(a.sum(1)).ravel()) - a
+    lap = sp.diags(ops.degree.numpy().ravel()) - (a + a.T)
     solve = factorized((sp.identity(n) + tau * lap).tocsc())
 
     def apply(x: torch.Tensor) -> torch.Tensor:
