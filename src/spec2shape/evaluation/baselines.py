@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from spec2shape.baselines.ridge import RIDGE_WEIGHTS, ridge_design
 from spec2shape.errors import InputError
 
 __all__ = [
@@ -141,11 +142,6 @@ def nearest_neighbor_latent(train_latents, query_latents) -> torch.Tensor:
     return nearest_neighbor_indices(train_latents, query_latents, what="latent codes")
 
 
-# Ridge weights tried on the validation split, relative to the number of training shapes N
-# (the penalty is w · ‖W‖² against Σ over N shapes): w = N · 10^a, a = −8, −7.5, ..., 2.
-RIDGE_WEIGHTS = tuple(float(10.0**a) for a in np.arange(-8.0, 2.01, 0.5))
-
-
 @dataclass
 class RidgeShapeFromSpectrum:
     """An affine map λ1..λk → vertices: ``X̂ = X̄ + ((λ − μ) / σ) W``.
@@ -183,7 +179,8 @@ class RidgeShapeFromSpectrum:
         return self.shape_mean + (a @ self.coef).reshape(len(a), *self.shape_mean.shape)
 
 
-def _ridge_design(train_evals, train_shapes):
+def _shape_design(train_evals, train_shapes):
+    """The ridge design of spectra (N, k) → flattened shapes (N, n, d), and the mean shape."""
     lam = _as_matrix(train_evals, "ridge: training spectra").numpy()
     x = np.asarray(train_shapes, dtype=np.float64)
     if x.ndim != 3 or x.shape[0] != lam.shape[0] or lam.shape[0] < 2:
@@ -191,18 +188,7 @@ def _ridge_design(train_evals, train_shapes):
             f"ridge: need (N >= 2, k) spectra and (N, n, d) shapes of the same N, got "
             f"{lam.shape} and {x.shape}."
         )
-    mean, std = lam.mean(axis=0), lam.std(axis=0)
-    std = np.where(std > 0, std, 1.0)
-    a = (lam - mean) / std
-    shape_mean = x.mean(axis=0)
-    y = (x - shape_mean).reshape(len(x), -1)
-    u, sv, vt = np.linalg.svd(a, full_matrices=False)
-    return mean, std, shape_mean, (u.T @ y), sv, vt
-
-
-def _ridge_coef(uty, sv, vt, weight: float) -> np.ndarray:
-    # (AᵀA + w I)⁻¹ Aᵀ Y = V diag(s / (s² + w)) Uᵀ Y, exact also for w = 0 with full rank.
-    return vt.T @ ((sv / (sv**2 + weight))[:, None] * uty)
+    return ridge_design(lam, x.reshape(len(x), -1)), x.mean(axis=0)
 
 
 def fit_ridge(train_evals, train_shapes, weight: float) -> RidgeShapeFromSpectrum:
@@ -221,9 +207,9 @@ def fit_ridge(train_evals, train_shapes, weight: float) -> RidgeShapeFromSpectru
     """
     if weight < 0:
         raise InputError(f"ridge: the weight must be >= 0, got {weight}.")
-    mean, std, shape_mean, uty, sv, vt = _ridge_design(train_evals, train_shapes)
-    coef = _ridge_coef(uty, sv, vt, float(weight))
-    return RidgeShapeFromSpectrum(mean, std, shape_mean, coef, float(weight))
+    design, shape_mean = _shape_design(train_evals, train_shapes)
+    coef = design.coef(float(weight))
+    return RidgeShapeFromSpectrum(design.mean, design.std, shape_mean, coef, float(weight))
 
 
 def select_ridge(
@@ -244,9 +230,9 @@ def select_ridge(
     RidgeShapeFromSpectrum
         With ``val_errors`` filled in; a choice at either end of the grid is logged.
     """
-    mean, std, shape_mean, uty, sv, vt = _ridge_design(train_evals, train_shapes)
-    n_train = np.asarray(train_shapes).shape[0]
-    a_val = (_as_matrix(val_evals, "ridge: validation spectra").numpy() - mean) / std
+    design, shape_mean = _shape_design(train_evals, train_shapes)
+    n_train = design.n_rows
+    a_val = design.standardise(_as_matrix(val_evals, "ridge: validation spectra").numpy())
     x_val = np.asarray(val_shapes, dtype=np.float64)
     if x_val.shape[1:] != shape_mean.shape or len(x_val) != len(a_val) or len(a_val) == 0:
         raise InputError(
@@ -257,14 +243,14 @@ def select_ridge(
     grid = sorted(float(w) for w in weights)
     errors = {}
     for w in grid:
-        residual = a_val @ _ridge_coef(uty, sv, vt, n_train * w) - target
+        residual = a_val @ design.coef(n_train * w) - target
         per_vertex = (residual.reshape(x_val.shape) ** 2).sum(axis=-1).mean(axis=-1)
         errors[w] = float(per_vertex.mean())
     best = min(reversed(grid), key=lambda w: errors[w])
     if best in (grid[0], grid[-1]) and len(grid) > 1:
         log.warning("ridge: the validation choice %g·N is at the end of the grid", best)
-    coef = _ridge_coef(uty, sv, vt, n_train * best)
-    return RidgeShapeFromSpectrum(mean, std, shape_mean, coef, n_train * best, errors)
+    coef = design.coef(n_train * best)
+    return RidgeShapeFromSpectrum(design.mean, design.std, shape_mean, coef, n_train * best, errors)
 
 
 # Seed (with the datamodule's) of the baselines' independent vertex clouds in points mode.
