@@ -14,8 +14,7 @@ data:
 
 model:
   alpha: 1.0e-4
-  optimizer:
-    lr: 1.0e-4
+  # the optimizer is the model preset's (mesh_mlp: Adam, lr 1e-4, the paper's)
 
 trainer:
   max_epochs: 2010

@@ -19,8 +19,7 @@ data:
 
 model:
   alpha: 1.6e-5
-  optimizer:
-    lr: 1.0e-4
+  # the optimizer is the model preset's (mesh_mlp: Adam, lr 1e-4, the paper's)
 
 trainer:
   max_epochs: 100

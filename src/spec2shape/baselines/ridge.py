@@ -11,18 +11,23 @@ with ``A = U diag(s) Vᵀ``: one SVD serves every weight ``w`` of a grid, and ``
 squares (exact with full column rank). Weights are given relative to N (``w = N · r``), so a
 choice transfers between data sets of different sizes.
 
-Used by the ridge baseline (:mod:`spec2shape.evaluation.baselines`).
+:func:`select_weight_grouped` chooses ``r`` by leave-one-group-out cross-validation (groups:
+e.g. the identities of a face data set, so that the weight is the one that generalises to an
+unseen identity, not to unseen frames of seen identities; without groups, K random folds).
+Used by the ridge baseline (:mod:`spec2shape.evaluation.baselines`) and by the ridge part of
+π in the recommended model (:mod:`spec2shape.models.components.ridge_map`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from spec2shape.errors import InputError
 
-__all__ = ["RIDGE_WEIGHTS", "RidgeDesign", "ridge_design"]
+__all__ = ["RIDGE_WEIGHTS", "RidgeDesign", "ridge_design", "select_weight_grouped"]
 
 # Weights tried, relative to the number of training rows N (the penalty is w · ‖W‖² against a
 # sum over N rows): w = N · 10^a, a = −8, −7.5, ..., 2.
@@ -89,3 +94,60 @@ def ridge_design(features: np.ndarray, targets: np.ndarray) -> RidgeDesign:
     target_mean = y.mean(axis=0)
     u, sv, vt = np.linalg.svd((f - mean) / std, full_matrices=False)
     return RidgeDesign(mean, std, target_mean, u.T @ (y - target_mean), sv, vt, len(f))
+
+
+def select_weight_grouped(
+    features: np.ndarray,
+    targets: np.ndarray,
+    groups: np.ndarray | None = None,
+    weights: Sequence[float] = RIDGE_WEIGHTS,
+    n_folds: int = 5,
+    seed: int = 0,
+) -> tuple[float, dict[float, float]]:
+    """The relative ridge weight of smallest cross-validated error.
+
+    Each held-out group is predicted by a ridge map fitted (standardisation included) on the
+    other rows; its error is the mean over its rows of ``‖ŷ − y‖²``, and the CV error of a
+    weight is the mean over groups (every group counts once, whatever its size).
+
+    Parameters
+    ----------
+    features, targets : ndarray, shapes (N, p), (N, q)
+    groups : ndarray, shape (N,), optional
+        Group label of each row (>= 2 distinct labels). None: ``n_folds`` random folds
+        (``numpy.random.default_rng(seed)``).
+    weights : sequence of float
+        Relative weights r tried (absolute ``w = N_fit · r``); ties go to the larger.
+    n_folds, seed : int
+        The random folds when ``groups`` is None.
+
+    Returns
+    -------
+    best : float
+        The chosen relative weight.
+    errors : dict of float to float
+        r → CV error.
+    """
+    f = np.asarray(features, dtype=np.float64)
+    y = np.asarray(targets, dtype=np.float64)
+    if groups is None:
+        if not 2 <= n_folds <= len(f):
+            raise InputError(f"ridge CV: n_folds must lie in [2, N={len(f)}], got {n_folds}.")
+        groups = np.random.default_rng(seed).permutation(np.arange(len(f)) % n_folds)
+    groups = np.asarray(groups)
+    if groups.shape != (len(f),):
+        raise InputError(f"ridge CV: groups must have shape ({len(f)},), got {groups.shape}.")
+    labels = np.unique(groups)
+    if len(labels) < 2:
+        raise InputError("ridge CV: need at least 2 distinct groups to hold one out.")
+    grid = sorted(float(w) for w in weights)
+    sums = dict.fromkeys(grid, 0.0)
+    for label in labels:
+        out = groups == label
+        design = ridge_design(f[~out], y[~out])
+        a = design.standardise(f[out])
+        for w in grid:
+            pred = design.target_mean + a @ design.coef(design.n_rows * w)
+            sums[w] += float(((pred - y[out]) ** 2).sum(axis=1).mean())
+    errors = {w: sums[w] / len(labels) for w in grid}
+    return min(reversed(grid), key=lambda w: errors[w]), errors

@@ -335,6 +335,14 @@ class SpectralDataModule(pl.LightningDataModule):
         or (N_train, p, d) float32 fixed point subsets (points mode)."""
         return self.split_shapes("train")
 
+    def train_labels(self, name: str) -> np.ndarray | None:
+        """The training rows' values of the file's ``labels/<name>`` (e.g. ``"identity"``),
+        (N_train,); None when the file has no such label."""
+        rows = self.split_indices("train")
+        with open_dataset(self.path, prepare_hint=self.prepare_hint) as ds:
+            labels = ds.labels
+        return None if name not in labels else np.asarray(labels[name])[rows]
+
     def split_evals(self, name: str) -> np.ndarray:
         """(N_split, k) float64 λ1..λk of split ``name``'s shapes."""
         return self._evals64[self.split_indices(name)]

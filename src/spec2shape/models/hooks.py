@@ -13,9 +13,12 @@ class-level :class:`LatentSizedByData`) instead of an undeclared ``hasattr``:
   ``training.train`` for ``model.latent_dim=null``;
 * :class:`DecoderAttached` (encoder) — ``attach_decoder``, called once the decoder exists;
 * :class:`InverseOfLinear` (encoder) — ``set_inverse``, given the fitted linear decoder;
-* :class:`StoredCodes` (encoder) — ``set_codes``, given the file's stored parameters.
+* :class:`StoredCodes` (encoder) — ``set_codes``, given the file's stored parameters;
+* :class:`FittedToCodes` (π) — ``fit_to_codes``, given the training spectra and the fixed
+  encoder's codes when training starts;
+* :class:`BlendedResidual` (π) — ``set_blend``, the residual's weight chosen on validation.
 
-A new encoder or decoder implements the methods of the protocols it needs; nothing else
+A new encoder, decoder or π implements the methods of the protocols it needs; nothing else
 has to change.
 """
 
@@ -27,7 +30,9 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 __all__ = [
+    "BlendedResidual",
     "DecoderAttached",
+    "FittedToCodes",
     "FittedToData",
     "InverseOfLinear",
     "LatentSizedByData",
@@ -75,3 +80,24 @@ class StoredCodes(Protocol):
 
     def set_codes(self, codes: np.ndarray) -> None:
         """The stored codes of every file row, (N, latent_dim)."""
+
+
+@runtime_checkable
+class FittedToCodes(Protocol):
+    """A π with a closed-form part fitted to the (fixed) encoder's training codes."""
+
+    group_label: str | None
+
+    def fit_to_codes(self, evals: Any, codes: Any, groups: Any = None) -> None:
+        """Fit from training eigenvalues (N, k) in π's input unit and codes (N, latent_dim);
+        ``groups`` (N,): the rows' values of the dataset label ``group_label``, or None."""
+
+
+@runtime_checkable
+class BlendedResidual(Protocol):
+    """A π whose learnt residual enters evaluation with a weight chosen on validation."""
+
+    has_residual: bool
+
+    def set_blend(self, beta: float) -> None:
+        """Weight of the residual in evaluation mode."""

@@ -63,7 +63,7 @@ from spec2shape.data.batch import batch_shapes
 from spec2shape.data.schema import length_unit_metres
 from spec2shape.errors import InputError
 from spec2shape.geometry.chamfer import chamfer_distance
-from spec2shape.models.hooks import DecoderAttached, FittedToData
+from spec2shape.models.hooks import BlendedResidual, DecoderAttached, FittedToCodes, FittedToData
 
 log = logging.getLogger(__name__)
 
@@ -359,11 +359,64 @@ class SpectralAutoencoder(pl.LightningModule):
                     self.hparams.objective_unit or dm.length_unit,
                     float(self.length_scale),
                 )
+            if isinstance(self.pi, FittedToCodes):
+                self._fit_pi_to_codes(dm)
         elif bool((self.spectrum_mean == 0).all()) and bool((self.shape_scale == 1).all()):
             log.warning(
                 "no datamodule with train_evals()/train_shapes(): shapes and spectra are not "
                 "normalised (call set_shape_stats / set_spectrum_stats before fitting)."
             )
+
+    @torch.no_grad()
+    def _fit_pi_to_codes(self, dm) -> None:
+        """Fit π's closed-form part to the fixed encoder's codes of the training shapes
+        (eigenvalues in the objective's unit, as :meth:`_pi` feeds π)."""
+        if any(p.requires_grad for p in self.encoder.parameters()):
+            raise InputError(
+                f"model.pi ({type(self.pi).__name__}) is fitted to the encoder's codes when "
+                "training starts, so it needs a fixed encoder (model=recommended uses the PCA "
+                "latent: model/encoder=linear, model/decoder=linear)."
+            )
+        shapes = torch.as_tensor(np.asarray(dm.train_shapes()), dtype=self.dtype)
+        codes = self._encode(shapes.to(self.device)).double().cpu().numpy()
+        evals = np.asarray(dm.train_evals(), dtype=np.float64) * float(self.length_scale) ** -2
+        name = self.pi.group_label
+        groups = dm.train_labels(name) if name and hasattr(dm, "train_labels") else None
+        if name and groups is None:
+            log.info("π ridge map: no labels/%s in the data; random CV folds", name)
+        self.pi.fit_to_codes(evals, codes, groups)
+
+    @torch.no_grad()
+    def _select_pi_blend(self) -> None:
+        """Choose π's residual blend (:class:`BlendedResidual`) on the validation split: the
+        β of :data:`~spec2shape.models.components.ridge_map.BLENDS` with the lowest mean
+        shape-from-spectrum error, ties to the smaller β; logged as ``val/pi_blend``."""
+        from spec2shape.models.components.ridge_map import BLENDS
+
+        dm = getattr(self.trainer, "datamodule", None)
+        if dm is None or not hasattr(dm, "split_evals") or getattr(dm, "mode", "mesh") != "mesh":
+            return
+        try:
+            lam = torch.as_tensor(dm.split_evals("val"), dtype=self.dtype, device=self.device)
+            x = torch.as_tensor(dm.split_shapes("val"), dtype=self.dtype, device=self.device)
+        except InputError:
+            return  # no validation split: β stays as it is
+        if len(lam) == 0:
+            return
+        was_training = self.pi.training
+        self.pi.eval()
+        errors = {}
+        for beta in BLENDS:
+            self.pi.set_blend(beta)
+            errors[beta] = float(self.reconstruction_error(self.shape_from_spectrum(lam), x).mean())
+        self.pi.train(was_training)
+        best = min(BLENDS, key=lambda b: errors[b])
+        self.pi.set_blend(best)
+        self.log("val/pi_blend", best, on_epoch=True, batch_size=len(lam))
+
+    def on_validation_epoch_start(self) -> None:
+        if isinstance(self.pi, BlendedResidual) and self.pi.has_residual:
+            self._select_pi_blend()
 
     # ------------------------------------------------------------------ inference API
     def _as_input(self, x: Any) -> torch.Tensor:

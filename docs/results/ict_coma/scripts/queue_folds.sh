@@ -11,6 +11,10 @@
 #   NICE (default 19), PYTHON (default .venv/bin/python), SPEC2SHAPE_DATA_DIR (default data/),
 #   FOLDS (default "0 1 2 3 4 5"), CONFIGS (default "def_rho def_norho auth_rho auth_norho"),
 #   WAIT (seconds to wait for the file to become complete, polling every 5 min; default 0),
+#   CONFIGS may also name the recommended model (issue 32) and its ablations: rec
+#   (model=recommended), rec_lin (π's ridge map alone: model.pi.residual=false), rec_none (no
+#   input transform: model.pi.transform=none), rec_rand (the ridge weight's CV over random
+#   folds, not identities: model.pi.group_label=null); SEEDS (default "1") the seeds per run.
 #   ALPHA (model.alpha for every run of the queue, e.g. 1.6e-6 for the α sweep; default unset:
 #   the experiment's balance value 1.6e-5; the run name gets the suffix _a$ALPHA).
 #   setsid nohup docs/results/ict_coma/scripts/queue_folds.sh > outputs/i29/logs/queue.log 2>&1 &
@@ -47,9 +51,17 @@ COMMON=(experiment=ict_coma_mesh data=ict_coma_folds 'callbacks=[default,evaluat
         callbacks.record.path="$ROOT/docs/results/ict_coma/runs.csv")
 for fold in ${FOLDS:-0 1 2 3 4 5}; do
   for c in ${CONFIGS:-def_rho def_norho auth_rho auth_norho}; do
-    extra=(); case $c in auth_*) extra=(model=mesh_mlp_authors);; esac
+  for s in ${SEEDS:-1}; do
+    extra=()
+    case $c in
+      auth_*) extra=(model=mesh_mlp_authors);;
+      rec) extra=(model=recommended);;
+      rec_lin) extra=(model=recommended model.pi.residual=false);;
+      rec_none) extra=(model=recommended model.pi.transform=none);;
+      rec_rand) extra=(model=recommended model.pi.group_label=null);;
+    esac
     u=true; case $c in *_norho) u=false;; esac
-    s=1; name=f${fold}_${c}_s$s${ALPHA:+_a$ALPHA}; dir=$OUT/runs/$name
+    name=f${fold}_${c}_s$s${ALPHA:+_a$ALPHA}; dir=$OUT/runs/$name
     [ -n "$ALPHA" ] && extra+=(model.alpha="$ALPHA")
     [ -f "$dir/record.csv" ] && continue
     rm -rf "$dir"
@@ -59,6 +71,7 @@ for fold in ${FOLDS:-0 1 2 3 4 5}; do
       > "$OUT/logs/$name.log" 2>&1
     rc=$?
     echo -e "$name\t$rc\t$start\t$(date -u +%FT%TZ)\t$(( $(date +%s) - t0 ))\t$rev" >> "$OUT/times.tsv"
+  done
   done
 done
 echo "$(date -u +%FT%TZ) queue done; regenerate the tables: $PY docs/results/ict_coma/tables.py --update docs/results/ict_coma/README.md docs/results/ict_coma/runs.csv"
