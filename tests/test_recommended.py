@@ -1,0 +1,145 @@
+"""The recommended model's pieces (issue 32): the ridge solver and its grouped CV against
+scikit-learn, π = ridge map + blended residual, and a short training run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from sklearn.linear_model import Ridge
+from sklearn.model_selection import LeaveOneGroupOut
+from sklearn.preprocessing import StandardScaler
+
+from helpers.datasets import tiny_cfg
+from spec2shape.baselines.ridge import ridge_design, select_weight_grouped
+from spec2shape.errors import InputError
+from spec2shape.models.components import RidgeResidualMap
+from spec2shape.training import train
+
+
+def _problem(seed=0, n=60, p=5, q=3):
+    rng = np.random.default_rng(seed)
+    f = rng.normal(size=(n, p)) * rng.uniform(0.5, 3, p) + rng.normal(size=p)
+    y = f @ rng.normal(size=(p, q)) + 0.3 * rng.normal(size=(n, q)) + 2.0
+    return f, y, np.repeat(np.arange(6), n // 6)
+
+
+def _sklearn_ridge(f, y, alpha):
+    scaler = StandardScaler().fit(f)
+    return scaler, Ridge(alpha=alpha).fit(scaler.transform(f), y)
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.7, 25.0])
+def test_ridge_design_is_sklearns_ridge_on_standardised_features(weight):
+    f, y, _ = _problem()
+    scaler, ref = _sklearn_ridge(f, y, weight)
+    q = np.random.default_rng(1).normal(size=(7, f.shape[1]))
+    np.testing.assert_allclose(
+        ridge_design(f, y).predict(q, weight), ref.predict(scaler.transform(q)), atol=1e-10
+    )
+
+
+def test_grouped_cv_is_leave_one_group_out():
+    f, y, groups = _problem()
+    grid = (1e-3, 1e-1, 1.0, 10.0)
+    best, errors = select_weight_grouped(f, y, groups, grid)
+    for r in grid:
+        per_group = []
+        for fit, out in LeaveOneGroupOut().split(f, y, groups):
+            scaler, ref = _sklearn_ridge(f[fit], y[fit], len(fit) * r)
+            pred = ref.predict(scaler.transform(f[out]))
+            per_group.append(((pred - y[out]) ** 2).sum(axis=1).mean())
+        assert errors[r] == pytest.approx(np.mean(per_group), rel=1e-9)
+    assert best == min(grid, key=lambda r: errors[r])
+
+
+def test_grouped_cv_input_errors():
+    f, y, groups = _problem()
+    with pytest.raises(InputError, match="2 distinct groups"):
+        select_weight_grouped(f, y, np.zeros(len(f)))
+    with pytest.raises(InputError, match="groups must have shape"):
+        select_weight_grouped(f, y, groups[:-1])
+
+
+def _spectra_and_codes(seed=0, n=48, k=6, m=4):
+    """Eigenvalues of random boxes-like scalings and codes exactly linear in λ^{-1/2}."""
+    rng = np.random.default_rng(seed)
+    lam = rng.uniform(1, 4, (n, 1)) * np.arange(1, k + 1) * rng.uniform(0.8, 1.25, (n, k))
+    codes = lam**-0.5 @ rng.normal(size=(k, m)) + 0.5
+    return lam, codes, np.repeat(np.arange(4), n // 4)
+
+
+def test_ridge_map_without_residual_is_the_ridge_of_the_transformed_spectrum():
+    lam, codes, groups = _spectra_and_codes()
+    codes = codes + 0.05 * np.random.default_rng(3).normal(size=codes.shape)
+    pi = RidgeResidualMap(lam.shape[1], codes.shape[1], residual=False, weights=(1e-2, 1.0))
+    pi.fit_to_codes(lam, codes, groups)
+    best, _ = select_weight_grouped(lam**-0.5, codes, groups, (1e-2, 1.0))
+    assert float(pi.ridge_weight) == best
+    scaler, ref = _sklearn_ridge(lam**-0.5, codes, len(lam) * best)
+    got = pi(torch.as_tensor(lam, dtype=torch.float32)).numpy()
+    np.testing.assert_allclose(got, ref.predict(scaler.transform(lam**-0.5)), atol=1e-4)
+
+
+def test_inv_sqrt_recovers_codes_that_are_linear_in_lengths():
+    lam, codes, groups = _spectra_and_codes()
+    pi = RidgeResidualMap(lam.shape[1], codes.shape[1], residual=False).double()
+    pi.fit_to_codes(lam, codes, groups)
+    err = np.abs(pi(torch.as_tensor(lam)).numpy() - codes).max()
+    assert err < 1e-3 * np.abs(codes).max()
+    # The raw eigenvalues cannot (the codes are not linear in λ).
+    raw = RidgeResidualMap(lam.shape[1], codes.shape[1], residual=False, transform="none")
+    raw.double().fit_to_codes(lam, codes, groups)
+    assert np.abs(raw(torch.as_tensor(lam)).numpy() - codes).max() > 10 * err
+
+
+def test_residual_is_blended_in_evaluation_only():
+    lam, codes, groups = _spectra_and_codes()
+    pi = RidgeResidualMap(lam.shape[1], codes.shape[1], hidden=(8,)).double()
+    pi.fit_to_codes(lam, codes, groups)
+    x = torch.as_tensor(lam)
+    linear = pi.bias + pi.features(x) @ pi.weight
+    assert torch.allclose(pi(x), linear)  # the residual starts at zero
+    torch.nn.init.normal_(pi.residual_net[-1].weight)
+    residual = pi.residual_net(pi.features(x))
+    pi.set_blend(0.25)
+    with torch.no_grad():
+        assert torch.allclose(pi.eval()(x), linear + 0.25 * residual)
+        assert torch.allclose(pi.train()(x), linear + residual)
+
+
+def test_ridge_map_errors():
+    pi = RidgeResidualMap(3, 2)
+    with pytest.raises(RuntimeError, match="no ridge map yet"):
+        pi(torch.ones(1, 3))
+    with pytest.raises(InputError, match="eigenvalues > 0"):
+        pi.fit_to_codes(np.zeros((4, 3)), np.zeros((4, 2)))
+    with pytest.raises(InputError, match="transform must be one of"):
+        RidgeResidualMap(3, 2, transform="sqrt")
+
+
+def test_recommended_trains_and_chooses_the_blend_on_validation(tiny, tmp_path):
+    cfg = tiny_cfg(tiny, tmp_path, "model=recommended", "trainer.max_epochs=2", "test=false",
+                   "callbacks=model_checkpoint")  # fmt: skip
+    train(cfg)
+    import csv
+
+    with open(tmp_path / "csv" / "metrics.csv") as fh:
+        blends = [float(r["val/pi_blend"]) for r in csv.DictReader(fh) if r.get("val/pi_blend")]
+    assert len(blends) == 2 and all(b in (0.0, 0.25, 0.5, 0.75, 1.0) for b in blends)
+    state = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)["state_dict"]
+    assert bool(state["pi.fitted"]) and float(state["pi.blend"]) == blends[-1]
+
+
+def test_recommended_needs_a_fixed_encoder(tiny, tmp_path):
+    from hydra.utils import instantiate
+    from omegaconf import open_dict
+
+    cfg = tiny_cfg(tiny, tmp_path, "model=recommended")
+    with open_dict(cfg):
+        cfg.model.n_vertices, cfg.model.dim = 50, 3
+        cfg.model.encoder = {"_target_": "spec2shape.models.components.MeshEncoder",
+                             "n_vertices": 50, "dim": 3, "latent_dim": 4}  # fmt: skip
+    model = instantiate(cfg.model)
+    with pytest.raises(InputError, match="needs a fixed encoder"):
+        model._fit_pi_to_codes(None)
