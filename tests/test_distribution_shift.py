@@ -50,6 +50,15 @@ def test_table_rows_match_an_independent_computation(tmp_path):
     trainer.test(model, datamodule=dm)
     assert list(table.results) == ["test", "ood_wide"]
     train = vertices[:16].astype(np.float64)
+    # Ridge: scikit-learn's, on the standardised spectrum, at the weight chosen on validation.
+    from sklearn.linear_model import Ridge
+    from sklearn.preprocessing import StandardScaler
+
+    from spec2shape.evaluation.baselines import ShapeFromSpectrumBaselines
+
+    weight = ShapeFromSpectrumBaselines.from_datamodule(dm).ridge.weight
+    scaler = StandardScaler().fit(evals[:16])
+    ridge = Ridge(alpha=weight).fit(scaler.transform(evals[:16]), train.reshape(16, -1))
     model.eval()
     for name, rows in (("test", slice(20, 24)), ("ood_wide", slice(24, 30))):
         x, lam = vertices[rows].astype(np.float64), evals[rows]
@@ -59,12 +68,14 @@ def test_table_rows_match_an_independent_computation(tmp_path):
         assert res["mean_shape"] == pytest.approx(_err(train.mean(0)[None], x), rel=1e-9)
         nn = np.argmin(((lam[:, None] - evals[None, :16]) ** 2).sum(-1), axis=1)
         assert res["nn_spectrum"] == pytest.approx(_err(train[nn], x), rel=1e-9)
+        ref = ridge.predict(scaler.transform(lam)).reshape(x.shape)
+        assert res["ridge"] == pytest.approx(_err(ref, x), rel=1e-6)
         with torch.no_grad():
             ours = model.shape_from_spectrum(torch.as_tensor(lam, dtype=torch.float32))
         assert res["model"] == pytest.approx(_err(ours, x), rel=1e-5)
     cols, rows = read_results_csv(tmp_path / "out" / "evaluation" / "distribution_shift.csv")
     assert cols == ["test", "ood_wide"] and set(rows) == {"model", "autoencoder", "nn_spectrum",
-                                                          "mean_shape"}  # fmt: skip
+                                                          "mean_shape", "ridge"}  # fmt: skip
     meta = json.loads((tmp_path / "out" / "evaluation" / "distribution_shift.json").read_text())
     assert meta["sets"] == {"test": 4, "ood_wide": 6} and meta["latent"] == "stored"
     assert meta["length_unit"] == "cm"  # the file's legacy "units" attribute, recorded

@@ -9,7 +9,9 @@ in the data's squared length unit) of four predictions:
 * ``autoencoder`` — D(E(X)), the decoder fed the true shape: the best the latent space can
   do, so ``model − autoencoder`` is what π loses and ``autoencoder`` what D loses;
 * ``nn_spectrum`` — the training shape whose spectrum is nearest to λ;
-* ``mean_shape``  — the mean training shape (the error of knowing nothing).
+* ``mean_shape``  — the mean training shape (the error of knowing nothing);
+* ``ridge``       — ridge regression λ → X with the weight chosen on the validation split
+  (:func:`~spec2shape.evaluation.baselines.select_ridge`; only with a validation split).
 
 :class:`DistributionShiftTable` computes it in ``trainer.test`` (``src/eval.py``) and writes
 ``evaluation/distribution_shift.{csv,md,json}``; :func:`aggregate_shift_tables` merges the
@@ -30,7 +32,7 @@ import pytorch_lightning as pl
 import torch
 
 from spec2shape.errors import InputError
-from spec2shape.evaluation.baselines import nearest_neighbor_spectrum
+from spec2shape.evaluation.baselines import ShapeFromSpectrumBaselines, nearest_neighbor_spectrum
 from spec2shape.evaluation.metrics import per_shape_squared_error
 from spec2shape.evaluation.tables import read_results_csv, write_table
 
@@ -38,12 +40,13 @@ __all__ = ["DistributionShiftTable", "METHODS", "aggregate_shift_tables", "shift
 
 log = logging.getLogger(__name__)
 
-METHODS = ("model", "autoencoder", "nn_spectrum", "mean_shape")
+METHODS = ("model", "autoencoder", "nn_spectrum", "mean_shape", "ridge")
 LABELS = {
     "model": "D(π(λ))",
     "autoencoder": "D(E(X))",
     "nn_spectrum": "NN (spectrum)",
     "mean_shape": "mean shape",
+    "ridge": "ridge λ → X",
 }
 RESULTS = "distribution_shift"
 
@@ -53,8 +56,8 @@ def _chunks(fn, x: torch.Tensor, size: int = 256) -> torch.Tensor:
         return torch.cat([fn(x[i : i + size]) for i in range(0, len(x), size)])
 
 
-def shift_errors(model, shapes, evals, train_shapes, train_evals) -> dict[str, float]:
-    """Mean per-shape squared vertex error of the four predictions on one set.
+def shift_errors(model, shapes, evals, train_shapes, train_evals, ridge=None) -> dict[str, float]:
+    """Mean per-shape squared vertex error of the predictions on one set.
 
     Parameters
     ----------
@@ -66,11 +69,14 @@ def shift_errors(model, shapes, evals, train_shapes, train_evals) -> dict[str, f
         Their eigenvalues λ1..λk.
     train_shapes : array_like, shape (N_train, n, d)
     train_evals : array_like, shape (N_train, k)
+    ridge : RidgeShapeFromSpectrum, optional
+        Adds the ``ridge`` row.
 
     Returns
     -------
     dict
-        ``model``, ``autoencoder``, ``nn_spectrum``, ``mean_shape`` → mean error.
+        ``model``, ``autoencoder``, ``nn_spectrum``, ``mean_shape`` (and ``ridge``) → mean
+        error.
     """
     x = torch.as_tensor(np.asarray(shapes), dtype=torch.float64)
     lam = torch.as_tensor(np.asarray(evals), dtype=torch.float32)
@@ -81,6 +87,8 @@ def shift_errors(model, shapes, evals, train_shapes, train_evals) -> dict[str, f
         "nn_spectrum": train[nearest_neighbor_spectrum(train_evals, np.asarray(evals, np.float64))],
         "mean_shape": train.mean(dim=0).expand_as(x),
     }
+    if ridge is not None:
+        preds["ridge"] = torch.as_tensor(ridge.predict(np.asarray(evals, np.float64)))
     return {
         name: float(per_shape_squared_error(p.double().cpu(), x).mean())
         for name, p in preds.items()
@@ -88,7 +96,8 @@ def shift_errors(model, shapes, evals, train_shapes, train_evals) -> dict[str, f
 
 
 class DistributionShiftTable(pl.Callback):
-    """D(π(λ)), D(E(X)), NN and mean-shape errors on the test and OOD splits (mesh mode).
+    """D(π(λ)), D(E(X)), NN, mean-shape and ridge errors on the test and OOD splits (mesh
+    mode).
 
     Parameters
     ----------
@@ -139,11 +148,12 @@ class DistributionShiftTable(pl.Callback):
             evals = ds.evals_for(dm.k)
             rows = {s: ds.split_indices(s) for s in sets}
         train_shapes, train_evals = dm.train_shapes(), dm.train_evals()
+        ridge = ShapeFromSpectrumBaselines.from_datamodule(dm).ridge
         unit = dm.length_unit  # the file's (legacy files: its "units" attribute, else metres)
         was_training = pl_module.training
         pl_module.eval()
         results = {
-            s: shift_errors(pl_module, vertices[r], evals[r], train_shapes, train_evals)
+            s: shift_errors(pl_module, vertices[r], evals[r], train_shapes, train_evals, ridge)
             for s, r in rows.items()
             if len(r)
         }
@@ -155,7 +165,11 @@ class DistributionShiftTable(pl.Callback):
         base = Path(self.output_dir) if self.output_dir else Path(trainer.default_root_dir)
         out = base / "evaluation"
         out.mkdir(parents=True, exist_ok=True)
-        by_method = {m: {s: results[s][m] for s in results} for m in METHODS}
+        by_method = {
+            m: {s: results[s][m] for s in results}
+            for m in METHODS
+            if all(m in r for r in results.values())
+        }
         write_table(out / f"{RESULTS}.csv", list(results), by_method)
         hp = pl_module.hparams
         meta = {

@@ -1,0 +1,148 @@
+"""The "which model should I use" tables of docs/recommended.md, from the committed records.
+
+    python docs/results/recommended/tables.py            # print
+    python docs/results/recommended/tables.py --update   # rewrite the block in docs/recommended.md
+
+Sources: docs/results/ict_coma/runs.csv (the COMA-like identity folds, ×1e-5 m²) and
+docs/results/recommended/synthetic_runs.csv (the embedded default, m²), both written by the
+``record`` callback. Per benchmark, one row per configuration (the paper's model under the
+project's and the authors' parametrisation, the recommended model and its ablations; runs at
+the experiment's α only) and resolution: the mean ± std (ddof 1) of D(π(λ))'s error over the
+runs (folds × seeds), and on how many runs it is below ridge λ → X of the same fold / data
+(each run against its own fold's ridge); then the training-free baselines (mean ± std over
+the folds). ``tests/test_recommended.py`` fails when the committed block differs.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[3]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "docs" / "results" / "ict_coma"))
+
+from tables import configuration  # noqa: E402  (docs/results/ict_coma/tables.py)
+
+from spec2shape.evaluation.callbacks.record import read_records  # noqa: E402
+
+DOC = ROOT / "docs" / "recommended.md"
+BEGIN = "<!-- recommended/tables.py: begin (generated from the records; do not edit by hand) -->"
+END = "<!-- recommended/tables.py: end -->"
+BENCHMARKS = (
+    ("COMA-like ICT, 6 unseen identities (leave-one-subject-out folds), ×1e-5 m²",
+     ROOT / "docs" / "results" / "ict_coma" / "runs.csv", "{:.2f}"),
+    ("Embedded default (synthetic tubes, data=synthetic), m²",
+     ROOT / "docs" / "results" / "recommended" / "synthetic_runs.csv", "{:.5f}"),
+)  # fmt: skip
+# The overrides that tell the configurations apart (beyond the benchmark's common ones).
+CONFIGS = (
+    ("paper's model, project parametrisation, ρ", ("model.use_rho=true",) ),
+    ("paper's model, authors' preset, ρ", ("model.use_rho=true", "model=mesh_mlp_authors") ),
+    ("**recommended**", ("model=recommended",) ),
+    ("recommended, ridge map alone (no residual)",
+     ("model=recommended", "model.pi.residual=false") ),
+    ("recommended, raw λ (no λ^-1/2)", ("model=recommended", "model.pi.transform=none") ),
+    ("recommended, CV over random folds (not identities)",
+     ("model=recommended", "model.pi.group_label=null") ),
+)  # fmt: skip
+_VARIANT_KEYS = ("model=", "model.use_rho=", "model.pi.", "model.alpha=")
+BASELINES = (("ridge", "ridge λ → X (weight on the validation split)"),
+             ("nn_spectrum", "NN (spectrum)"), ("mean_shape", "training mean shape"),
+             ("pca_floor", "PCA-k floor (full only)"))  # fmt: skip
+
+
+def _label(config: str) -> str | None:
+    variant = {o for o in config.split() if o.startswith(_VARIANT_KEYS)}
+    if "model.use_rho=false" in variant or any(o.startswith("model.alpha=") for o in variant):
+        return None
+    variant.discard("model.use_rho=true")
+    for label, keys in CONFIGS:
+        if variant == set(keys) - {"model.use_rho=true"}:
+            return label
+    return None
+
+
+def _cell(values: list[float], fmt: str) -> str:
+    if not values:
+        return ""
+    if len(values) == 1:
+        return fmt.format(values[0])
+    return f"{fmt.format(statistics.fmean(values))} ± {fmt.format(statistics.stdev(values))}"
+
+
+def benchmark_table(title: str, path: Path, fmt: str) -> list[str]:
+    records = read_records(path) if path.exists() else []
+    runs: dict[str, dict] = {}
+    values: dict[tuple[str, str, str], float] = {}
+    for r in records:
+        runs.setdefault(r["run_id"], r)
+        values[r["run_id"], r["metric"], r["resolution"]] = float(r["value"])
+    by_label: dict[str, list[str]] = defaultdict(list)
+    for run_id, r in runs.items():
+        label = _label(configuration(r["overrides"]))
+        if label is not None and r["epochs"] == "100":
+            by_label[label].append(run_id)
+    out = [f"#### {title}\n"]
+    if not by_label:
+        return out + ["No records yet.\n"]
+    ids_all = [i for ids in by_label.values() for i in ids]
+    cols = [c for c in ("full", "res1000", "res500", "res200")
+            if any((i, "model", c) in values for i in ids_all)]  # fmt: skip
+    out.append("| configuration | runs (folds; seeds) | " + " | ".join(cols) + " |")
+    out.append("|---|---|" + "---:|" * len(cols))
+    for label, _ in CONFIGS:
+        ids = by_label.get(label)
+        if not ids:
+            continue
+        folds = sorted({runs[i]["fold"] or "–" for i in ids})
+        seeds = sorted({runs[i]["seed"] for i in ids})
+        cells = []
+        for c in cols:
+            got = [i for i in ids if (i, "model", c) in values and (i, "ridge", c) in values]
+            wins = sum(values[i, "model", c] < values[i, "ridge", c] for i in got)
+            cells.append(f"{_cell([values[i, 'model', c] for i in got], fmt)} ({wins}/{len(got)})")
+        where = f"{len(ids)} ({', '.join(folds)}; {', '.join(seeds)})"
+        out.append(f"| {label} | {where} | " + " | ".join(cells) + " |")
+    for metric, label in BASELINES:
+        per_fold: dict[str, dict[str, float]] = defaultdict(dict)
+        for i in ids_all:
+            for c in cols:
+                if (i, metric, c) in values:
+                    per_fold[runs[i]["fold"]].setdefault(c, values[i, metric, c])
+        if per_fold:
+            cells = [_cell([v[c] for v in per_fold.values() if c in v], fmt) for c in cols]
+            out.append(f"| {label} | {len(per_fold)} folds | " + " | ".join(cells) + " |")
+    out.append("")
+    out.append("Cells: mean ± std over the runs (runs below ridge of their own fold / runs).\n")
+    return out
+
+
+def block() -> str:
+    lines = [BEGIN, ""]
+    for title, path, fmt in BENCHMARKS:
+        lines += benchmark_table(title, path, fmt)
+    return "\n".join(lines + [END])
+
+
+def committed_block(text: str) -> str | None:
+    a, b = text.find(BEGIN), text.find(END)
+    return None if a < 0 or b < 0 else text[a : b + len(END)]
+
+
+def main(argv: list[str]) -> int:
+    if argv and argv[0] == "--update":
+        text = DOC.read_text()
+        old = committed_block(text)
+        DOC.write_text(
+            text.replace(old, block()) if old else text.rstrip() + "\n\n" + block() + "\n"
+        )
+        return 0
+    print(block())
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
