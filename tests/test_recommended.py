@@ -143,3 +143,22 @@ def test_recommended_needs_a_fixed_encoder(tiny, tmp_path):
     model = instantiate(cfg.model)
     with pytest.raises(InputError, match="needs a fixed encoder"):
         model._fit_pi_to_codes(None)
+
+
+def test_committed_which_model_tables_are_what_the_script_prints():
+    """docs/recommended.md's generated block equals docs/results/recommended/tables.py's
+    output on the committed records."""
+    import importlib.util
+
+    from helpers.datasets import ROOT
+
+    path = ROOT / "docs" / "results" / "recommended" / "tables.py"
+    spec = importlib.util.spec_from_file_location("recommended_tables", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    committed = module.committed_block(module.DOC.read_text())
+    assert committed is not None, f"{module.DOC} has no generated block"
+    assert committed == module.block(), (
+        "docs/recommended.md differs from the records; run "
+        "`python docs/results/recommended/tables.py --update`"
+    )

@@ -5,9 +5,9 @@
 #   ict_ood   — ICT-FaceKit, 100 identities, test on unseen ones and on identities drawn at
 #               twice the training spread (experiment=ict_mesh on the ict_ood.h5 file of
 #               docs/results/parametric/, $SPEC2SHAPE_DATA_DIR/ict_ood.h5).
-# Configurations (CONFIGS): paper (model=mesh_mlp, the default), rec (model=recommended),
-# rec_lin (π's ridge map alone). Each run appends its record to
-# docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood runs also append their
+# Configurations (CONFIGS): paper (model=mesh_mlp, the default), auth (model=mesh_mlp_authors,
+# the authors' preset), rec (model=recommended), rec_lin (π's ridge map alone). Each run
+# appends its record to docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood runs also append their
 # distribution-shift table (test, ood_identity, ood_expression) to BENCH_shift.csv.
 # Resumable: a run whose directory holds record.csv is skipped. CONFIGS, SEEDS, PYTHON and
 # SPEC2SHAPE_DATA_DIR (default data/) may be set.
@@ -29,6 +29,7 @@ for c in ${CONFIGS:-paper rec rec_lin}; do
   for s in ${SEEDS:-1 2 3}; do
     case $c in
       paper) extra=();;
+      auth) extra=(model=mesh_mlp_authors);;
       rec) extra=(model=recommended);;
       rec_lin) extra=(model=recommended model.pi.residual=false);;
       *) echo "unknown configuration $c"; exit 2;;

@@ -3,14 +3,17 @@
     python docs/results/recommended/tables.py            # print
     python docs/results/recommended/tables.py --update   # rewrite the block in docs/recommended.md
 
-Sources: docs/results/ict_coma/runs.csv (the COMA-like identity folds, ×1e-5 m²) and
-docs/results/recommended/synthetic_runs.csv (the embedded default, m²), both written by the
-``record`` callback. Per benchmark, one row per configuration (the paper's model under the
+Sources (all in the format of the ``record`` callback, spec2shape.evaluation.callbacks.record):
+docs/results/ict_coma/runs.csv (the COMA-like identity folds, ×1e-5 m²),
+docs/results/recommended/ict_ood_shift.csv (ICT-FaceKit in and out of distribution, cm²,
+written by collect_shift.py) and docs/results/recommended/synthetic_runs.csv (the embedded
+default, ×1e-5 m²). Per benchmark, one row per configuration (the paper's model under the
 project's and the authors' parametrisation, the recommended model and its ablations; runs at
-the experiment's α only) and resolution: the mean ± std (ddof 1) of D(π(λ))'s error over the
-runs (folds × seeds), and on how many runs it is below ridge λ → X of the same fold / data
-(each run against its own fold's ridge); then the training-free baselines (mean ± std over
-the folds). ``tests/test_recommended.py`` fails when the committed block differs.
+the experiment's α and 100 epochs only) and column (resolution or evaluation set): the
+mean ± std (ddof 1) of D(π(λ))'s error over the runs (folds × seeds), and on how many runs it
+is below ridge λ → X of the same fold / data (each run against its own fold's ridge); then the
+training-free baselines (mean ± std over the folds). ``tests/test_recommended.py`` fails when
+the committed block differs.
 """
 
 from __future__ import annotations
@@ -31,11 +34,17 @@ from spec2shape.evaluation.callbacks.record import read_records  # noqa: E402
 DOC = ROOT / "docs" / "recommended.md"
 BEGIN = "<!-- recommended/tables.py: begin (generated from the records; do not edit by hand) -->"
 END = "<!-- recommended/tables.py: end -->"
+RESOLUTIONS = ("full", "res1000", "res500", "res200")
+SHIFT_SETS = ("test", "ood_expression", "ood_identity")
 BENCHMARKS = (
     ("COMA-like ICT, 6 unseen identities (leave-one-subject-out folds), ×1e-5 m²",
-     ROOT / "docs" / "results" / "ict_coma" / "runs.csv", "{:.2f}"),
-    ("Embedded default (synthetic tubes, data=synthetic), m²",
-     ROOT / "docs" / "results" / "recommended" / "synthetic_runs.csv", "{:.5f}"),
+     ROOT / "docs" / "results" / "ict_coma" / "runs.csv", "{:.2f}", RESOLUTIONS),
+    ("ICT-FaceKit, 100 identities (240 / 30 / 30 shapes, 1,022 vertices): unseen identities of "
+     "the training distribution (test), new expressions (ood_expression), identities at twice "
+     "the training spread (ood_identity), cm²",
+     ROOT / "docs" / "results" / "recommended" / "ict_ood_shift.csv", "{:.4f}", SHIFT_SETS),
+    ("Embedded default (synthetic tubes, `python src/train.py`), ×1e-5 m²",
+     ROOT / "docs" / "results" / "recommended" / "synthetic_runs.csv", "{:.1f}", RESOLUTIONS),
 )  # fmt: skip
 # The overrides that tell the configurations apart (beyond the benchmark's common ones).
 CONFIGS = (
@@ -73,7 +82,7 @@ def _cell(values: list[float], fmt: str) -> str:
     return f"{fmt.format(statistics.fmean(values))} ± {fmt.format(statistics.stdev(values))}"
 
 
-def benchmark_table(title: str, path: Path, fmt: str) -> list[str]:
+def benchmark_table(title: str, path: Path, fmt: str, columns: tuple[str, ...]) -> list[str]:
     records = read_records(path) if path.exists() else []
     runs: dict[str, dict] = {}
     values: dict[tuple[str, str, str], float] = {}
@@ -89,8 +98,7 @@ def benchmark_table(title: str, path: Path, fmt: str) -> list[str]:
     if not by_label:
         return out + ["No records yet.\n"]
     ids_all = [i for ids in by_label.values() for i in ids]
-    cols = [c for c in ("full", "res1000", "res500", "res200")
-            if any((i, "model", c) in values for i in ids_all)]  # fmt: skip
+    cols = [c for c in columns if any((i, "model", c) in values for i in ids_all)]
     out.append("| configuration | runs (folds; seeds) | " + " | ".join(cols) + " |")
     out.append("|---|---|" + "---:|" * len(cols))
     for label, _ in CONFIGS:
@@ -114,7 +122,9 @@ def benchmark_table(title: str, path: Path, fmt: str) -> list[str]:
                     per_fold[runs[i]["fold"]].setdefault(c, values[i, metric, c])
         if per_fold:
             cells = [_cell([v[c] for v in per_fold.values() if c in v], fmt) for c in cols]
-            out.append(f"| {label} | {len(per_fold)} folds | " + " | ".join(cells) + " |")
+            n = len(per_fold)
+            where = f"{n} folds" if n > 1 else "1 split"
+            out.append(f"| {label} | {where} | " + " | ".join(cells) + " |")
     out.append("")
     out.append("Cells: mean ± std over the runs (runs below ridge of their own fold / runs).\n")
     return out
@@ -122,8 +132,8 @@ def benchmark_table(title: str, path: Path, fmt: str) -> list[str]:
 
 def block() -> str:
     lines = [BEGIN, ""]
-    for title, path, fmt in BENCHMARKS:
-        lines += benchmark_table(title, path, fmt)
+    for title, path, fmt, columns in BENCHMARKS:
+        lines += benchmark_table(title, path, fmt, columns)
     return "\n".join(lines + [END])
 
 
