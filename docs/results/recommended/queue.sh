@@ -7,8 +7,9 @@
 #               docs/results/parametric/, $SPEC2SHAPE_DATA_DIR/ict_ood.h5).
 # Configurations (CONFIGS): paper (model=mesh_mlp, the default), auth (model=mesh_mlp_authors,
 # the authors' preset), rec (model=recommended), rec_lin (π's ridge map alone). Each run
-# appends its record to docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood runs also append their
-# distribution-shift table (test, ood_identity, ood_expression) to BENCH_shift.csv.
+# appends its record to docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood
+# runs also append their distribution-shift table (test, ood_identity, ood_expression) to
+# BENCH_shift.csv.
 # Resumable: a run whose directory holds record.csv is skipped. CONFIGS, SEEDS, PYTHON and
 # SPEC2SHAPE_DATA_DIR (default data/) may be set.
 #   setsid nohup docs/results/recommended/queue.sh synthetic > outputs/i32/synthetic.log 2>&1 &
