@@ -6,7 +6,8 @@
 #               twice the training spread (experiment=ict_mesh on the ict_ood.h5 file of
 #               docs/results/parametric/, $SPEC2SHAPE_DATA_DIR/ict_ood.h5).
 # Configurations (CONFIGS): paper (model=mesh_mlp, the default), auth (model=mesh_mlp_authors,
-# the authors' preset), rec (model=recommended), rec_lin (π's ridge map alone). Each run
+# the authors' preset), rec (model=recommended), rec_lin (π's ridge map alone), rec_none (no
+# input transform: model.pi.transform=none). Each run
 # appends its record to docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood
 # runs also append their distribution-shift table (test, ood_identity, ood_expression) to
 # BENCH_shift.csv.
@@ -33,6 +34,7 @@ for c in ${CONFIGS:-paper rec rec_lin}; do
       auth) extra=(model=mesh_mlp_authors);;
       rec) extra=(model=recommended);;
       rec_lin) extra=(model=recommended model.pi.residual=false);;
+      rec_none) extra=(model=recommended model.pi.transform=none);;
       *) echo "unknown configuration $c"; exit 2;;
     esac
     name=${bench}_${c}_s$s; dir=$OUT/runs/$name
