@@ -72,16 +72,33 @@ def _fold_label(rec: dict) -> str:
     return f"{fold} (test id {ident})" if ident != "" else str(fold)
 
 
-def tables(paths: list[str | Path]) -> str:
-    """The Markdown tables of the records in ``paths`` (one string, ends with a newline)."""
-    records = [r for p in paths for r in read_records(p) if r["unit"] == "1e-5 m2"]
-    if not records:
-        return "No records yet.\n"
+def index_records(records: list[dict]) -> tuple[dict[str, dict], dict]:
+    """({run_id: its first record line}, {(run_id, metric, resolution): value})."""
     runs: dict[str, dict] = {}
     values: dict[tuple[str, str, str], float] = {}
     for r in records:
         runs.setdefault(r["run_id"], r)
         values[r["run_id"], r["metric"], r["resolution"]] = float(r["value"])
+    return runs, values
+
+
+def baseline_per_fold(ids, runs, values, metric: str, cols) -> dict[str, dict[str, float]]:
+    """{fold: {resolution: value}} of a training-free baseline over the runs ``ids`` (the
+    same on every run of a fold: the first run's value is taken)."""
+    per_fold: dict[str, dict[str, float]] = defaultdict(dict)
+    for i in ids:
+        for c in cols:
+            if (i, metric, c) in values:
+                per_fold[runs[i]["fold"]].setdefault(c, values[i, metric, c])
+    return per_fold
+
+
+def tables(paths: list[str | Path]) -> str:
+    """The Markdown tables of the records in ``paths`` (one string, ends with a newline)."""
+    records = [r for p in paths for r in read_records(p) if r["unit"] == "1e-5 m2"]
+    if not records:
+        return "No records yet.\n"
+    runs, values = index_records(records)
     by_config: dict[str, list[str]] = defaultdict(list)
     for run_id, r in runs.items():
         by_config[configuration(r["overrides"])].append(run_id)
@@ -105,11 +122,7 @@ def tables(paths: list[str | Path]) -> str:
                  for c in cols]  # fmt: skip
         out.append(f"| Ours D(π(λ)) | {len(ids)} runs | " + " | ".join(cells) + " |")
         for metric, label in BASELINES:
-            per_fold: dict[str, dict[str, float]] = defaultdict(dict)
-            for i in ids:
-                for c in cols:
-                    if (i, metric, c) in values:
-                        per_fold[runs[i]["fold"]].setdefault(c, values[i, metric, c])
+            per_fold = baseline_per_fold(ids, runs, values, metric, cols)
             if not per_fold:
                 continue
             cells = [_fmt([v[c] for v in per_fold.values() if c in v]) for c in cols]

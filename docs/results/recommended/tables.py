@@ -27,24 +27,32 @@ ROOT = Path(__file__).resolve().parents[3]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "docs" / "results" / "ict_coma"))
 
-from tables import configuration  # noqa: E402  (docs/results/ict_coma/tables.py)
+from tables import baseline_per_fold, configuration, index_records  # noqa: E402  (docs/results/ict_coma/tables.py)
 
 from spec2shape.evaluation.callbacks.record import read_records  # noqa: E402
 
 DOC = ROOT / "docs" / "recommended.md"
 BEGIN = "<!-- recommended/tables.py: begin (generated from the records; do not edit by hand) -->"
 END = "<!-- recommended/tables.py: end -->"
+CV_RIDGE = ROOT / "docs" / "results" / "recommended" / "cv_ridge_runs.csv"
+CV_RIDGE_LABEL = (
+    "ridge λ → X, weight by CV over the training identities (random folds without them; "
+    "cv_ridge.py)"
+)
 RESOLUTIONS = ("full", "res1000", "res500", "res200")
 SHIFT_SETS = ("test", "ood_expression", "ood_identity")
 BENCHMARKS = (
     ("COMA-like ICT, 6 unseen identities (leave-one-subject-out folds), ×1e-5 m²",
-     ROOT / "docs" / "results" / "ict_coma" / "runs.csv", "{:.2f}", RESOLUTIONS),
+     ROOT / "docs" / "results" / "ict_coma" / "runs.csv", "{:.2f}", RESOLUTIONS,
+     "ict_coma_folds.h5"),
     ("ICT-FaceKit, 100 identities (240 / 30 / 30 shapes, 1,022 vertices): unseen identities of "
      "the training distribution (test), new expressions (ood_expression), identities at twice "
      "the training spread (ood_identity), cm²",
-     ROOT / "docs" / "results" / "recommended" / "ict_ood_shift.csv", "{:.4f}", SHIFT_SETS),
+     ROOT / "docs" / "results" / "recommended" / "ict_ood_shift.csv", "{:.4f}", SHIFT_SETS,
+     "ict_ood.h5"),
     ("Embedded default (synthetic tubes, `python src/train.py`), ×1e-5 m²",
-     ROOT / "docs" / "results" / "recommended" / "synthetic_runs.csv", "{:.1f}", RESOLUTIONS),
+     ROOT / "docs" / "results" / "recommended" / "synthetic_runs.csv", "{:.1f}", RESOLUTIONS,
+     "synthetic.h5"),
 )  # fmt: skip
 # The overrides that tell the configurations apart (beyond the benchmark's common ones).
 CONFIGS = (
@@ -82,13 +90,11 @@ def _cell(values: list[float], fmt: str) -> str:
     return f"{fmt.format(statistics.fmean(values))} ± {fmt.format(statistics.stdev(values))}"
 
 
-def benchmark_table(title: str, path: Path, fmt: str, columns: tuple[str, ...]) -> list[str]:
+def benchmark_table(
+    title: str, path: Path, fmt: str, columns: tuple[str, ...], data_file: str
+) -> list[str]:
     records = read_records(path) if path.exists() else []
-    runs: dict[str, dict] = {}
-    values: dict[tuple[str, str, str], float] = {}
-    for r in records:
-        runs.setdefault(r["run_id"], r)
-        values[r["run_id"], r["metric"], r["resolution"]] = float(r["value"])
+    runs, values = index_records(records)
     by_label: dict[str, list[str]] = defaultdict(list)
     for run_id, r in runs.items():
         label = _label(configuration(r["overrides"]))
@@ -115,25 +121,43 @@ def benchmark_table(title: str, path: Path, fmt: str, columns: tuple[str, ...]) 
         where = f"{len(ids)} ({', '.join(folds)}; {', '.join(seeds)})"
         out.append(f"| {label} | {where} | " + " | ".join(cells) + " |")
     for metric, label in BASELINES:
-        per_fold: dict[str, dict[str, float]] = defaultdict(dict)
-        for i in ids_all:
-            for c in cols:
-                if (i, metric, c) in values:
-                    per_fold[runs[i]["fold"]].setdefault(c, values[i, metric, c])
+        per_fold = baseline_per_fold(ids_all, runs, values, metric, cols)
         if per_fold:
             cells = [_cell([v[c] for v in per_fold.values() if c in v], fmt) for c in cols]
             n = len(per_fold)
             where = f"{n} folds" if n > 1 else "1 split"
             out.append(f"| {label} | {where} | " + " | ".join(cells) + " |")
+    out.extend(_cv_ridge_row(data_file, cols, fmt))
     out.append("")
     out.append("Cells: mean ± std over the runs (runs below ridge of their own fold / runs).\n")
     return out
 
 
+def _cv_ridge_row(data_file: str, cols: list[str], fmt: str) -> list[str]:
+    """The CV-weight ridge baseline of ``data_file`` (one record per fold) as a table row;
+    ×1e-5 m² in the records, converted to the benchmark's unit by ``_UNIT_FACTOR``."""
+    if not CV_RIDGE.exists():
+        return []
+    rows = [r for r in read_records(CV_RIDGE) if f"data={data_file} " in r["overrides"] + " "]
+    if not rows:
+        return []
+    factor = _UNIT_FACTOR.get(data_file, 1.0)
+    per_fold: dict[str, dict[str, float]] = defaultdict(dict)
+    for r in rows:
+        per_fold[r["fold"]][r["resolution"]] = float(r["value"]) * factor
+    cells = [_cell([v[c] for v in per_fold.values() if c in v], fmt) for c in cols]
+    where = f"{len(per_fold)} folds" if len(per_fold) > 1 else "1 split"
+    return [f"| {CV_RIDGE_LABEL} | {where} | " + " | ".join(cells) + " |"]
+
+
+# ×1e-5 m² (the records) → the benchmark's unit: the ICT file's shift tables are in cm².
+_UNIT_FACTOR = {"ict_ood.h5": 0.1}
+
+
 def block() -> str:
     lines = [BEGIN, ""]
-    for title, path, fmt, columns in BENCHMARKS:
-        lines += benchmark_table(title, path, fmt, columns)
+    for title, path, fmt, columns, data_file in BENCHMARKS:
+        lines += benchmark_table(title, path, fmt, columns, data_file)
     return "\n".join(lines + [END])
 
 
