@@ -151,6 +151,7 @@ def tables(paths: list[str | Path]) -> str:
     out.append("")
     out.extend(_verdict(configs, by_config, runs, values, cols))
     out.extend(_alpha_sweep(by_config, runs, values, cols))
+    out.extend(_claims(by_config, runs, values))
     out.extend(f"config {n + 1} = `{c}`" + ("  " if n + 1 < len(configs) else "")
                for n, c in enumerate(configs))  # fmt: skip
     return "\n".join(out) + "\n"
@@ -181,6 +182,93 @@ def _verdict(configs, by_config, runs, values, cols) -> list[str]:
                 wins = sum(d < 0 for d in diffs)
                 cells.append(f"{wins}/{len(diffs)} ({_fmt(diffs)})" if diffs else "")
             out.append(f"| {n + 1} | {name} | " + " | ".join(cells) + " |")
+    out.append("")
+    return out
+
+
+# The paper's Table 1 (COMA, ×1e-5 m²; ../shared/paper/REFERENCE.md) at full / 200 vertices.
+PAPER = {"ours": (1.61, 2.13), "no_rho": (1.89, 2.42), "nn": (4.45, 2.65)}
+_PRESETS = (("project's parametrisation", ()), ("authors' preset", ("model=mesh_mlp_authors",)))
+_MODEL_KEYS = ("model=", "model.use_rho=", "model.alpha=", "model.pi.")
+
+
+def _preset_config(by_config, preset: tuple[str, ...], rho: bool) -> str | None:
+    """The fold configuration of the paper's model with ``preset`` and ρ on/off, at the
+    experiment's α (no other model override), or None."""
+    want = {*preset, f"model.use_rho={'true' if rho else 'false'}"}
+    for config in by_config:
+        model = {o for o in config.split() if o.startswith(_MODEL_KEYS)}
+        if model == want and "data=ict_coma_folds" in config.split():
+            return config
+    return None
+
+
+def _per_fold(ids, runs, values, metric: str, col: str) -> dict[str, float]:
+    """{fold: mean over the fold's runs} of ``metric`` at ``col``."""
+    by_fold: dict[str, list[float]] = defaultdict(list)
+    for i in ids:
+        if (i, metric, col) in values:
+            by_fold[runs[i]["fold"]].append(values[i, metric, col])
+    return {f: statistics.fmean(v) for f, v in by_fold.items()}
+
+
+def _claims(by_config, runs, values) -> list[str]:
+    """One verdict per paper claim and preset over the identity folds: the paper's number,
+    ours (mean ± std over folds, each fold the mean of its seeds), the folds where the
+    claim holds, the verdict (every fold: reproduced; more than half: direction only; else
+    not reproduced) and the comparison it rests on."""
+    out = [
+        "Verdict per paper claim over the identity folds (the paper's Table 1, COMA, beside; "
+        "ours: mean ± std over the folds, each fold the mean of its seeds; reproduced = holds "
+        "on every fold, one-sided sign test p = 0.5^folds; direction only = on more than half):\n",
+        "| claim | paper (full / 200 v) | preset | ours (full / 200 v) | holds on folds "
+        "(full / 200 v) | verdict | rests on |",
+        "|---|---|---|---|---|---|---|",
+    ]
+
+    def verdict(k: int, n: int) -> str:
+        if n == 0:
+            return "untested"
+        if k == n:
+            return f"reproduced (p = {0.5**n:.3f})"
+        return "direction only" if k > n / 2 else "not reproduced"
+
+    def pair(a: dict[str, float], b: dict[str, float]) -> tuple[int, int]:
+        folds = sorted(set(a) & set(b))
+        return sum(a[f] < b[f] for f in folds), len(folds)
+
+    for name, preset in _PRESETS:
+        rho, no_rho = (_preset_config(by_config, preset, r) for r in (True, False))
+        if rho is None:
+            continue
+        ids = by_config[rho]
+        ours = {c: _per_fold(ids, runs, values, "model", c) for c in ("full", "res200")}
+        ours_txt = " / ".join(_fmt(list(ours[c].values())) for c in ("full", "res200"))
+        rows = []
+        nn = {c: _per_fold(ids, runs, values, "nn_spectrum", c) for c in ("full", "res200")}
+        counts = [pair(ours[c], nn[c]) for c in ("full", "res200")]
+        rows.append(("D(π(λ)) beats NN (spectrum)", "{} vs {} / {} vs {}".format(
+            PAPER["ours"][0], PAPER["nn"][0], PAPER["ours"][1], PAPER["nn"][1]),
+            counts, "the NN baseline of each fold"))  # fmt: skip
+        if no_rho is not None:
+            ids0 = by_config[no_rho]
+            without = {c: _per_fold(ids0, runs, values, "model", c) for c in ("full", "res200")}
+            counts = [pair(ours[c], without[c]) for c in ("full", "res200")]
+            rows.append(("ρ improves shape from spectrum", "{} vs {} / {} vs {}".format(
+                PAPER["ours"][0], PAPER["no_rho"][0], PAPER["ours"][1], PAPER["no_rho"][1]),
+                counts, "the ablation model.use_rho=false, paired per fold"))  # fmt: skip
+        coarse = pair(ours["full"], ours["res200"])
+        rows.append(("coarser input, larger error", f"{PAPER['ours'][0]} → {PAPER['ours'][1]}",
+                     [coarse, None], "the re-meshed 200-vertex test inputs"))  # fmt: skip
+        ridge = {c: _per_fold(ids, runs, values, "ridge", c) for c in ("full", "res200")}
+        counts = [pair(ours[c], ridge[c]) for c in ("full", "res200")]
+        rows.append(("beats ridge λ → X (not in the paper)", "–", counts,
+                     "the ridge baseline of each fold (weight on its val subject)"))  # fmt: skip
+        for claim, paper, counts, rests in rows:
+            held = " / ".join(f"{k}/{n}" for k, n in (c for c in counts if c is not None))
+            verdicts = " / ".join(verdict(k, n) for k, n in (c for c in counts if c is not None))
+            out.append(f"| {claim} | {paper} | {name} | {ours_txt} | {held} | {verdicts} | "
+                       f"{rests} |")  # fmt: skip
     out.append("")
     return out
 
