@@ -548,10 +548,14 @@ def test_split_fractions():
 
 def test_ctrl_c_in_data_prep_is_one_line_and_status_130(tmp_path):
     out = tmp_path / "s.h5"
+    # The child gets SIGINT's default action even when this process inherited "ignore" (a
+    # shell starts background jobs with SIGINT ignored, and Python then never installs its
+    # KeyboardInterrupt handler): what is tested is the script's Ctrl-C, not the caller's.
     proc = subprocess.Popen(
         [PY, "data_prep/synthetic.py", "--out", str(out), "--n-shapes", "400", "--workers", "1",
          "--no-progress"],
         cwd=ROOT, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
         deadline = time.time() + 240
