@@ -4,7 +4,9 @@
 #   synthetic — the embedded default (data=synthetic, the main job's settings);
 #   ict_ood   — ICT-FaceKit, 100 identities, test on unseen ones and on identities drawn at
 #               twice the training spread (experiment=ict_mesh on the ict_ood.h5 file of
-#               docs/results/parametric/, $SPEC2SHAPE_DATA_DIR/ict_ood.h5).
+#               docs/results/parametric/, $SPEC2SHAPE_DATA_DIR/ict_ood.h5);
+#   ict_face  — the in-distribution ICT split of docs/results/ict/ (1,800 / 100 / 100 shapes,
+#               360 training identities; $SPEC2SHAPE_DATA_DIR/ict_face_coma.h5).
 # Configurations (CONFIGS): paper (model=mesh_mlp, the default), auth (model=mesh_mlp_authors,
 # the authors' preset), rec (model=recommended), rec_lin (π's ridge map alone), rec_none (no
 # input transform: model.pi.transform=none). Each run
@@ -14,7 +16,7 @@
 # Resumable: a run whose directory holds record.csv is skipped. CONFIGS, SEEDS, PYTHON and
 # SPEC2SHAPE_DATA_DIR (default data/) may be set.
 #   setsid nohup docs/results/recommended/queue.sh synthetic > outputs/i32/synthetic.log 2>&1 &
-bench=${1:?usage: queue.sh synthetic|ict_ood}
+bench=${1:?usage: queue.sh synthetic|ict_ood|ict_face}
 cd "$(dirname "$0")/../../.." || exit 1
 ROOT=$PWD
 PY=${PYTHON:-.venv/bin/python}
@@ -25,6 +27,7 @@ RES=$ROOT/docs/results/recommended
 case $bench in
   synthetic) data=();;
   ict_ood) data=(experiment=ict_mesh data.path="$SPEC2SHAPE_DATA_DIR/ict_ood.h5" trainer.max_epochs=100);;
+  ict_face) data=(experiment=ict_mesh data.path="$SPEC2SHAPE_DATA_DIR/ict_face_coma.h5");;
   *) echo "unknown benchmark $bench"; exit 2;;
 esac
 for c in ${CONFIGS:-paper rec rec_lin}; do
