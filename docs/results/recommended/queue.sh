@@ -27,7 +27,7 @@ RES=$ROOT/docs/results/recommended
 case $bench in
   synthetic) data=();;
   ict_ood) data=(experiment=ict_mesh data.path="$SPEC2SHAPE_DATA_DIR/ict_ood.h5" trainer.max_epochs=100);;
-  ict_face) data=(experiment=ict_mesh data.path="$SPEC2SHAPE_DATA_DIR/ict_face_coma.h5");;
+  ict_face) data=(experiment=ict_mesh data.path="$SPEC2SHAPE_DATA_DIR/ict_face_coma.h5" trainer.max_epochs=100);;
   *) echo "unknown benchmark $bench"; exit 2;;
 esac
 for c in ${CONFIGS:-paper rec rec_lin}; do
