@@ -5,6 +5,7 @@
 
 Sources (all in the format of the ``record`` callback, spec2shape.evaluation.callbacks.record):
 docs/results/ict_coma/runs.csv (the COMA-like identity folds, ×1e-5 m²),
+docs/results/recommended/ict_face_runs.csv (the in-distribution ICT split, ×1e-5 m²),
 docs/results/recommended/ict_ood_shift.csv (ICT-FaceKit in and out of distribution, cm²,
 written by collect_shift.py) and docs/results/recommended/synthetic_runs.csv (the embedded
 default, ×1e-5 m²). Per benchmark, one row per configuration (the paper's model under the
@@ -45,6 +46,10 @@ BENCHMARKS = (
     ("COMA-like ICT, 6 unseen identities (leave-one-subject-out folds), ×1e-5 m²",
      ROOT / "docs" / "results" / "ict_coma" / "runs.csv", "{:.2f}", RESOLUTIONS,
      "ict_coma_folds.h5"),
+    ("ICT-FaceKit in-distribution split of docs/results/ict (360 training identities, 1,800 / "
+     "100 / 100 shapes, 2,020 vertices; test identities unseen, same distribution), ×1e-5 m²",
+     ROOT / "docs" / "results" / "recommended" / "ict_face_runs.csv", "{:.3f}", RESOLUTIONS,
+     "ict_face_coma.h5"),
     ("ICT-FaceKit, 100 identities (240 / 30 / 30 shapes, 1,022 vertices): unseen identities of "
      "the training distribution (test), new expressions (ood_expression), identities at twice "
      "the training spread (ood_identity), cm²",
