@@ -9,3 +9,5 @@ residual: true        # false: the ridge map alone
 group_label: identity # labels/ field grouping the rows for the weight's CV (absent: random folds)
 cv_folds: 5
 cv_seed: 0
+remeshed_rows: false  # true: fit the ridge part on the re-meshed training shapes' spectra too
+per_component: false  # true: one CV-chosen ridge weight per latent coordinate

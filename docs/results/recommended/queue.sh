@@ -9,7 +9,9 @@
 #               360 training identities; $SPEC2SHAPE_DATA_DIR/ict_face_coma.h5).
 # Configurations (CONFIGS): paper (model=mesh_mlp, the default), auth (model=mesh_mlp_authors,
 # the authors' preset), rec (model=recommended), rec_lin (π's ridge map alone), rec_none (no
-# input transform: model.pi.transform=none). Each run
+# input transform: model.pi.transform=none), rec_pc (one ridge weight per latent coordinate:
+# model.pi.per_component=true), rec_rm (the ridge part also fitted on the re-meshed training
+# shapes' spectra: model.pi.remeshed_rows=true; the file must hold some). Each run
 # appends its record to docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood
 # runs also append their distribution-shift table (test, ood_identity, ood_expression) to
 # BENCH_shift.csv.
@@ -38,6 +40,8 @@ for c in ${CONFIGS:-paper rec rec_lin}; do
       rec) extra=(model=recommended);;
       rec_lin) extra=(model=recommended model.pi.residual=false);;
       rec_none) extra=(model=recommended model.pi.transform=none);;
+      rec_pc) extra=(model=recommended model.pi.per_component=true);;
+      rec_rm) extra=(model=recommended model.pi.remeshed_rows=true);;
       *) echo "unknown configuration $c"; exit 2;;
     esac
     name=${bench}_${c}_s$s; dir=$OUT/runs/$name

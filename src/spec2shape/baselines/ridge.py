@@ -14,6 +14,9 @@ choice transfers between data sets of different sizes.
 :func:`select_weight_grouped` chooses ``r`` by leave-one-group-out cross-validation (groups:
 e.g. the identities of a face data set, so that the weight is the one that generalises to an
 unseen identity, not to unseen frames of seen identities; without groups, K random folds).
+The targets' columns decouple (``W``'s column j depends on ``Y``'s column j only), so each
+column may take its own weight, ``w_j`` (:func:`select_weight_per_target`, the same CV per
+column; :meth:`RidgeDesign.coef` takes a vector).
 Used by the ridge baseline (:mod:`spec2shape.evaluation.baselines`) and by the ridge part of
 π in the recommended model (:mod:`spec2shape.models.components.ridge_map`).
 """
@@ -27,7 +30,13 @@ import numpy as np
 
 from spec2shape.errors import InputError
 
-__all__ = ["RIDGE_WEIGHTS", "RidgeDesign", "ridge_design", "select_weight_grouped"]
+__all__ = [
+    "RIDGE_WEIGHTS",
+    "RidgeDesign",
+    "ridge_design",
+    "select_weight_grouped",
+    "select_weight_per_target",
+]
 
 # Weights tried, relative to the number of training rows N (the penalty is w · ‖W‖² against a
 # sum over N rows): w = N · 10^a, a = −8, −7.5, ..., 2.
@@ -62,12 +71,16 @@ class RidgeDesign:
         """``(F − μ) / σ`` for features ``(Q, p)``."""
         return (np.asarray(features, dtype=np.float64) - self.mean) / self.std
 
-    def coef(self, weight: float) -> np.ndarray:
-        """``W`` (p, q) for the absolute weight ``w >= 0``."""
-        # (AᵀA + w I)⁻¹ Aᵀ Y = V diag(s / (s² + w)) Uᵀ Y, exact also for w = 0 with full rank.
-        return self.vt.T @ ((self.sv / (self.sv**2 + weight))[:, None] * self.uty)
+    def coef(self, weight: float | np.ndarray) -> np.ndarray:
+        """``W`` (p, q) for the absolute weight ``w >= 0``, or one weight per target column
+        (a (q,) array)."""
+        # (AᵀA + w I)⁻¹ Aᵀ Y = V diag(s / (s² + w)) Uᵀ Y, exact also for w = 0 with full rank;
+        # column j of W involves column j of Uᵀ Y only, so w may differ per column.
+        w = np.reshape(np.asarray(weight, dtype=np.float64), (1, -1))  # (1, 1) or (1, q)
+        sv = self.sv[:, None]
+        return self.vt.T @ (sv / (sv**2 + w) * self.uty)
 
-    def predict(self, features: np.ndarray, weight: float) -> np.ndarray:
+    def predict(self, features: np.ndarray, weight: float | np.ndarray) -> np.ndarray:
         """``Ȳ + a W`` for features ``(Q, p)`` → ``(Q, q)``."""
         return self.target_mean + self.standardise(features) @ self.coef(weight)
 
@@ -128,6 +141,44 @@ def select_weight_grouped(
     errors : dict of float to float
         r → CV error.
     """
+    grid = sorted(float(w) for w in weights)
+    per_column = _grouped_errors(features, targets, groups, grid, n_folds, seed)
+    errors = {w: float(e.sum()) for w, e in zip(grid, per_column, strict=True)}
+    return min(reversed(grid), key=lambda w: errors[w]), errors
+
+
+def select_weight_per_target(
+    features: np.ndarray,
+    targets: np.ndarray,
+    groups: np.ndarray | None = None,
+    weights: Sequence[float] = RIDGE_WEIGHTS,
+    n_folds: int = 5,
+    seed: int = 0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One relative ridge weight per target column, each of smallest cross-validated error.
+
+    The CV of :func:`select_weight_grouped` (same folds and parameters), column by column:
+    the total error of the chosen weights is the sum of the columns' minima, never above
+    the best single weight's.
+
+    Returns
+    -------
+    best : ndarray, shape (q,)
+        The chosen relative weight of each column (ties go to the larger).
+    error : ndarray, shape (q,)
+        Each column's CV error at its weight.
+    """
+    grid = sorted(float(w) for w in weights)
+    per_column = _grouped_errors(features, targets, groups, grid, n_folds, seed)
+    # argmin over the reversed grid: ties go to the larger weight, as in the single choice
+    pick = len(grid) - 1 - np.argmin(per_column[::-1], axis=0)
+    columns = np.arange(per_column.shape[1])
+    return np.asarray(grid)[pick], per_column[pick, columns]
+
+
+def _grouped_errors(features, targets, groups, grid, n_folds, seed) -> np.ndarray:
+    """(len(grid), q): per weight and target column, the mean over held-out groups of the
+    mean over the group's rows of the squared error."""
     f = np.asarray(features, dtype=np.float64)
     y = np.asarray(targets, dtype=np.float64)
     if groups is None:
@@ -140,14 +191,12 @@ def select_weight_grouped(
     labels = np.unique(groups)
     if len(labels) < 2:
         raise InputError("ridge CV: need at least 2 distinct groups to hold one out.")
-    grid = sorted(float(w) for w in weights)
-    sums = dict.fromkeys(grid, 0.0)
+    sums = np.zeros((len(grid), y.shape[1]))
     for label in labels:
         out = groups == label
         design = ridge_design(f[~out], y[~out])
         a = design.standardise(f[out])
-        for w in grid:
+        for i, w in enumerate(grid):
             pred = design.target_mean + a @ design.coef(design.n_rows * w)
-            sums[w] += float(((pred - y[out]) ** 2).sum(axis=1).mean())
-    errors = {w: sums[w] / len(labels) for w in grid}
-    return min(reversed(grid), key=lambda w: errors[w]), errors
+            sums[i] += ((pred - y[out]) ** 2).mean(axis=0)
+    return sums / len(labels)

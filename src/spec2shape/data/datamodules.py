@@ -343,6 +343,23 @@ class SpectralDataModule(pl.LightningDataModule):
             labels = ds.labels
         return None if name not in labels else np.asarray(labels[name])[rows]
 
+    def train_variant_evals(self) -> tuple[np.ndarray, np.ndarray]:
+        """Re-meshed spectra of training shapes: every variant row (``variants/*``) whose
+        source shape is in the training split. Returns their first k eigenvalues (M, k)
+        float64 and the position of each source in :meth:`train_evals`'s rows (M,) int64;
+        M = 0 when the file re-meshed no training shape (variants usually hold test shapes
+        only; on the leave-one-subject-out files the other folds' subjects train)."""
+        rows = self.split_indices("train")
+        position = {int(r): i for i, r in enumerate(rows)}
+        evals, where = [np.zeros((0, self._k))], [np.zeros(0, np.int64)]
+        with open_dataset(self.path, prepare_hint=self.prepare_hint) as ds:
+            for name in ds.variant_names:
+                lam, source = ds.variant_evals(name, self._k)
+                keep = np.flatnonzero(np.isin(source, rows))
+                evals.append(lam[keep])
+                where.append(np.array([position[int(s)] for s in source[keep]], np.int64))
+        return np.concatenate(evals), np.concatenate(where)
+
     def split_evals(self, name: str) -> np.ndarray:
         """(N_split, k) float64 λ1..λk of split ``name``'s shapes."""
         return self._evals64[self.split_indices(name)]

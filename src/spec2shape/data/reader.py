@@ -486,6 +486,19 @@ class DatasetFile:
 
     def variant(self, name: str, k: int | None = None) -> Variant:
         """Load variant ``name`` with its first ``k`` eigenvalues (all K when None)."""
+        evals, source_index = self.variant_evals(name, k)
+        g = self._group(self._variants[name])
+        return Variant(
+            name=name,
+            vertices=_split_rows(g["vertices"][()], g["vertex_offsets"][()]),
+            faces=_split_rows(g["faces"][()], g["face_offsets"][()]),
+            evals=evals,
+            source_index=source_index,
+        )
+
+    def variant_evals(self, name: str, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Variant ``name``'s first ``k`` eigenvalues (Nv, k) float64 and ``source_index``
+        (Nv,) int64, without reading its geometry."""
         if name not in self._variants:
             raise InputError(
                 f"{self.path}: field 'variants/{name}': missing; the file has "
@@ -493,13 +506,8 @@ class DatasetFile:
             )
         group = self._variants[name]
         g = self._group(group)
-        return Variant(
-            name=name,
-            vertices=_split_rows(g["vertices"][()], g["vertex_offsets"][()]),
-            faces=_split_rows(g["faces"][()], g["face_offsets"][()]),
-            evals=self._evals(group, int(g["evals"].shape[1]) if k is None else k),
-            source_index=g["source_index"][()],
-        )
+        evals = self._evals(group, int(g["evals"].shape[1]) if k is None else k)
+        return evals, g["source_index"][()]
 
     def shape_groups(self) -> list[ShapeGroup]:
         """The main shapes followed by every variant (what compute_spectra fills)."""

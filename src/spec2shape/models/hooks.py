@@ -87,10 +87,13 @@ class FittedToCodes(Protocol):
     """A π with a closed-form part fitted to the (fixed) encoder's training codes."""
 
     group_label: str | None
+    remeshed_rows: bool
 
     def fit_to_codes(self, evals: Any, codes: Any, groups: Any = None) -> None:
         """Fit from training eigenvalues (N, k) in π's input unit and codes (N, latent_dim);
-        ``groups`` (N,): the rows' values of the dataset label ``group_label``, or None."""
+        ``groups`` (N,): the rows' values of the dataset label ``group_label``, or None.
+        With ``remeshed_rows`` the rows include the re-meshed training shapes' spectra, each
+        with its source shape's code and group."""
 
 
 @runtime_checkable

@@ -384,6 +384,19 @@ class SpectralAutoencoder(pl.LightningModule):
         groups = dm.train_labels(name) if name and hasattr(dm, "train_labels") else None
         if name and groups is None:
             log.info("π ridge map: no labels/%s in the data; random CV folds", name)
+        if self.pi.remeshed_rows:
+            # Training on the perturbation re-meshing causes: each re-meshed training shape's
+            # spectrum is one more row, paired with its source shape's code (and group).
+            extra, source = (
+                dm.train_variant_evals()
+                if hasattr(dm, "train_variant_evals")
+                else (np.zeros((0, evals.shape[1])), np.zeros(0, np.int64))
+            )
+            log.info("π ridge map: %d re-meshed training spectra added to its rows", len(extra))
+            evals = np.concatenate([evals, extra * float(self.length_scale) ** -2])
+            codes = np.concatenate([codes, codes[source]])
+            if groups is not None:
+                groups = np.concatenate([groups, groups[source]])
         self.pi.fit_to_codes(evals, codes, groups)
 
     @torch.no_grad()

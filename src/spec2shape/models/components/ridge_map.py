@@ -11,7 +11,14 @@
   (:meth:`RidgeResidualMap.fit_to_codes`, called by ``SpectralAutoencoder.setup``; the
   encoder must then be fixed, e.g. the PCA latent of ``components/linear.py``). The weight is
   chosen by leave-one-group-out cross-validation over the training rows (the groups of
-  ``group_label``, e.g. the identities; K random folds without them).
+  ``group_label``, e.g. the identities; K random folds without them). With
+  ``remeshed_rows`` the model adds one row per re-meshed training shape (the file's
+  ``variants/*`` whose source trains), its spectrum paired with the source's code: the map
+  is then fitted, and its weight cross-validated, on the eigenvalue perturbations that
+  re-meshing causes — training on the noise a re-meshed input brings, in closed form. With
+  ``per_component`` each latent coordinate (column of W) takes its own weight by the same
+  CV (:func:`~spec2shape.baselines.ridge.select_weight_per_target`): a capacity control per
+  code, e.g. stronger shrinkage of the codes the spectrum barely determines.
 * ``r`` — an MLP (tanh) whose last layer starts at zero, trained on the π loss like any π:
   it learns what the linear map misses. In training mode β = 1; in evaluation mode β is the
   *blend*, chosen by the model on the validation split at every validation epoch
@@ -31,7 +38,12 @@ import numpy as np
 import torch
 from torch import nn
 
-from spec2shape.baselines.ridge import RIDGE_WEIGHTS, ridge_design, select_weight_grouped
+from spec2shape.baselines.ridge import (
+    RIDGE_WEIGHTS,
+    ridge_design,
+    select_weight_grouped,
+    select_weight_per_target,
+)
 from spec2shape.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -72,6 +84,11 @@ class RidgeResidualMap(nn.Module):
         folds.
     cv_folds, cv_seed : int
         The random folds.
+    remeshed_rows : bool
+        Fit on the re-meshed training shapes' spectra too (module docstring); a file without
+        them leaves the fit as without.
+    per_component : bool
+        One CV-chosen weight per latent coordinate instead of one for all.
     weights : sequence of float
         Relative ridge weights tried (default the ridge baseline's grid).
     """
@@ -87,19 +104,24 @@ class RidgeResidualMap(nn.Module):
         cv_folds: int = 5,
         cv_seed: int = 0,
         weights: Sequence[float] = RIDGE_WEIGHTS,
+        remeshed_rows: bool = False,
+        per_component: bool = False,
     ):
         super().__init__()
         if transform not in TRANSFORMS:
             raise InputError(f"model.pi.transform must be one of {TRANSFORMS}, got {transform!r}.")
         self.in_features, self.out_features = int(in_features), int(out_features)
         self.transform, self.group_label = transform, group_label
+        self.remeshed_rows, self.per_component = bool(remeshed_rows), bool(per_component)
         self.cv_folds, self.cv_seed, self.weights = int(cv_folds), int(cv_seed), tuple(weights)
         k, m = self.in_features, self.out_features
         self.register_buffer("feature_mean", torch.zeros(k))
         self.register_buffer("feature_std", torch.ones(k))
         self.register_buffer("weight", torch.zeros(k, m))
         self.register_buffer("bias", torch.zeros(m))
-        self.register_buffer("ridge_weight", torch.zeros((), dtype=torch.float64))
+        # the relative weight(s) chosen: one, or one per latent coordinate
+        shape = (m,) if self.per_component else ()
+        self.register_buffer("ridge_weight", torch.zeros(shape, dtype=torch.float64))
         self.register_buffer("blend", torch.ones(()))
         self.register_buffer("fitted", torch.tensor(False))
         self.residual_net: nn.Sequential | None = None
@@ -176,28 +198,34 @@ class RidgeResidualMap(nn.Module):
         f = _transform(lam, self.transform).numpy()
         if groups is not None and len(np.unique(groups)) < 2:
             groups = None  # one group cannot be held out: random folds instead
-        best, errors = select_weight_grouped(
-            f, z, groups, self.weights, n_folds=self.cv_folds, seed=self.cv_seed
-        )
+        cv = {"n_folds": self.cv_folds, "seed": self.cv_seed}
+        if self.per_component:
+            best, column_errors = select_weight_per_target(f, z, groups, self.weights, **cv)
+            error = float(column_errors.sum())
+        else:
+            best, errors = select_weight_grouped(f, z, groups, self.weights, **cv)
+            error = errors[best]
         design = ridge_design(f, z)
-        w = design.n_rows * best
+        w = design.n_rows * np.asarray(best)
         self.feature_mean.copy_(torch.as_tensor(design.mean))
         self.feature_std.copy_(torch.as_tensor(design.std))
         self.weight.copy_(torch.as_tensor(design.coef(w)))
         self.bias.copy_(torch.as_tensor(design.target_mean))
-        self.ridge_weight.fill_(best)
+        self.ridge_weight.copy_(torch.as_tensor(best, dtype=torch.float64))
         self.fitted.fill_(True)
         log.info(
-            "π ridge map: weight N·%g by %s CV (error %.4g; grid ends %.4g / %.4g)",
-            best,
+            "π ridge map on %d rows: weight N·%s by %s CV (error %.4g)",
+            len(f),
+            f"[{np.min(best):g} … {np.max(best):g}] per component"
+            if self.per_component
+            else f"{best:g}",
             "grouped" if groups is not None else f"{self.cv_folds}-fold",
-            errors[best],
-            errors[min(errors)],
-            errors[max(errors)],
+            error,
         )
 
     def extra_repr(self) -> str:
         return (
             f"in_features={self.in_features}, out_features={self.out_features}, "
-            f"transform={self.transform}, residual={self.residual_net is not None}"
+            f"transform={self.transform}, residual={self.residual_net is not None}, "
+            f"remeshed_rows={self.remeshed_rows}, per_component={self.per_component}"
         )
