@@ -11,7 +11,8 @@
 # the authors' preset), rec (model=recommended), rec_lin (π's ridge map alone), rec_none (no
 # input transform: model.pi.transform=none), rec_pc (one ridge weight per latent coordinate:
 # model.pi.per_component=true), rec_rm (the ridge part also fitted on the re-meshed training
-# shapes' spectra: model.pi.remeshed_rows=true; the file must hold some). Each run
+# shapes' spectra: model.pi.remeshed_rows=true; the file must hold some), rec_log (log λ as
+# π's input: model.pi.transform=log). Each run
 # appends its record to docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood
 # runs also append their distribution-shift table (test, ood_identity, ood_expression) to
 # BENCH_shift.csv.
@@ -42,6 +43,7 @@ for c in ${CONFIGS:-paper rec rec_lin}; do
       rec_none) extra=(model=recommended model.pi.transform=none);;
       rec_pc) extra=(model=recommended model.pi.per_component=true);;
       rec_rm) extra=(model=recommended model.pi.remeshed_rows=true);;
+      rec_log) extra=(model=recommended model.pi.transform=log);;
       *) echo "unknown configuration $c"; exit 2;;
     esac
     name=${bench}_${c}_s$s; dir=$OUT/runs/$name
@@ -53,7 +55,7 @@ for c in ${CONFIGS:-paper rec rec_lin}; do
       hydra.run.dir="$dir" > "$OUT/logs/$name.log" 2>&1
     rc=$?
     echo -e "$name\t$rc\t$(date -u +%FT%TZ)" >> "$OUT/times.tsv"
-    if [ "$rc" = 0 ] && [ -f "$dir/evaluation/distribution_shift.csv" ]; then
+    if [ "$bench" = ict_ood ] && [ "$rc" = 0 ] && [ -f "$dir/evaluation/distribution_shift.csv" ]; then
       "$PY" "$RES/collect_shift.py" "$dir" "$RES/${bench}_shift.csv"
     fi
   done

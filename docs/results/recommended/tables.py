@@ -69,6 +69,7 @@ CONFIGS = (
     ("recommended, ridge map alone (no residual)",
      ("model=recommended", "model.pi.residual=false") ),
     ("recommended, raw λ (no λ^-1/2)", ("model=recommended", "model.pi.transform=none") ),
+    ("recommended, log λ (not λ^-1/2)", ("model=recommended", "model.pi.transform=log") ),
     ("recommended, CV over random folds (not identities)",
      ("model=recommended", "model.pi.group_label=null") ),
     ("recommended, ridge part also fitted on re-meshed training spectra",

@@ -16,8 +16,8 @@
 #   input transform: model.pi.transform=none), rec_rand (the ridge weight's CV over random
 #   folds, not identities: model.pi.group_label=null), rec_rm / rec_lin_rm (the ridge part also
 #   fitted on the re-meshed training shapes' spectra: model.pi.remeshed_rows=true), rec_pc (one
-#   ridge weight per latent coordinate: model.pi.per_component=true); SEEDS (default "1") the
-#   seeds per run.
+#   ridge weight per latent coordinate: model.pi.per_component=true), rec_log (log λ as π's
+#   input: model.pi.transform=log); SEEDS (default "1") the seeds per run.
 #   ALPHA (model.alpha for every run of the queue, e.g. 1.6e-6 for the α sweep; default unset:
 #   the experiment's balance value 1.6e-5; the run name gets the suffix _a$ALPHA).
 #   setsid nohup docs/results/ict_coma/scripts/queue_folds.sh > outputs/i29/logs/queue.log 2>&1 &
@@ -65,6 +65,7 @@ for fold in ${FOLDS:-0 1 2 3 4 5}; do
       rec_rm) extra=(model=recommended model.pi.remeshed_rows=true);;
       rec_lin_rm) extra=(model=recommended model.pi.residual=false model.pi.remeshed_rows=true);;
       rec_pc) extra=(model=recommended model.pi.per_component=true);;
+      rec_log) extra=(model=recommended model.pi.transform=log);;
     esac
     u=true; case $c in *_norho) u=false;; esac
     name=f${fold}_${c}_s$s${ALPHA:+_a$ALPHA}; dir=$OUT/runs/$name
