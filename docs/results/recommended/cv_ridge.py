@@ -37,6 +37,7 @@ from spec2shape.data.datamodules import SpectralDataModule  # noqa: E402
 from spec2shape.data.schema import length_unit_metres  # noqa: E402
 from spec2shape.data.store import open_dataset  # noqa: E402
 from spec2shape.evaluation.callbacks.record import append_records, git_state  # noqa: E402
+from spec2shape.models.components.ridge_map import with_remeshed_rows  # noqa: E402
 
 
 def _error(pred: np.ndarray, x: np.ndarray) -> float:
@@ -49,9 +50,7 @@ def fold_rows(path: Path, fold: int | None, k: int, remeshed_rows: bool = False)
     lam, x = dm.train_evals(), dm.train_shapes().astype(np.float64)
     groups = dm.train_labels("identity")
     if remeshed_rows:
-        extra, source = dm.train_variant_evals()
-        lam, x = np.concatenate([lam, extra]), np.concatenate([x, x[source]])
-        groups = None if groups is None else np.concatenate([groups, groups[source]])
+        lam, x, groups = with_remeshed_rows(lam, x, groups, *dm.train_variant_evals())
     best, _ = select_weight_grouped(lam, x.reshape(len(x), -1), groups)
     design = ridge_design(lam, x.reshape(len(x), -1))
     w = design.n_rows * best

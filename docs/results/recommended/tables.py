@@ -171,6 +171,57 @@ def _cv_ridge_row(data_file: str, cols: list[str], fmt: str) -> list[str]:
     return out
 
 
+RIDGE_OPTIONS = ROOT / "docs" / "results" / "recommended" / "ridge_options_runs.csv"
+RIDGE_OPTION_LABELS = (
+    ("model.pi.transform=inv_sqrt model.pi.remeshed_rows=false model.pi.per_component=false",
+     "**λ^-1/2 (the preset)**"),
+    ("model.pi.transform=log model.pi.remeshed_rows=false model.pi.per_component=false",
+     "log λ"),
+    ("model.pi.transform=none model.pi.remeshed_rows=false model.pi.per_component=false",
+     "raw λ"),
+    ("model.pi.transform=inv_sqrt model.pi.remeshed_rows=true model.pi.per_component=false",
+     "λ^-1/2, re-meshed training spectra as extra rows"),
+    ("model.pi.transform=inv_sqrt model.pi.remeshed_rows=false model.pi.per_component=true",
+     "λ^-1/2, one weight per latent coordinate"),
+)  # fmt: skip
+
+
+def ridge_options_table(data_file: str, title: str, fmt: str) -> list[str]:
+    """The ridge part's options (ridge_options.py records of ``data_file``): mean ± std over
+    the folds per column, validation columns first; in each validation cell the folds on
+    which the option is at or below the preset's choice (the first option)."""
+    if not RIDGE_OPTIONS.exists():
+        return []
+    records = [r for r in read_records(RIDGE_OPTIONS) if f"data={data_file} " in r["overrides"]]
+    if not records:
+        return []
+    table: dict[str, dict[str, dict[str, float]]] = defaultdict(lambda: defaultdict(dict))
+    for r in records:
+        option = r["overrides"].split(f"data={data_file} ", 1)[1]
+        table[option][r["resolution"]][r["fold"]] = float(r["value"]) * _UNIT_FACTOR.get(
+            data_file, 1.0
+        )
+    preset = table[RIDGE_OPTION_LABELS[0][0]]
+    order = [f"{prefix}{c}" for prefix in ("val_", "") for c in RESOLUTIONS]
+    cols = [c for c in order if c in preset]
+    out = [f"#### {title}\n", "| π's ridge part | " + " | ".join(cols) + " |",
+           "|---|" + "---:|" * len(cols)]  # fmt: skip
+    for option, label in RIDGE_OPTION_LABELS:
+        if option not in table:
+            continue
+        cells = []
+        for c in cols:
+            per_fold = table[option][c]
+            cell = _cell(list(per_fold.values()), fmt)
+            if c.startswith("val_") and len(per_fold) > 1 and option != RIDGE_OPTION_LABELS[0][0]:
+                ok = sum(v <= preset[c][f] for f, v in per_fold.items())
+                cell += f" ({ok}/{len(per_fold)})"
+            cells.append(cell)
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    out.append("")
+    return out
+
+
 # ×1e-5 m² (the records) → the benchmark's unit: the ICT file's shift tables are in cm².
 _UNIT_FACTOR = {"ict_ood.h5": 0.1}
 
@@ -179,6 +230,11 @@ def block() -> str:
     lines = [BEGIN, ""]
     for title, path, fmt, columns, data_file in BENCHMARKS:
         lines += benchmark_table(title, path, fmt, columns, data_file)
+    for title, _, fmt, _, data_file in BENCHMARKS:
+        short = title.split(",")[0].split(" (")[0]
+        lines += ridge_options_table(
+            data_file, f"Choosing the ridge part's options: {short} (ridge part alone)", fmt
+        )
     return "\n".join(lines + [END])
 
 

@@ -385,6 +385,8 @@ class SpectralAutoencoder(pl.LightningModule):
         if name and groups is None:
             log.info("π ridge map: no labels/%s in the data; random CV folds", name)
         if self.pi.remeshed_rows:
+            from spec2shape.models.components.ridge_map import with_remeshed_rows
+
             # Training on the perturbation re-meshing causes: each re-meshed training shape's
             # spectrum is one more row, paired with its source shape's code (and group).
             extra, source = (
@@ -393,10 +395,9 @@ class SpectralAutoencoder(pl.LightningModule):
                 else (np.zeros((0, evals.shape[1])), np.zeros(0, np.int64))
             )
             log.info("π ridge map: %d re-meshed training spectra added to its rows", len(extra))
-            evals = np.concatenate([evals, extra * float(self.length_scale) ** -2])
-            codes = np.concatenate([codes, codes[source]])
-            if groups is not None:
-                groups = np.concatenate([groups, groups[source]])
+            evals, codes, groups = with_remeshed_rows(
+                evals, codes, groups, extra * float(self.length_scale) ** -2, source
+            )
         self.pi.fit_to_codes(evals, codes, groups)
 
     @torch.no_grad()

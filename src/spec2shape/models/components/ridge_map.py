@@ -48,7 +48,7 @@ from spec2shape.errors import InputError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["BLENDS", "TRANSFORMS", "RidgeResidualMap"]
+__all__ = ["BLENDS", "TRANSFORMS", "RidgeResidualMap", "with_remeshed_rows"]
 
 TRANSFORMS = ("inv_sqrt", "log", "none")
 # Residual blends β tried on the validation split (0: the ridge map alone).
@@ -64,6 +64,23 @@ def _transform(evals: torch.Tensor, kind: str) -> torch.Tensor:
             "are λ0 = 0 or failed spectra in the input? (set model.pi.transform=none)."
         )
     return evals.rsqrt() if kind == "inv_sqrt" else evals.log()
+
+
+def with_remeshed_rows(evals, codes, groups, remeshed_evals, source):
+    """The fitting rows of ``remeshed_rows``: the training rows followed by one row per
+    re-meshed training shape — its spectrum ``remeshed_evals[i]`` with the code and group of
+    its source, training row ``source[i]``.
+
+    Shapes: ``evals`` (N, k), ``codes`` (N, m), ``groups`` (N,) or None, ``remeshed_evals``
+    (M, k), ``source`` (M,) int → (N + M, k), (N + M, m), (N + M,) or None.
+    """
+    source = np.asarray(source, dtype=np.int64)
+    codes = np.asarray(codes)
+    stacked = (np.concatenate([evals, remeshed_evals]), np.concatenate([codes, codes[source]]))
+    if groups is None:
+        return (*stacked, None)
+    groups = np.asarray(groups)
+    return (*stacked, np.concatenate([groups, groups[source]]))
 
 
 class RidgeResidualMap(nn.Module):
