@@ -88,6 +88,8 @@ def fold_rows(path: Path, fold: int | None, k: int, n_components: int, out_csv: 
     info = dm.fold_info or {}
     out = []
     for transform, use_remeshed, per_component in OPTIONS:
+        if use_remeshed and not len(remeshed[0]):
+            continue  # no re-meshed training shape in this file: the same fit as without
         rows = with_remeshed_rows(lam, codes, groups, *remeshed) if use_remeshed else (
             lam, codes, groups)  # fmt: skip
         pi = RidgeResidualMap(k, n_components, transform=transform, residual=False,
