@@ -174,6 +174,15 @@ def _cv_ridge_row(data_file: str, cols: list[str], fmt: str) -> list[str]:
 
 
 RIDGE_OPTIONS = ROOT / "docs" / "results" / "recommended" / "ridge_options_runs.csv"
+OPTION_TABLE_TITLES = {
+    "ict_coma_folds.h5": "COMA-like ICT, the 6 folds' validation (val_*) and test subjects, "
+    "ridge part alone, ×1e-5 m²",
+    "ict_face_coma.h5": "ICT in-distribution split, ridge part alone, ×1e-5 m²",
+    "ict_ood.h5": "ICT-FaceKit, 100 identities: validation (val_full) and test (full) splits, "
+    "ridge part alone, cm²",
+    "synthetic.h5": "embedded default: validation (val_full) and test (full) splits, ridge "
+    "part alone, ×1e-5 m²",
+}
 RIDGE_OPTION_LABELS = (
     ("model.pi.transform=inv_sqrt model.pi.remeshed_rows=false model.pi.per_component=false",
      "**λ^-1/2 (the preset)**"),
@@ -232,10 +241,11 @@ def block() -> str:
     lines = [BEGIN, ""]
     for title, path, fmt, columns, data_file in BENCHMARKS:
         lines += benchmark_table(title, path, fmt, columns, data_file)
-    for title, _, fmt, _, data_file in BENCHMARKS:
-        short = title.split(",")[0].split(" (")[0]
+    for _, _, fmt, _, data_file in BENCHMARKS:
         lines += ridge_options_table(
-            data_file, f"Choosing the ridge part's options: {short} (ridge part alone)", fmt
+            data_file,
+            f"Choosing the ridge part's options: {OPTION_TABLE_TITLES[data_file]}",
+            fmt,
         )
     return "\n".join(lines + [END])
 
