@@ -15,7 +15,8 @@
 # π's input: model.pi.transform=log). Each run
 # appends its record to docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood
 # runs also append their distribution-shift table (test, ood_identity, ood_expression) to
-# BENCH_shift.csv, all at the end of the queue.
+# BENCH_shift.csv, all at the end of the queue (COLLECT=0: not this queue; the next collects
+# every run of the directory).
 # Resumable: a run whose directory holds record.csv is skipped. CONFIGS, SEEDS, PYTHON and
 # SPEC2SHAPE_DATA_DIR (default data/) may be set.
 #   setsid nohup docs/results/recommended/queue.sh synthetic > outputs/i32/synthetic.log 2>&1 &
@@ -59,7 +60,7 @@ for c in ${CONFIGS:-paper rec rec_lin}; do
 done
 # The shift tables are appended after the whole queue: a tracked file modified while the next
 # run starts would mark that run's record dirty (its record file alone is ignored).
-if [ "$bench" = ict_ood ]; then
+if [ "$bench" = ict_ood ] && [ "${COLLECT:-1}" = 1 ]; then
   for dir in "$OUT"/runs/ict_ood_*; do
     if [ -f "$dir/record.csv" ] && [ -f "$dir/evaluation/distribution_shift.csv" ] \
         && [ ! -f "$dir/shift_collected" ]; then
