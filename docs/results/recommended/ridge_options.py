@@ -70,6 +70,8 @@ def _evaluation_sets(dm: SpectralDataModule, path: Path, k: int) -> dict:
             for name in ds.variant_names:
                 lam, source = ds.variant_evals(name, k)
                 keep = np.flatnonzero(np.isin(source, rows))
+                if not len(keep):
+                    continue  # this split's shapes were not re-meshed
                 sets[prefix + name] = (lam[keep], x[[position[int(s)] for s in source[keep]]])
     return sets
 
