@@ -98,6 +98,12 @@ def _label(config: str) -> str | None:
     return None
 
 
+def _seed_key(seed: str) -> tuple[int, str]:
+    """Numeric order of seeds ("2" before "10"; an ensemble's "4+5+6" by its first)."""
+    head = seed.split("+")[0]
+    return (int(head) if head.isdigit() else -1, seed)
+
+
 def _cell(values: list[float], fmt: str) -> str:
     if not values:
         return ""
@@ -128,7 +134,7 @@ def benchmark_table(
         if not ids:
             continue
         folds = sorted({runs[i]["fold"] or "–" for i in ids})
-        seeds = sorted({runs[i]["seed"] for i in ids})
+        seeds = sorted({runs[i]["seed"] for i in ids}, key=_seed_key)
         cells = []
         for c in cols:
             got = [i for i in ids if (i, "model", c) in values and (i, "ridge", c) in values]
