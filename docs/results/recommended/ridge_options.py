@@ -1,6 +1,7 @@
 """The choice of π's ridge-part options on validation data, as a record CSV.
 
     python docs/results/recommended/ridge_options.py DATA.h5 OUT.csv [--folds 0 1 2 3 4 5]
+        [--components N]
 
 The recommended model with its residual off is deterministic: the ridge map of t(λ) onto the
 training shapes' PCA codes (``components.linear.pca_basis``, 30 components), fitted by
@@ -13,6 +14,8 @@ the choice may look at) and on its test subject (``full``, ``res*``: reported, n
 choose), the target always the full-resolution shape. One record per (fold, option, column)
 in the ``record`` callback's format (``metric`` = ``ridge_part``, ×1e-5 m²; ``overrides``
 names the option). No training, no randomness: one "run" per fold and option.
+``--components N`` (≠ 30): the preset's option only, with N PCA components — whether the
+latent's truncation limits the map (``overrides`` then ends in ``model.latent_dim=N``).
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from spec2shape.models.components.ridge_map import (  # noqa: E402
     with_remeshed_rows,
 )
 
+DEFAULT_COMPONENTS = 30  # the preset's latent size (conf/model/pca.yaml: latent_dim = k = 30)
 # (transform, remeshed_rows, per_component); the first is the preset's choice.
 OPTIONS = (
     ("inv_sqrt", False, False),
@@ -89,7 +93,9 @@ def fold_rows(path: Path, fold: int | None, k: int, n_components: int, out_csv: 
     commit, dirty = git_state(ROOT, ignore=out_csv)
     info = dm.fold_info or {}
     out = []
-    for transform, use_remeshed, per_component in OPTIONS:
+    options = OPTIONS if n_components == DEFAULT_COMPONENTS else OPTIONS[:1]
+    latent = "" if n_components == DEFAULT_COMPONENTS else f" model.latent_dim={n_components}"
+    for transform, use_remeshed, per_component in options:
         if use_remeshed and not len(remeshed[0]):
             continue  # no re-meshed training shape in this file: the same fit as without
         rows = with_remeshed_rows(lam, codes, groups, *remeshed) if use_remeshed else (
@@ -102,7 +108,8 @@ def fold_rows(path: Path, fold: int | None, k: int, n_components: int, out_csv: 
             "finished_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "commit": commit, "dirty": str(dirty).lower(), "task_name": "ridge_options",
             "overrides": f"ridge_options data={path.name} "
-            + option_name(transform, use_remeshed, per_component),
+            + option_name(transform, use_remeshed, per_component)
+            + latent,
             "fold": "" if fold is None else fold,
             "test_identity": info.get("test_identity", ""),
             "val_identity": info.get("val_identity", ""), "seed": "", "data_seed": "",
@@ -124,7 +131,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument("out", type=Path)
     parser.add_argument("--folds", type=int, nargs="*", default=None)
     parser.add_argument("--k", type=int, default=30)
-    parser.add_argument("--components", type=int, default=30)
+    parser.add_argument("--components", type=int, default=DEFAULT_COMPONENTS)
     args = parser.parse_args(argv)
     rows = []
     for fold in args.folds if args.folds else [None]:

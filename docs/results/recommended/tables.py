@@ -200,6 +200,10 @@ RIDGE_OPTION_LABELS = (
      "λ^-1/2, re-meshed training spectra as extra rows"),
     ("model.pi.transform=inv_sqrt model.pi.remeshed_rows=false model.pi.per_component=true",
      "λ^-1/2, one weight per latent coordinate"),
+    ("model.pi.transform=inv_sqrt model.pi.remeshed_rows=false model.pi.per_component=false "
+     "model.latent_dim=60", "λ^-1/2, 60 PCA components (not 30)"),
+    ("model.pi.transform=inv_sqrt model.pi.remeshed_rows=false model.pi.per_component=false "
+     "model.latent_dim=80", "λ^-1/2, 80 PCA components (not 30)"),
 )  # fmt: skip
 
 
