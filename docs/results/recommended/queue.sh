@@ -12,7 +12,8 @@
 # input transform: model.pi.transform=none), rec_pc (one ridge weight per latent coordinate:
 # model.pi.per_component=true), rec_rm (the ridge part also fitted on the re-meshed training
 # shapes' spectra: model.pi.remeshed_rows=true; the file must hold some), rec_log (log λ as
-# π's input: model.pi.transform=log). Each run
+# π's input: model.pi.transform=log), rec_best (early stopping: tested with the checkpoint of
+# the lowest val/sfs_error, test_ckpt=best). Each run
 # appends its record to docs/results/recommended/BENCH_runs.csv (callbacks=record); ict_ood
 # runs also append their distribution-shift table (test, ood_identity, ood_expression) to
 # BENCH_shift.csv, all at the end of the queue (COLLECT=0: not this queue; the next collects
@@ -45,6 +46,7 @@ for c in ${CONFIGS:-paper rec rec_lin}; do
       rec_pc) extra=(model=recommended model.pi.per_component=true);;
       rec_rm) extra=(model=recommended model.pi.remeshed_rows=true);;
       rec_log) extra=(model=recommended model.pi.transform=log);;
+      rec_best) extra=(model=recommended test_ckpt=best);;
       *) echo "unknown configuration $c"; exit 2;;
     esac
     name=${bench}_${c}_s$s; dir=$OUT/runs/$name

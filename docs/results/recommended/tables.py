@@ -78,10 +78,13 @@ CONFIGS = (
      ("model=recommended", "model.pi.residual=false", "model.pi.remeshed_rows=true") ),
     ("recommended, one ridge weight per latent coordinate",
      ("model=recommended", "model.pi.per_component=true") ),
+    ("recommended, early stopping (tested at the best val/sfs_error epoch)",
+     ("model=recommended", "test_ckpt=best") ),
     ("recommended, ensemble: mean D(π(λ)) of 3 seeds (ensemble.py)",
      ("model=recommended", "ensemble=3") ),
 )  # fmt: skip
-_VARIANT_KEYS = ("model=", "model.use_rho=", "model.pi.", "model.alpha=", "ensemble=")
+_VARIANT_KEYS = ("model=", "model.use_rho=", "model.pi.", "model.alpha=", "ensemble=",
+                 "test_ckpt=")  # fmt: skip
 BASELINES = (("ridge", "ridge λ → X (weight on the validation split)"),
              ("nn_spectrum", "NN (spectrum)"), ("mean_shape", "training mean shape"),
              ("pca_floor", "PCA-k floor (full only)"))  # fmt: skip
