@@ -211,6 +211,11 @@ def test_train_variant_evals_are_those_whose_source_trains(tmp_path):
     # rows 0–7 train (at positions 0–7 of the training rows); row 21 is a test shape
     np.testing.assert_array_equal(where, np.arange(8))
     np.testing.assert_array_equal(lam, variant_evals[:8, :4])
+    # per split: the test shapes are rows 20–23, so row 21 is the test split's position 1
+    test = dm.split_variant_evals("test")
+    assert list(test) == ["res30"] and dm.split_variant_evals("val") == {}
+    np.testing.assert_array_equal(test["res30"][1], [1])
+    np.testing.assert_array_equal(test["res30"][0], variant_evals[8:, :4])
 
 
 def test_remeshed_rows_fit_the_ridge_part_on_the_stacked_rows(tmp_path):

@@ -60,9 +60,8 @@ def fold_rows(path: Path, fold: int | None, k: int, remeshed_rows: bool = False)
 
     test_x = dm.split_shapes("test").astype(np.float64)
     sets = {"full": _error(predict(dm.split_evals("test")), test_x)}
-    position = {r: i for i, r in enumerate(dm.split_indices("test"))}
-    for name, v in dm.variants.items():
-        sets[name] = _error(predict(v.evals), test_x[[position[s] for s in v.source_index]])
+    for name, (lam, where) in dm.split_variant_evals("test").items():
+        sets[name] = _error(predict(lam), test_x[where])
     with open_dataset(path) as ds:
         vertices, evals = ds.load_vertices(), ds.evals_for(k)
         for name in ds.split_names:

@@ -58,9 +58,8 @@ def _sets(dm, shift: bool) -> dict[str, tuple[np.ndarray, np.ndarray]]:
                     rows = ds.split_indices(name)
                     sets[name] = (evals[rows], vertices[rows])
         return sets
-    position = {int(r): i for i, r in enumerate(dm.split_indices("test"))}
-    for name, v in dm.variants.items():
-        sets[name] = (v.evals, test_x[[position[int(s)] for s in v.source_index]])
+    for name, (lam, where) in dm.split_variant_evals("test").items():
+        sets[name] = (lam, test_x[where])
     return sets
 
 

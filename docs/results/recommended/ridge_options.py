@@ -35,7 +35,6 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from spec2shape.data.datamodules import SpectralDataModule  # noqa: E402
 from spec2shape.data.schema import length_unit_metres  # noqa: E402
-from spec2shape.data.store import open_dataset  # noqa: E402
 from spec2shape.evaluation.callbacks.record import append_records, git_state  # noqa: E402
 from spec2shape.models.components.linear import pca_basis  # noqa: E402
 from spec2shape.models.components.ridge_map import (  # noqa: E402
@@ -61,22 +60,15 @@ def option_name(transform: str, remeshed: bool, per_component: bool) -> str:
     )
 
 
-def _evaluation_sets(dm: SpectralDataModule, path: Path, k: int) -> dict:
+def _evaluation_sets(dm: SpectralDataModule) -> dict:
     """column -> (eigenvalues (Q, k), target shapes (Q, n, d)) for the validation and the
     test subject, at full resolution and every re-meshed variant."""
     sets = {}
-    with open_dataset(path) as ds:
-        for split, prefix in (("val", "val_"), ("test", "")):
-            rows = dm.split_indices(split)
-            x = dm.split_shapes(split).astype(np.float64)
-            position = {int(r): i for i, r in enumerate(rows)}
-            sets[f"{prefix}full"] = (dm.split_evals(split), x)
-            for name in ds.variant_names:
-                lam, source = ds.variant_evals(name, k)
-                keep = np.flatnonzero(np.isin(source, rows))
-                if not len(keep):
-                    continue  # this split's shapes were not re-meshed
-                sets[prefix + name] = (lam[keep], x[[position[int(s)] for s in source[keep]]])
+    for split, prefix in (("val", "val_"), ("test", "")):
+        x = dm.split_shapes(split).astype(np.float64)
+        sets[f"{prefix}full"] = (dm.split_evals(split), x)
+        for name, (lam, where) in dm.split_variant_evals(split).items():
+            sets[prefix + name] = (lam, x[where])
     return sets
 
 
@@ -88,7 +80,7 @@ def fold_rows(path: Path, fold: int | None, k: int, n_components: int, out_csv: 
     codes = (shapes.reshape(len(shapes), -1) - mean) @ basis.T
     lam, groups = dm.train_evals(), dm.train_labels("identity")
     remeshed = dm.train_variant_evals()
-    sets = _evaluation_sets(dm, path, k)
+    sets = _evaluation_sets(dm)
     to_paper = length_unit_metres(dm.length_unit) ** 2 / 1e-5
     commit, dirty = git_state(ROOT, ignore=out_csv)
     info = dm.fold_info or {}

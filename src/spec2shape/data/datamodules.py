@@ -343,21 +343,33 @@ class SpectralDataModule(pl.LightningDataModule):
             labels = ds.labels
         return None if name not in labels else np.asarray(labels[name])[rows]
 
-    def train_variant_evals(self) -> tuple[np.ndarray, np.ndarray]:
-        """Re-meshed spectra of training shapes: every variant row (``variants/*``) whose
-        source shape is in the training split. Returns their first k eigenvalues (M, k)
-        float64 and the position of each source in :meth:`train_evals`'s rows (M,) int64;
-        M = 0 when the file re-meshed no training shape (variants usually hold test shapes
-        only; on the leave-one-subject-out files the other folds' subjects train)."""
-        rows = self.split_indices("train")
+    def split_variant_evals(self, name: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Re-meshed spectra of split ``name``'s shapes, per variant (``variants/<v>``) that
+        re-meshed any of them: ``v -> (evals (M, k) float64, positions (M,) int64)``, the
+        first k eigenvalues of those variant rows and the position of each source shape in
+        the split's rows (as :meth:`split_evals` / :meth:`split_shapes` order them). Reads no
+        geometry."""
+        rows = self.split_indices(name)
         position = {int(r): i for i, r in enumerate(rows)}
-        evals, where = [np.zeros((0, self._k))], [np.zeros(0, np.int64)]
+        out = {}
         with open_dataset(self.path, prepare_hint=self.prepare_hint) as ds:
-            for name in ds.variant_names:
-                lam, source = ds.variant_evals(name, self._k)
+            for variant in ds.variant_names:
+                lam, source = ds.variant_evals(variant, self._k)
                 keep = np.flatnonzero(np.isin(source, rows))
-                evals.append(lam[keep])
-                where.append(np.array([position[int(s)] for s in source[keep]], np.int64))
+                if len(keep):
+                    where = np.array([position[int(s)] for s in source[keep]], np.int64)
+                    out[variant] = (lam[keep], where)
+        return out
+
+    def train_variant_evals(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every re-meshed spectrum of a training shape (:meth:`split_variant_evals` of
+        "train", all variants in one array): (M, k) float64 and the positions (M,) in
+        :meth:`train_evals`'s rows; M = 0 when the file re-meshed no training shape
+        (variants usually hold test shapes only; on the leave-one-subject-out files the
+        other folds' subjects train)."""
+        parts = list(self.split_variant_evals("train").values())
+        evals = [np.zeros((0, self._k))] + [lam for lam, _ in parts]
+        where = [np.zeros(0, np.int64)] + [pos for _, pos in parts]
         return np.concatenate(evals), np.concatenate(where)
 
     def split_evals(self, name: str) -> np.ndarray:
