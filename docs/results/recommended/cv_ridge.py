@@ -2,7 +2,6 @@
 cross-validation over the training rows (no validation split, no training), as a record CSV.
 
     python docs/results/recommended/cv_ridge.py DATA.h5 OUT.csv [--folds 0 1 2 3 4 5]
-        [--remeshed-rows]
 
 The same map as the ``ridge`` row of every run (standardised λ1..λk → vertices,
 ``evaluation.baselines``), only the weight differs: the project's ridge takes the weight of
@@ -13,10 +12,7 @@ recommended model uses. Evaluated on the test split at full resolution and on ev
 re-meshed variant (``res*``), and on every ``ood_*`` split, with the target always the
 full-resolution shape. One line per (fold, set) in the record format
 (``spec2shape.evaluation.callbacks.record``; ``metric`` = ``ridge_cv``, unit ×1e-5 m²);
-deterministic, so one "run" per fold. ``--remeshed-rows``: the map is fitted (and its weight
-cross-validated) on the re-meshed training shapes' spectra too, each paired with its source
-shape (``SpectralDataModule.train_variant_evals``; the rule of the recommended model's
-``model.pi.remeshed_rows``); its records say ``remeshed_rows=true`` in ``overrides``.
+deterministic, so one "run" per fold.
 """
 
 from __future__ import annotations
@@ -37,20 +33,17 @@ from spec2shape.data.datamodules import SpectralDataModule  # noqa: E402
 from spec2shape.data.schema import length_unit_metres  # noqa: E402
 from spec2shape.data.store import open_dataset  # noqa: E402
 from spec2shape.evaluation.callbacks.record import append_records, git_state  # noqa: E402
-from spec2shape.models.components.ridge_map import with_remeshed_rows  # noqa: E402
 
 
 def _error(pred: np.ndarray, x: np.ndarray) -> float:
     return float(((pred - x) ** 2).sum(-1).mean(-1).mean())
 
 
-def fold_rows(path: Path, fold: int | None, k: int, remeshed_rows: bool = False) -> list[dict]:
+def fold_rows(path: Path, fold: int | None, k: int) -> list[dict]:
     dm = SpectralDataModule(path, k=k, fold=fold)
     dm.setup("fit")
     lam, x = dm.train_evals(), dm.train_shapes().astype(np.float64)
     groups = dm.train_labels("identity")
-    if remeshed_rows:
-        lam, x, groups = with_remeshed_rows(lam, x, groups, *dm.train_variant_evals())
     best, _ = select_weight_grouped(lam, x.reshape(len(x), -1), groups)
     design = ridge_design(lam, x.reshape(len(x), -1))
     w = design.n_rows * best
@@ -77,9 +70,7 @@ def fold_rows(path: Path, fold: int | None, k: int, remeshed_rows: bool = False)
         "run_id": uuid.uuid4().hex[:12],
         "finished_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "commit": commit, "dirty": str(dirty).lower(), "task_name": "cv_ridge",
-        "overrides": f"cv_ridge data={path.name} ridge_weight={best:g}·N"
-        + (f" remeshed_rows=true ({len(lam) - dm.split_sizes['train']} rows)"
-           if remeshed_rows else ""),
+        "overrides": f"cv_ridge data={path.name} ridge_weight={best:g}·N",
         "fold": "" if fold is None else fold,
         "test_identity": info.get("test_identity", ""),
         "val_identity": info.get("val_identity", ""), "seed": "", "data_seed": "",
@@ -99,11 +90,10 @@ def main(argv: list[str]) -> int:
     parser.add_argument("out", type=Path)
     parser.add_argument("--folds", type=int, nargs="*", default=None)
     parser.add_argument("--k", type=int, default=30)
-    parser.add_argument("--remeshed-rows", action="store_true")
     args = parser.parse_args(argv)
     rows = []
     for fold in args.folds if args.folds else [None]:
-        rows += fold_rows(args.data, fold, args.k, args.remeshed_rows)
+        rows += fold_rows(args.data, fold, args.k)
     append_records(args.out, rows)
     for r in rows:
         print(r["fold"], r["resolution"], f"{float(r['value']):.4f}", r["overrides"])

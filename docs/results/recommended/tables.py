@@ -36,12 +36,10 @@ DOC = ROOT / "docs" / "recommended.md"
 BEGIN = "<!-- recommended/tables.py: begin (generated from the records; do not edit by hand) -->"
 END = "<!-- recommended/tables.py: end -->"
 CV_RIDGE = ROOT / "docs" / "results" / "recommended" / "cv_ridge_runs.csv"
-CV_RIDGE_LABELS = {
-    False: "ridge λ → X, weight by CV over the training identities (random folds without "
-    "them; cv_ridge.py)",
-    True: "the same, fitted on the re-meshed training shapes' spectra too "
-    "(cv_ridge.py --remeshed-rows)",
-}
+CV_RIDGE_LABEL = (
+    "ridge λ → X, weight by CV over the training identities (random folds without them; "
+    "cv_ridge.py)"
+)
 RESOLUTIONS = ("full", "res1000", "res500", "res200")
 SHIFT_SETS = ("test", "ood_expression", "ood_identity")
 BENCHMARKS = (
@@ -74,8 +72,6 @@ CONFIGS = (
      ("model=recommended", "model.pi.group_label=null") ),
     ("recommended, ridge part also fitted on re-meshed training spectra",
      ("model=recommended", "model.pi.remeshed_rows=true") ),
-    ("recommended, ridge map alone, fitted on re-meshed training spectra too",
-     ("model=recommended", "model.pi.residual=false", "model.pi.remeshed_rows=true") ),
     ("recommended, one ridge weight per latent coordinate",
      ("model=recommended", "model.pi.per_component=true") ),
     ("recommended, early stopping (tested at the best val/sfs_error epoch)",
@@ -163,23 +159,16 @@ def _cv_ridge_row(data_file: str, cols: list[str], fmt: str) -> list[str]:
     ×1e-5 m² in the records, converted to the benchmark's unit by ``_UNIT_FACTOR``."""
     if not CV_RIDGE.exists():
         return []
+    rows = [r for r in read_records(CV_RIDGE) if f"data={data_file} " in r["overrides"] + " "]
+    if not rows:
+        return []
     factor = _UNIT_FACTOR.get(data_file, 1.0)
-    out = []
-    for remeshed, label in CV_RIDGE_LABELS.items():
-        rows = [
-            r
-            for r in read_records(CV_RIDGE)
-            if f"data={data_file} " in r["overrides"] + " "
-            and ("remeshed_rows=true" in r["overrides"]) == remeshed
-        ]
-        per_fold: dict[str, dict[str, float]] = defaultdict(dict)
-        for r in rows:
-            per_fold[r["fold"]][r["resolution"]] = float(r["value"]) * factor
-        if per_fold:
-            cells = [_cell([v[c] for v in per_fold.values() if c in v], fmt) for c in cols]
-            where = f"{len(per_fold)} folds" if len(per_fold) > 1 else "1 split"
-            out.append(f"| {label} | {where} | " + " | ".join(cells) + " |")
-    return out
+    per_fold: dict[str, dict[str, float]] = defaultdict(dict)
+    for r in rows:
+        per_fold[r["fold"]][r["resolution"]] = float(r["value"]) * factor
+    cells = [_cell([v[c] for v in per_fold.values() if c in v], fmt) for c in cols]
+    where = f"{len(per_fold)} folds" if len(per_fold) > 1 else "1 split"
+    return [f"| {CV_RIDGE_LABEL} | {where} | " + " | ".join(cells) + " |"]
 
 
 RIDGE_OPTIONS = ROOT / "docs" / "results" / "recommended" / "ridge_options_runs.csv"

@@ -14,7 +14,7 @@
 #   CONFIGS may also name the recommended model (issue 32) and its ablations: rec
 #   (model=recommended), rec_lin (π's ridge map alone: model.pi.residual=false), rec_none (no
 #   input transform: model.pi.transform=none), rec_rand (the ridge weight's CV over random
-#   folds, not identities: model.pi.group_label=null), rec_rm / rec_lin_rm (the ridge part also
+#   folds, not identities: model.pi.group_label=null), rec_rm (the ridge part also
 #   fitted on the re-meshed training shapes' spectra: model.pi.remeshed_rows=true), rec_pc (one
 #   ridge weight per latent coordinate: model.pi.per_component=true), rec_log (log λ as π's
 #   input: model.pi.transform=log); SEEDS (default "1") the seeds per run.
@@ -63,7 +63,6 @@ for fold in ${FOLDS:-0 1 2 3 4 5}; do
       rec_none) extra=(model=recommended model.pi.transform=none);;
       rec_rand) extra=(model=recommended model.pi.group_label=null);;
       rec_rm) extra=(model=recommended model.pi.remeshed_rows=true);;
-      rec_lin_rm) extra=(model=recommended model.pi.residual=false model.pi.remeshed_rows=true);;
       rec_pc) extra=(model=recommended model.pi.per_component=true);;
       rec_log) extra=(model=recommended model.pi.transform=log);;
     esac
